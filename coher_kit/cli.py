@@ -1,0 +1,47 @@
+"""The `coher-kit` command line: thin typer commands over library functions.
+
+Each command catches the project's errors at the boundary, prints one line and exits non-zero.
+Sub-commands of heavier parts live next to their code (`register(app)` functions) and import
+their dependencies inside the command body, so `coher-kit validate` starts fast.
+"""
+
+from __future__ import annotations
+
+import typer
+
+app = typer.Typer(
+    name="coher-kit",
+    help="Author, check, preview and train COHER environment curricula.",
+    no_args_is_help=True,
+    add_completion=False,
+    pretty_exceptions_enable=False,
+)
+
+# Sub-command modules register here (each defines `register(app: typer.Typer) -> None`).
+_COMMAND_MODULES = (
+    "coher_kit.curriculum.commands",
+)
+
+
+def _register_all() -> None:
+    import importlib
+
+    for mod in _COMMAND_MODULES:
+        try:
+            module = importlib.import_module(mod)
+        except ModuleNotFoundError as e:  # a part not written yet must not break the others
+            if e.name != mod:
+                raise
+            continue
+        module.register(app)
+
+
+_register_all()
+
+
+def main() -> None:
+    app()
+
+
+if __name__ == "__main__":
+    main()
