@@ -20,6 +20,9 @@ app = typer.Typer(
 # Sub-command modules register here (each defines `register(app: typer.Typer) -> None`).
 _COMMAND_MODULES = (
     "coher_kit.curriculum.commands",
+    "coher_kit.sim.commands",
+    "coher_kit.train.commands",
+    "coher_kit.franka.commands",
 )
 
 

@@ -18,7 +18,9 @@ goal:
   region: {x_m: [-0.20, 0.20], y_m: [-0.35, -0.15]}   # blue area, on the table
   air_probability: 0.0
 gripper:
-  start_m: [0.0, 0.0, 0.0]  # placeholder, replaced below
+  # Fetch's set-up mocap target: grip site at the initial joint values + (-0.498, 0.005, -0.431);
+  # below the table top for push, the table stops the fingers (gymnasium-robotics fetch_env.py).
+  start_m: [0.0419, -0.0009, -0.045]
 evaluation:
   test_rollouts: 100
   every_episodes: 50
