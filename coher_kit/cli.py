@@ -33,7 +33,7 @@ def _register_all() -> None:
         try:
             module = importlib.import_module(mod)
         except ModuleNotFoundError as e:  # a part not written yet must not break the others
-            if e.name != mod:
+            if not (e.name and mod.startswith(e.name)):
                 raise
             continue
         module.register(app)

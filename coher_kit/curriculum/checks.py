@@ -1,0 +1,172 @@
+"""Geometry and consistency checks of a curriculum, all in one place.
+
+Each check returns (yaml path, message, severity); the loader turns paths into file lines. Frames:
+table frame, metres (see coher_kit.frames).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from coher_kit.frames import box_footprint_xy
+from coher_kit.curriculum.models import Curriculum, Obstacle, Region, resolve_stage_problems
+
+# Fetch arm: shoulder-lift joint at the initial pose, and the sum of the link offsets from there to
+# the grip site (0.219 + 0.133 + 0.197 + 0.1245 + 0.1385 + 0.1664 + 0.02), both read off
+# gymnasium-robotics' fetch/robot.xml with mujoco 4.0.1. Beyond this sphere nothing is reachable.
+FETCH_SHOULDER_TABLE_M = (-0.4585, -0.0048, 0.3873)
+FETCH_REACH_M = 0.998
+# Keep-out radius around the gripper start (the Fetch gripper's fingers span about 0.1 m).
+GRIPPER_CLEARANCE_M = 0.05
+EPS = 1e-9
+GRID = 48  # grid points per axis for the "is anything left free" test
+
+Check = tuple[str, str, str]  # (path, message, severity)
+
+
+def _clip_polygon(poly: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
+    """Sutherland-Hodgman clip of a convex polygon (n, 2) against the box [lo, hi]."""
+    for axis in (0, 1):
+        for bound, keep_below in ((hi[axis], True), (lo[axis], False)):
+            if len(poly) == 0:
+                return poly
+            out = []
+            for a, b in zip(poly, np.roll(poly, -1, axis=0)):
+                ina = a[axis] <= bound if keep_below else a[axis] >= bound
+                inb = b[axis] <= bound if keep_below else b[axis] >= bound
+                if ina:
+                    out.append(a)
+                if ina != inb:
+                    t = (bound - a[axis]) / (b[axis] - a[axis])
+                    out.append(a + t * (b - a))
+            poly = np.array(out).reshape(-1, 2)
+    return poly
+
+
+def _area(poly: np.ndarray) -> float:
+    if len(poly) < 3:
+        return 0.0
+    x, y = poly[:, 0], poly[:, 1]
+    return 0.5 * abs(float(np.dot(x, np.roll(y, -1)) - np.dot(y, np.roll(x, -1))))
+
+
+def covered_fraction(ob: Obstacle, region: Region) -> float:
+    """Fraction of the region's area (x-y) under the obstacle's footprint."""
+    if region.area_m2 <= 0:
+        return 0.0
+    lo = np.array([region.x_m[0], region.y_m[0]])
+    hi = np.array([region.x_m[1], region.y_m[1]])
+    clipped = _clip_polygon(box_footprint_xy(ob.center_m[:2], ob.size_m[:2], ob.yaw_deg), lo, hi)
+    return min(1.0, _area(clipped) / region.area_m2)
+
+
+def _local_xy(ob: Obstacle, pts: np.ndarray) -> np.ndarray:
+    c, s = math.cos(math.radians(ob.yaw_deg)), math.sin(math.radians(ob.yaw_deg))
+    d = pts - np.asarray(ob.center_m[:2])
+    return np.stack([c * d[..., 0] + s * d[..., 1], -s * d[..., 0] + c * d[..., 1]], axis=-1)
+
+
+def free_fraction(obstacles, region: Region, margin_m: float, height_m: float) -> float:
+    """Fraction of a grid over the region where a point keeps margin_m from every obstacle
+    whose bottom is below height_m (obstacles higher up do not block a resting cube)."""
+    xs = np.linspace(*region.x_m, GRID)
+    ys = np.linspace(*region.y_m, GRID)
+    pts = np.stack(np.meshgrid(xs, ys), axis=-1).reshape(-1, 2)
+    free = np.ones(len(pts), dtype=bool)
+    for ob in obstacles:
+        if ob.center_m[2] - ob.size_m[2] / 2 >= height_m:
+            continue
+        loc = np.abs(_local_xy(ob, pts))
+        inside = (loc[:, 0] < ob.size_m[0] / 2 + margin_m) & (loc[:, 1] < ob.size_m[1] / 2 + margin_m)
+        free &= ~inside
+    return float(free.mean())
+
+
+def _point_box_distance(ob: Obstacle, p) -> float:
+    loc = _local_xy(ob, np.asarray(p[:2], dtype=float)[None])[0]
+    dz = p[2] - ob.center_m[2]
+    q = np.abs(np.array([loc[0], loc[1], dz])) - np.asarray(ob.size_m) / 2
+    return float(np.linalg.norm(np.maximum(q, 0.0)))
+
+
+def _region_corners(region: Region, z_rest: float) -> np.ndarray:
+    zs = region.z_m if region.z_m is not None else (0.0, 0.0)
+    return np.array([[x, y, z_rest + z] for x in region.x_m for y in region.y_m for z in zs])
+
+
+def _outside_table(region: Region, half: np.ndarray) -> tuple[float, float]:
+    """How far (x, y) the region reaches beyond +-half, metres (negative: inside)."""
+    return max(abs(region.x_m[0]), abs(region.x_m[1])) - half[0], max(abs(region.y_m[0]), abs(region.y_m[1])) - half[1]
+
+
+def check_curriculum(cur: Curriculum) -> list[Check]:
+    """Every consistency and geometry problem of a schema-valid curriculum."""
+    out: list[Check] = [(p, m, "error") for p, m in resolve_stage_problems(cur.stages)[1]]
+    resolved, _ = resolve_stage_problems(cur.stages)
+    half = np.asarray(cur.table.size_m[:2]) / 2
+    cube_h = cur.object.half_size_m if cur.object else 0.0
+    goal_rest_z = cube_h  # a resting goal sits at the cube centre height
+    regions: list[tuple[str, str, Region, float]] = []  # (path, label, region, rest z)
+    if cur.object is not None:
+        regions.append(("object.region", "object region", cur.object.region, cube_h))
+    regions.append(("goal.region", "goal region", cur.goal.region, goal_rest_z))
+
+    if cur.task == "reach" and cur.goal.region.z_m is None:
+        out.append(("goal.region", "a reach task needs z_m (goal height above the table)", "error"))
+    if cur.task == "push" and cur.goal.air_probability > 0:
+        out.append(("goal.air_probability", "push keeps the gripper closed; goals in the air cannot be reached", "warning"))
+    if cur.object is not None:
+        over = max(_outside_table(cur.object.region, half))
+        if over > EPS:
+            out.append(("object.region", f"extends {over:.3f} m beyond the table edge", "error"))
+        elif max(_outside_table(cur.object.region, half - cube_h)) > EPS:
+            out.append(("object.region", "a cube sampled at its edge hangs over the table edge", "warning"))
+    if cur.task != "reach":
+        over = max(_outside_table(cur.goal.region, half))
+        if over > EPS:
+            out.append(("goal.region", f"extends {over:.3f} m beyond the table edge", "error"))
+
+    shoulder = np.asarray(FETCH_SHOULDER_TABLE_M)
+    for path, label, region, rest in regions:
+        lift = cur.goal.air_height_m[1] if label == "goal region" and cur.goal.air_probability > 0 else 0.0
+        corners = _region_corners(region, rest)
+        corners = np.vstack([corners, corners + [0.0, 0.0, lift]])
+        far = float(np.max(np.linalg.norm(corners - shoulder, axis=1)))
+        if far > FETCH_REACH_M:
+            out.append((path, f"parts are {far:.3f} m from the Fetch shoulder, beyond its {FETCH_REACH_M} m reach", "warning"))
+
+    grip = np.asarray(cur.gripper.start_m, dtype=float)
+    for i, st in enumerate(cur.stages):
+        key, items = ("obstacles", st.obstacles) if st.obstacles is not None else ("add", st.add)
+        for j, ob in enumerate(items):
+            p = f"stages[{i}].{key}[{j}]"
+            corners = box_footprint_xy(ob.center_m[:2], ob.size_m[:2], ob.yaw_deg)
+            over = float(np.max(np.abs(corners) - half))
+            if over > EPS:
+                out.append((p, f"footprint of '{ob.name}' extends {over:.3f} m beyond the table edge", "error"))
+            bottom = ob.center_m[2] - ob.size_m[2] / 2
+            if bottom < -EPS:
+                out.append((p + ".pos_m", f"bottom of '{ob.name}' is {-bottom:.3f} m below the table top", "error"))
+            if _point_box_distance(ob, grip) < GRIPPER_CLEARANCE_M:
+                out.append((p, f"'{ob.name}' overlaps the gripper start {list(cur.gripper.start_m)} "
+                            f"(keep {GRIPPER_CLEARANCE_M} m clear)", "error"))
+            for _, label, region, rest in regions:
+                if bottom >= rest + cube_h:
+                    continue  # floats above a resting cube or goal
+                frac = covered_fraction(ob, region)
+                if frac >= 1 - 1e-9:
+                    out.append((p, f"'{ob.name}' covers the whole {label}", "error"))
+                elif frac > 0:
+                    out.append((p, f"'{ob.name}' covers {frac:.0%} of the {label}", "warning"))
+
+    for i, rs in enumerate(resolved):
+        for path, label, region, rest in regions:
+            if label == "goal region" and (region.z_m is not None or cur.goal.air_probability >= 1):
+                continue  # goals in the air can pass over obstacles
+            if free_fraction(rs.obstacles, region, cube_h, rest + cube_h) == 0.0:
+                out.append((f"stages[{i}]", f"obstacles leave no free place in the {label}", "error"))
+        if i > 0 and rs.obstacles == resolved[i - 1].obstacles and rs.delta == resolved[i - 1].delta:
+            out.append((f"stages[{i}]", f"stage '{rs.name}' is identical to the previous stage", "warning"))
+    return out

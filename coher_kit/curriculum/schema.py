@@ -1,0 +1,34 @@
+"""JSON Schema of the curriculum format, generated from the pydantic models."""
+
+from __future__ import annotations
+
+import json
+import os
+from pathlib import Path
+
+from coher_kit.curriculum.models import Curriculum
+
+SCHEMA_FILE = Path("schemas") / "curriculum.schema.json"
+REFRESH_COMMAND = "coher-kit schema"
+
+
+def schema_text() -> str:
+    """The schema as stable JSON text (sorted keys, 2-space indent, trailing newline)."""
+    schema = Curriculum.model_json_schema()
+    schema["$schema"] = "https://json-schema.org/draft/2020-12/schema"
+    schema["$id"] = "https://github.com/coher-kit/coher-kit/schemas/curriculum.schema.json"
+    return json.dumps(schema, indent=2, sort_keys=True) + "\n"
+
+
+def write_schema(path: str | os.PathLike = SCHEMA_FILE) -> Path:
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_suffix(path.suffix + ".tmp")
+    tmp.write_text(schema_text(), encoding="utf-8")
+    os.replace(tmp, path)
+    return path
+
+
+def schema_is_current(path: str | os.PathLike = SCHEMA_FILE) -> bool:
+    path = Path(path)
+    return path.is_file() and path.read_text(encoding="utf-8") == schema_text()
