@@ -1,0 +1,127 @@
+"""Pure stage compiler: (curriculum, stage index) -> a fresh `dm_control.mjcf.RootElement`.
+
+The scene is gymnasium-robotics' own Fetch scene for the task (robot, floor, `table0`, `object0`
+with its free joint, `target0` site, light) with the curriculum's table and cube sizes, the stage's
+obstacles as static boxes named as in the YAML, and the object/goal sampling regions as
+non-colliding translucent sites (yellow/blue as in the paper's Fig. 1/2). Everything is placed in
+the Fetch world frame (= table frame + coher_kit.frames.FETCH_WORLD_FROM_TABLE_M).
+"""
+
+from __future__ import annotations
+
+import hashlib
+
+from dm_control import mjcf
+
+from coher_kit.curriculum.models import Curriculum, Region
+from coher_kit.frames import FETCH_WORLD_FROM_TABLE_M, yaw_quat_wxyz
+from coher_kit.sim import fetch_assets
+
+OBJECT_REGION_RGBA = (1.0, 0.85, 0.0, 0.25)  # yellow, as in the paper's figures
+GOAL_REGION_RGBA = (0.1, 0.3, 1.0, 0.25)  # blue
+OBJECT_REGION_SITE = "object_region"
+GOAL_REGION_SITE = "goal_region"
+# Resting-on-table goals/points for tasks without a cube: the height shown for the goal region.
+REGION_MIN_HALF_HEIGHT_M = 0.001
+HASH_TEXT_NAME = "coher_kit_source"
+
+ERR_STAGE_RANGE = "stage {index} is out of range: curriculum '{name}' has {n} stages (0..{last})"
+ERR_RESERVED_NAME = (
+    "stage {stage} '{stage_name}': obstacle name '{name}' is used by the Fetch scene; pick another"
+)
+
+
+class CompileError(ValueError):
+    """A stage cannot be turned into a MuJoCo scene (the message names the stage)."""
+
+
+def curriculum_digest(curriculum: Curriculum) -> str:
+    """sha256 of the curriculum's canonical JSON: identifies what a compiled scene was built from."""
+    return hashlib.sha256(curriculum.model_dump_json().encode()).hexdigest()
+
+
+def check_stage_index(curriculum: Curriculum, index: int) -> int:
+    """The index itself when valid, else a CompileError naming the valid range."""
+    n = len(curriculum.stages)
+    if isinstance(index, bool) or not isinstance(index, int) or not 0 <= index < n:
+        raise CompileError(ERR_STAGE_RANGE.format(index=index, name=curriculum.name, n=n, last=n - 1))
+    return index
+
+
+def _world(p_table):
+    return tuple(float(a) + b for a, b in zip(p_table, FETCH_WORLD_FROM_TABLE_M))
+
+
+def region_box(region: Region, z_range_m: tuple[float, float]) -> tuple[tuple, tuple]:
+    """(centre, half size) of a region's visual box in the Fetch world frame, metres.
+
+    z_range_m: height range above the table top that the box spans.
+    """
+    lo = (region.x_m[0], region.y_m[0], z_range_m[0])
+    hi = (region.x_m[1], region.y_m[1], z_range_m[1])
+    centre = _world(tuple((a + b) / 2.0 for a, b in zip(lo, hi)))
+    half = tuple(max((b - a) / 2.0, REGION_MIN_HALF_HEIGHT_M) for a, b in zip(lo, hi))
+    return centre, half
+
+
+def goal_z_range(curriculum: Curriculum) -> tuple[float, float]:
+    """Heights above the table top where goals can appear (resting cube centre, lift), metres."""
+    goal = curriculum.goal
+    cube_half = 0.0 if curriculum.task == "reach" else curriculum.object.half_size_m
+    lo, hi = goal.region.z_m if goal.region.z_m is not None else (cube_half, cube_half)
+    if goal.air_probability > 0:
+        hi += goal.air_height_m[1]
+    return lo, hi
+
+
+def _names(root: mjcf.RootElement) -> set[str]:
+    return {el.name for el in root.find_all("body") + root.find_all("geom") + root.find_all("site") if el.name}
+
+
+def compile_stage(curriculum: Curriculum, index: int) -> mjcf.RootElement:
+    """A fresh MJCF model of stage `index`; nothing is cached or mutated between calls."""
+    check_stage_index(curriculum, index)
+    stage = curriculum.resolved_stages()[index]
+    root = mjcf.from_xml_string(
+        fetch_assets.inlined_xml(curriculum.task), model_dir=str(fetch_assets.fetch_dir())
+    )
+    root.model = f"{curriculum.name}_stage_{index}"
+    reserved = _names(root)
+
+    # Table: top face stays at table-frame z = 0 (Fetch world z = 0.4) whatever its size.
+    w, d, h = curriculum.table.size_m
+    table = root.find("body", "table0")
+    table.pos = _world((0.0, 0.0, -h / 2.0))
+    table.geom[0].size = (w / 2.0, d / 2.0, h / 2.0)
+
+    cube_half = 0.0
+    if curriculum.task != "reach":
+        cube_half = curriculum.object.half_size_m
+        cube = root.find("geom", "object0")
+        cube.size = (cube_half, cube_half, cube_half)
+        cube.mass = curriculum.object.mass_kg
+
+    for ob in stage.obstacles:
+        if ob.name in reserved:
+            raise CompileError(ERR_RESERVED_NAME.format(stage=index, stage_name=stage.name, name=ob.name))
+        body = root.worldbody.add("body", name=ob.name, pos=_world(ob.center_m), quat=yaw_quat_wxyz(ob.yaw_deg))
+        body.add("geom", name=ob.name, type="box", size=tuple(s / 2.0 for s in ob.size_m), rgba=ob.rgba)
+
+    # Sampling regions as sites: sites never collide, and every MuJoCo viewer draws group 0.
+    if curriculum.task != "reach":
+        centre, half = region_box(curriculum.object.region, (0.0, 2.0 * cube_half))
+        root.worldbody.add(
+            "site", name=OBJECT_REGION_SITE, type="box", pos=centre, size=half, rgba=OBJECT_REGION_RGBA
+        )
+    lo, hi = goal_z_range(curriculum)
+    centre, half = region_box(curriculum.goal.region, (lo - cube_half, hi + cube_half))
+    root.worldbody.add("site", name=GOAL_REGION_SITE, type="box", pos=centre, size=half, rgba=GOAL_REGION_RGBA)
+
+    # Provenance: which curriculum content and stage this scene was built from (checked on load).
+    root.custom.add("text", name=HASH_TEXT_NAME, data=f"sha256={curriculum_digest(curriculum)} stage={index}")
+    return root
+
+
+def compile_all(curriculum: Curriculum) -> list[mjcf.RootElement]:
+    """Every stage of the curriculum, in order."""
+    return [compile_stage(curriculum, i) for i in range(len(curriculum.stages))]

@@ -1,0 +1,34 @@
+"""`coher-kit compile` on real files."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from typer.testing import CliRunner
+
+from coher_kit.cli import app
+
+REPO = Path(__file__).resolve().parents[2]
+
+
+def test_compile_writes_each_stage_and_shared_assets(tmp_path):
+    r = CliRunner().invoke(app, ["compile", str(REPO / "curricula" / "reach_wall.yaml"), "--out", str(tmp_path)])
+    assert r.exit_code == 0, r.output
+    scenes = sorted(tmp_path.glob("reach_wall/stage_*/scene.xml"))
+    assert [p.parent.name for p in scenes] == ["stage_0", "stage_1"]
+    assert (tmp_path / "assets" / "gripper_link.stl").is_file()
+    assert "wrote" in r.output
+
+
+def test_compile_one_stage(tmp_path):
+    r = CliRunner().invoke(app, ["compile", str(REPO / "curricula" / "push.yaml"), "--out", str(tmp_path), "--stage", "2"])
+    assert r.exit_code == 0, r.output
+    assert [p.parent.name for p in tmp_path.glob("push/stage_*/scene.xml")] == ["stage_2"]
+
+
+def test_compile_bad_stage_and_missing_file(tmp_path):
+    r = CliRunner().invoke(app, ["compile", str(REPO / "curricula" / "push.yaml"), "--out", str(tmp_path), "--stage", "7"])
+    assert r.exit_code == 1
+    assert "stage 7 is out of range" in r.output and "Traceback" not in r.output
+    r = CliRunner().invoke(app, ["compile", str(tmp_path / "none.yaml"), "--out", str(tmp_path)])
+    assert r.exit_code == 1 and "Traceback" not in r.output

@@ -1,0 +1,88 @@
+"""The compiler is pure and puts obstacles, regions and Fetch names where the curriculum says."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import mujoco
+import numpy as np
+import pytest
+
+from coher_kit.curriculum.loader import load_curriculum
+from coher_kit.frames import FETCH_WORLD_FROM_TABLE_M
+from coher_kit.sim.compiler import CompileError, compile_stage
+from coher_kit.sim.export import load_scene, model_from_root, scene_xml, write_scenes
+
+REPO = Path(__file__).resolve().parents[2]
+
+
+@pytest.fixture(scope="module")
+def push():
+    return load_curriculum(REPO / "curricula" / "push.yaml")
+
+
+def test_fetch_names_and_obstacles(push):
+    stage = push.resolved_stages()[3]
+    m = model_from_root(compile_stage(push, 3))
+    for name in ("robot0:grip", "object0", "target0", "object_region", "goal_region"):
+        assert mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SITE, name) >= 0, name
+    assert m.body("table0").id > 0 and m.body("robot0:mocap").mocapid[0] == 0
+    assert int(m.jnt_type[m.joint("object0:joint").id]) == int(mujoco.mjtJoint.mjJNT_FREE)
+    for ob in stage.obstacles:
+        g = m.geom(ob.name)
+        np.testing.assert_allclose(g.size, np.array(ob.size_m) / 2)
+        np.testing.assert_allclose(m.body(ob.name).pos, np.add(ob.center_m, FETCH_WORLD_FROM_TABLE_M))
+        np.testing.assert_allclose(g.rgba, (1, 0, 1, 1))
+        assert m.body(ob.name).jntnum[0] == 0  # static
+    # regions are visual only: sites, never geoms
+    assert mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, "object_region") == -1
+    reg = push.object.region
+    np.testing.assert_allclose(
+        m.site("object_region").pos[:2], np.add([np.mean(reg.x_m), np.mean(reg.y_m)], FETCH_WORLD_FROM_TABLE_M[:2])
+    )
+
+
+def test_compile_is_pure_and_stable(push):
+    a = scene_xml(compile_stage(push, 2), "assets")
+    b = scene_xml(compile_stage(push, 2), "assets")
+    assert a == b
+    assert b"//unnamed" not in a
+    assert scene_xml(compile_stage(push, 1), "assets") != a
+
+
+def test_yawed_obstacle_and_table_size(push):
+    stages = [{"name": "s0", "delta": 0.9, "obstacles": [
+        {"name": "w", "size_m": [0.2, 0.02, 0.1], "pos_m": [0.0, 0.1], "yaw_deg": 90.0}]}]
+    cur = push.model_copy(update={"stages": push.model_validate({**push.model_dump(), "stages": stages}).stages,
+                                  "table": push.table.model_copy(update={"size_m": (0.6, 0.8, 0.3)})})
+    m = model_from_root(compile_stage(cur, 0))
+    d = mujoco.MjData(m)
+    mujoco.mj_forward(m, d)
+    xmat = d.geom_xmat[m.geom("w").id].reshape(3, 3)
+    np.testing.assert_allclose(xmat[:, 0], [0, 1, 0], atol=1e-7)  # box x axis now along world y
+    table = m.geom(m.body("table0").geomadr[0])
+    np.testing.assert_allclose(table.size, [0.3, 0.4, 0.15])
+    assert d.geom_xpos[table.id][2] + table.size[2] == pytest.approx(FETCH_WORLD_FROM_TABLE_M[2])
+
+
+def test_stage_out_of_range(push):
+    with pytest.raises(CompileError, match=r"stage 4 is out of range: curriculum 'push' has 4 stages \(0..3\)"):
+        compile_stage(push, 4)
+
+
+def test_reserved_name_is_refused(push):
+    data = push.model_dump()
+    data["stages"] = [{"name": "s0", "delta": 0.9, "obstacles": [{"name": "table0", "size_m": [0.1, 0.1, 0.1], "pos_m": [0, 0]}]}]
+    cur = type(push).model_validate(data)
+    with pytest.raises(CompileError, match="obstacle name 'table0' is used by the Fetch scene"):
+        compile_stage(cur, 0)
+
+
+def test_scene_of_an_edited_curriculum_is_refused(push, tmp_path):
+    (path,) = write_scenes(push, tmp_path, [1])
+    assert load_scene(path, push, 1).nbody > 0
+    edited = push.model_copy(update={"distance_threshold_m": 0.04})
+    with pytest.raises(CompileError, match="compiled from a different version of curriculum 'push'"):
+        load_scene(path, edited, 1)
+    with pytest.raises(CompileError, match="recompile it with: coher-kit compile"):
+        load_scene(path, push, 2)
