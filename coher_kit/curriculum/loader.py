@@ -52,6 +52,8 @@ def _fields_at(loc: tuple) -> list[str]:
 
 def _message(err: dict) -> str:
     kind, loc = err["type"], err["loc"]
+    if kind == "missing" and isinstance(loc[-1], int):
+        return f"too few values: item {loc[-1]} is missing"
     if kind == "missing":
         return f"missing required key '{loc[-1]}'"
     if kind == "extra_forbidden":
@@ -71,8 +73,11 @@ def _message(err: dict) -> str:
 
 def _problems_from_validation(file: str, src: YamlSource, exc: pydantic.ValidationError) -> list[Problem]:
     out = []
-    for err in exc.errors(include_url=False):
+    errors = exc.errors(include_url=False)
+    for err in errors:
         loc = tuple(err["loc"])
+        if err["type"] == "too_short" and any(len(o["loc"]) > len(loc) and tuple(o["loc"][: len(loc)]) == loc for o in errors):
+            continue  # pydantic counts only the valid items; the item errors say what is wrong
         if err["type"] == "missing":
             line, col = src.line_of(loc[:-1])
             path = path_to_str(loc[:-1])
@@ -97,7 +102,7 @@ def check_file(path: str | os.PathLike) -> tuple[Curriculum | None, list[Problem
     try:
         cur = Curriculum.model_validate(src.data, context={"defer_checks": True})
     except pydantic.ValidationError as e:
-        return None, _problems_from_validation(file, src, e)
+        return None, sorted(_problems_from_validation(file, src, e), key=lambda p: (p.line, p.column))
     problems = [
         Problem(file, *src.line_of(_parse_path(p)), p, msg, sev) for p, msg, sev in check_curriculum(cur)
     ]

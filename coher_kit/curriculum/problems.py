@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import dataclasses
+import json
+import re
 from typing import Literal
 
 Severity = Literal["error", "warning"]
@@ -19,7 +21,7 @@ class Problem:
 
     def format(self) -> str:
         tag = "warning: " if self.severity == "warning" else ""
-        return f"{self.file}:{self.line}: {self.path}: {tag}{self.message}"
+        return f"{self.file}:{self.line}: {self.path}: {tag}{one_line(self.message)}"
 
     def as_dict(self) -> dict:
         return dataclasses.asdict(self)
@@ -36,12 +38,22 @@ class CurriculumError(ValueError):
         super().__init__(first + more)
 
 
+_PLAIN_KEY = re.compile(r"^[A-Za-z_][A-Za-z0-9_-]*$")
+
+
+def one_line(text: str) -> str:
+    """Control characters escaped, so one problem is always one line."""
+    return re.sub(r"[\x00-\x1f\x7f]", lambda m: repr(m.group())[1:-1], text)
+
+
 def path_to_str(loc: tuple) -> str:
-    """('stages', 2, 'add', 0, 'size_m') -> 'stages[2].add[0].size_m'."""
+    """('stages', 2, 'add', 0, 'size_m') -> 'stages[2].add[0].size_m'; odd keys as ["..."]."""
     out = ""
     for part in loc:
         if isinstance(part, int):
             out += f"[{part}]"
-        else:
+        elif _PLAIN_KEY.match(str(part)):
             out += ("." if out else "") + str(part)
+        else:
+            out += "[" + json.dumps(str(part)) + "]"
     return out or "<root>"

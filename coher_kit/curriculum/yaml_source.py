@@ -68,16 +68,24 @@ class _Builder:
             raise SourceError(ERR_TOO_MANY_NODES, *_mark(node))
         self.lines.setdefault(path, _mark(node))
         if isinstance(node, yaml.MappingNode):
-            self.constructor.flatten_mapping(node)  # resolves `<<` merge keys
-            out: dict[str, object] = {}
+            own = sum(k.tag != "tag:yaml.org,2002:merge" for k, _ in node.value)
+            self.constructor.flatten_mapping(node)  # `<<` merges: merged pairs first, then own
+            n_merged = len(node.value) - own
+            pairs: dict[str, tuple] = {}
             first: dict[str, int] = {}
-            for knode, vnode in node.value:
+            for n, (knode, vnode) in enumerate(node.value):
                 if not isinstance(knode, yaml.ScalarNode) or knode.tag != "tag:yaml.org,2002:str":
                     raise SourceError(ERR_KEY_TYPE, *_mark(knode))
                 key = knode.value
+                if n < n_merged:  # YAML merge: the first merged mapping wins, own keys override
+                    pairs.setdefault(key, (knode, vnode))
+                    continue
                 if key in first:
                     raise SourceError(ERR_DUP_KEY.format(key=key, first=first[key]), *_mark(knode))
                 first[key] = _mark(knode)[0]
+                pairs[key] = (knode, vnode)
+            out: dict[str, object] = {}
+            for key, (knode, vnode) in pairs.items():
                 self.key_lines[path + (key,)] = _mark(knode)
                 out[key] = self.build(vnode, path + (key,))
             return out

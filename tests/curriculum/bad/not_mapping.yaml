@@ -1,0 +1,2 @@
+- name: t
+- task: push

@@ -1,0 +1,5 @@
+name: t
+task: push
+stages:
+  - name: a
+    delta: [0.9

@@ -1,0 +1,143 @@
+"""Every bad input exits 1 with `FILE:LINE: path: message`, the exact message, and no traceback."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+from typer.testing import CliRunner
+
+from coher_kit.cli import app
+
+BAD = Path(__file__).parent / "bad"
+runner = CliRunner()
+
+# file -> the exact error lines (after "FILE:"), in output order
+EXPECTED = {
+    "syntax_error.yaml": ["6: <file>: YAML syntax error: while parsing a flow sequence expected ',' or ']', but got '<stream end>'"],
+    "empty.yaml": ["1: <file>: file is empty; a curriculum is a YAML mapping"],
+    "comment_only.yaml": ["1: <file>: file is empty; a curriculum is a YAML mapping"],
+    "binary.yaml": ["3: <file>: not a UTF-8 text file (binary data at byte 8)"],
+    "not_mapping.yaml": ["1: <root>: a curriculum must be a YAML mapping (key: value), got a list"],
+    "misspelled_keys.yaml": [
+        "10: episode_step: unknown key 'episode_step'; did you mean 'episode_steps'?",
+        "15: stages[0].add[0]: missing required key 'size_m'",
+        "15: stages[0].add[0].sise_m: unknown key 'sise_m'; did you mean 'size_m'?",
+    ],
+    "wrong_types.yaml": [
+        "2: task: Input should be 'push', 'pick_and_place' or 'reach'; did you mean 'push'?",
+        "3: episode_steps: Input should be a valid integer (got 'lots')",
+        "9: gripper.start_m: too few values: item 2 is missing",
+        "12: stages[0].delta: Input should be a valid number (got '0.9')",
+        "13: stages[0].obstacles: Input should be a valid tuple (got {'name': 'box'})",
+    ],
+    "nan_inf.yaml": [
+        "10: distance_threshold_m: Input should be a finite number (got nan)",
+        "15: stages[0].add[0].size_m[0]: Input should be a finite number (got inf)",
+    ],
+    "negative_size.yaml": ["14: stages[0].add[0].size_m[1]: Input should be greater than 0"],
+    "far_off_table.yaml": ["14: stages[0].add[0]: footprint of 'box' extends 2.850 m beyond the table edge"],
+    "alias_bomb.yaml": ["1: <file>: document expands to more than 100000 YAML nodes (alias bomb?); refused"],
+    "threshold_out_of_range.yaml": [
+        "12: stages[0].delta: Input should be less than or equal to 1",
+        "15: stages[1].delta: Input should be greater than 0",
+    ],
+    "stage_names.yaml": [
+        "15: stages[0].add[1].name: duplicate obstacle name 'box'",
+        "18: stages[1].remove[0]: unknown obstacle 'bxo' (present: box)",
+    ],
+    "geometry.yaml": [
+        "11: stages[0]: obstacles leave no free place in the object region",
+        "14: stages[0].add[0]: 'lid' covers the whole object region",
+        "16: stages[0].add[2]: 'at_gripper' overlaps the gripper start [0.0419, -0.0009, -0.045] (keep 0.05 m clear)",
+        "17: stages[0].add[3].pos_m: bottom of 'sunk' is 0.050 m below the table top",
+        "18: stages[1]: obstacles leave no free place in the object region",
+    ],
+    "duplicate_key.yaml": ["10: <file>: duplicate key 'episode_steps' (first at line 3)"],
+    "both_obstacles_and_add.yaml": ["11: stages[0]: give either 'obstacles' or 'add'/'remove', not both"],
+}
+
+
+def _errors(output: str, file: str) -> list[str]:
+    prefix = f"{file}:"
+    return [
+        line[len(prefix):]
+        for line in output.splitlines()
+        if line.startswith(prefix) and ": warning: " not in line and not line.startswith(f"{file}: ")
+    ]
+
+
+def test_every_fixture_has_an_expectation():
+    assert sorted(p.name for p in BAD.iterdir()) == sorted(EXPECTED)
+
+
+@pytest.mark.parametrize("name", sorted(EXPECTED))
+def test_bad_file_exact_messages(name):
+    file = str(BAD / name)
+    result = runner.invoke(app, ["validate", file])
+    assert result.exit_code == 1, result.output
+    assert isinstance(result.exception, SystemExit)  # no uncaught exception
+    assert _errors(result.output, file) == EXPECTED[name]
+
+
+def test_geometry_warnings_carry_fractions():
+    file = str(BAD / "geometry.yaml")
+    out = runner.invoke(app, ["validate", file]).output
+    assert f"{file}:15: stages[0].add[1]: warning: 'partial' covers 17% of the goal region" in out
+    assert f"{file}:18: stages[1]: warning: stage 'same' is identical to the previous stage" in out
+
+
+def test_missing_file_and_directory(tmp_path):
+    missing = str(tmp_path / "nope.yaml")
+    result = runner.invoke(app, ["validate", missing, str(tmp_path)])
+    assert result.exit_code == 1
+    assert f"{missing}:1: <file>: no such file" in result.output
+    assert f"{tmp_path}:1: <file>: is a directory, not a curriculum file" in result.output
+
+
+def test_huge_file_is_refused_quickly(tmp_path):
+    # generated here rather than committed: 1.1 MB of valid-looking YAML
+    huge = tmp_path / "huge.yaml"
+    huge.write_text("name: t\n" + "# padding\n" * 110_000)
+    result = runner.invoke(app, ["validate", str(huge)])
+    assert result.exit_code == 1
+    assert f"{huge}:1: <file>: file is {huge.stat().st_size} bytes; curriculum files are limited to 1048576 bytes" in result.output
+
+
+def test_deep_nesting_is_refused(tmp_path):
+    deep = tmp_path / "deep.yaml"
+    deep.write_text("a: " + "[" * 5000 + "]" * 5000 + "\n")
+    result = runner.invoke(app, ["validate", str(deep)])
+    assert result.exit_code == 1
+    assert f"{deep}:1: <file>: YAML nesting is too deep" in result.output
+
+
+def test_usage_errors_exit_2():
+    assert runner.invoke(app, ["validate"]).exit_code == 2
+    assert runner.invoke(app, ["validate", "--format", "xml", "curricula/push.yaml"]).exit_code == 2
+
+
+def test_real_process_prints_no_traceback():
+    files = [str(BAD / n) for n in ("alias_bomb.yaml", "binary.yaml", "wrong_types.yaml", "syntax_error.yaml")]
+    proc = subprocess.run(
+        [sys.executable, "-m", "coher_kit.cli", "validate", *files], capture_output=True, text=True, timeout=60
+    )
+    assert proc.returncode == 1
+    assert "Traceback" not in proc.stdout + proc.stderr
+    for f in files:
+        assert any(line.startswith(f + ":") for line in proc.stderr.splitlines())
+
+
+def test_json_format_lists_every_problem():
+    import json
+
+    file = str(BAD / "misspelled_keys.yaml")
+    result = runner.invoke(app, ["validate", "--format", "json", file])
+    assert result.exit_code == 1
+    doc = json.loads(result.stdout)
+    assert doc[0]["file"] == file and doc[0]["valid"] is False
+    assert [(p["line"], p["path"]) for p in doc[0]["problems"]] == [
+        (10, "episode_step"), (15, "stages[0].add[0]"), (15, "stages[0].add[0].sise_m")
+    ]

@@ -1,0 +1,70 @@
+"""Model semantics: stage inheritance, frozen models, geometry helpers with known answers."""
+
+from __future__ import annotations
+
+import pydantic
+import pytest
+
+from coher_kit.curriculum.checks import covered_fraction, free_fraction
+from coher_kit.curriculum.models import Curriculum, Obstacle, Region
+
+
+def _cur(stages):
+    return Curriculum.model_validate(
+        {
+            "name": "t",
+            "task": "push",
+            "episode_steps": 10,
+            "object": {"region": {"x_m": [-0.1, 0.1], "y_m": [0.1, 0.2]}},
+            "goal": {"region": {"x_m": [-0.1, 0.1], "y_m": [-0.2, -0.1]}},
+            "gripper": {"start_m": [0, 0, 0.1]},
+            "stages": stages,
+        }
+    )
+
+
+def _box(name, x=0.0):
+    return {"name": name, "size_m": [0.05, 0.02, 0.1], "pos_m": [x, 0.0]}
+
+
+def test_add_remove_and_full_sets_resolve_in_order():
+    cur = _cur(
+        [
+            {"name": "s0", "delta": 0.5, "add": [_box("a")]},
+            {"name": "s1", "delta": 0.5, "add": [_box("b", 0.1)]},
+            {"name": "s2", "delta": 0.5, "remove": ["a"]},
+            {"name": "s3", "delta": 0.5, "obstacles": [_box("c")]},
+        ]
+    )
+    assert [[o.name for o in s.obstacles] for s in cur.resolved_stages()] == [["a"], ["a", "b"], ["b"], ["c"]]
+    assert cur.resolved_stages()[0].obstacles[0].center_m == (0.0, 0.0, 0.05)  # rests on the table
+
+
+def test_python_construction_rejects_unknown_removal():
+    with pytest.raises(pydantic.ValidationError, match=r"stages\[1\]\.remove\[0\]: unknown obstacle 'zz'"):
+        _cur([{"name": "s0", "delta": 0.5, "add": [_box("a")]}, {"name": "s1", "delta": 0.5, "remove": ["zz"]}])
+
+
+def test_models_are_frozen():
+    cur = _cur([{"name": "s0", "delta": 0.5}])
+    with pytest.raises(pydantic.ValidationError):
+        cur.episode_steps = 5
+
+
+def test_covered_fraction_known_values():
+    region = Region(x_m=(0.0, 1.0), y_m=(0.0, 1.0))
+    half = Obstacle(name="h", size_m=(0.5, 2.0, 0.1), pos_m=(0.25, 0.5))
+    assert covered_fraction(half, region) == pytest.approx(0.5)
+    # a unit square turned 45 degrees about the region's corner covers a quarter-diamond: 0.5 * 0.5
+    diamond = Obstacle(name="d", size_m=(1.0, 1.0, 0.1), pos_m=(0.0, 0.0), yaw_deg=45.0)
+    assert covered_fraction(diamond, region) == pytest.approx(0.25)
+    away = Obstacle(name="a", size_m=(0.1, 0.1, 0.1), pos_m=(3.0, 3.0))
+    assert covered_fraction(away, region) == 0.0
+
+
+def test_free_fraction_ignores_obstacles_above_the_cube():
+    region = Region(x_m=(0.0, 0.1), y_m=(0.0, 0.1))
+    lid = Obstacle(name="lid", size_m=(1.0, 1.0, 0.1), pos_m=(0.0, 0.0, 0.5))
+    assert free_fraction([lid], region, margin_m=0.025, height_m=0.05) == 1.0
+    floor = Obstacle(name="floor", size_m=(1.0, 1.0, 0.01), pos_m=(0.0, 0.0))
+    assert free_fraction([floor], region, margin_m=0.025, height_m=0.05) == 0.0
