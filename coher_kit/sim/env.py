@@ -1,0 +1,405 @@
+"""Fetch-style goal environment over the compiled stages of a curriculum.
+
+Reproduces gymnasium-robotics' Fetch v4 tasks (fetch_env.py, push.py, pick_and_place.py,
+reach.py of gymnasium-robotics 1.4.2) step for step: action (dx, dy, dz, gripper) in [-1, 1] with
+xyz * 0.05 m added to the gripper's position through the mocap weld at the fixed orientation
+quaternion (1, 0, 1, 0), fingers as relative position targets (blocked closed for push and reach),
+20 substeps of 0.002 s, the 25-value observation in the Fetch world frame (10 for reach), sparse
+reward -(d > threshold) and is_success = d < threshold. What differs is where things come from: the
+scene is a compiled curriculum stage, cube and goal are sampled from the curriculum's regions clear
+of the obstacles, and episodes are truncated after the curriculum's `episode_steps`.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import gymnasium
+import mujoco
+import numpy as np
+from gymnasium import spaces
+
+from coher_kit.curriculum.models import Curriculum
+from coher_kit.frames import FETCH_WORLD_FROM_TABLE_M, table_to_fetch_world
+from coher_kit.sim.compiler import check_stage_index, compile_stage
+from coher_kit.sim.export import SCENE_FILE, load_scene, model_from_root, stage_dir
+from coher_kit.sim.sampling import Boxes, PointSampler, SamplingError, describe
+
+SUBSTEPS = 20
+ACTION_SCALE_M = 0.05  # Fetch's "limit maximum change in position"
+GRIPPER_QUAT = np.array([1.0, 0.0, 1.0, 0.0])  # fixed end-effector orientation, added as in Fetch
+SETTLE_STEPS = 10  # Fetch's set-up: 10 x 20 substeps with the mocap at the start target
+# Initial joint values of gymnasium-robotics' push/pick_and_place.py and reach.py.
+INITIAL_SLIDES = {"push": (0.405, 0.48, 0.0), "pick_and_place": (0.405, 0.48, 0.0), "reach": (0.4049, 0.48, 0.0)}
+SLIDE_JOINTS = ("robot0:slide0", "robot0:slide1", "robot0:slide2")
+# Fetch starts the cube at world (1.25, 0.53, 0.4) during set-up: table frame (-0.05, -0.22, 0).
+SETTLE_OBJECT_TABLE_M = (-0.05, -0.22, 0.0)
+FINGER_JOINTS = ("robot0:l_gripper_finger_joint", "robot0:r_gripper_finger_joint")
+# Reach has no cube; its goals keep a cube of this half edge clear of obstacles (room for the fingers).
+REACH_GOAL_CLEARANCE_M = 0.025
+OPTION_KEYS = ("object_pos", "goal")
+DEFAULT_SIZE = 480
+DEFAULT_CAMERA_CONFIG = {"distance": 2.5, "azimuth": 132.0, "elevation": -14.0, "lookat": np.array([1.3, 0.75, 0.55])}
+
+ERR_OPTIONS = "reset options must be a dict with keys {keys}; got {got}"
+ERR_OPTION_VALUE = "reset option '{key}' must be {want} finite numbers (Fetch world frame, metres); got {got!r}"
+ERR_REACH_OBJECT = "reset option 'object_pos' is not available: task 'reach' has no cube"
+ERR_FORCED_BLOCKED = "reset option '{key}' = {pos} touches an obstacle of stage {index} '{stage}'"
+ERR_NEEDS_RESET = "call reset() before step(): the stage was switched or no episode was started"
+
+
+@dataclass
+class _Sim:
+    """One compiled stage with its MuJoCo data, the Fetch set-up state and cached indices."""
+
+    model: mujoco.MjModel
+    data: mujoco.MjData
+    object_sampler: PointSampler | None
+    goal_sampler: PointSampler
+    init_time: float = 0.0
+    init_qpos: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    init_qvel: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    initial_gripper_xpos: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    height_offset: float = 0.0
+
+
+def _id(m, kind, name):
+    i = mujoco.mj_name2id(m, kind, name)
+    if i < 0:
+        raise ValueError(f"compiled scene has no {kind.name[6:].lower()} named '{name}'")
+    return i
+
+
+def mat2euler(mat: np.ndarray) -> np.ndarray:
+    """Euler angles of a 3x3 rotation matrix (gymnasium_robotics.utils.rotations.mat2euler, one matrix)."""
+    cy = math.sqrt(mat[2, 2] * mat[2, 2] + mat[1, 2] * mat[1, 2])
+    if cy > 4.0 * np.finfo(np.float64).eps:
+        return np.array(
+            [-math.atan2(mat[1, 2], mat[2, 2]), -math.atan2(-mat[0, 2], cy), -math.atan2(mat[0, 1], mat[0, 0])]
+        )
+    return np.array([0.0, -math.atan2(-mat[0, 2], cy), -math.atan2(-mat[1, 0], mat[1, 1])])
+
+
+class StageEnv(gymnasium.Env):
+    """Goal env of one curriculum; all stages compiled up front, `set_stage(i)` switches in place.
+
+    curriculum: path of a curriculum YAML file, or a `Curriculum`.
+    stage: index of the active stage. scenes_dir: load the stages from an export root written by
+    `coher-kit compile` (checked against the curriculum) instead of compiling them in memory.
+    """
+
+    metadata = {"render_modes": ["rgb_array"], "render_fps": 25}
+
+    def __init__(
+        self,
+        curriculum: str | os.PathLike | Curriculum,
+        stage: int = 0,
+        render_mode: str | None = None,
+        width: int = DEFAULT_SIZE,
+        height: int = DEFAULT_SIZE,
+        scenes_dir: str | os.PathLike | None = None,
+    ):
+        if not isinstance(curriculum, Curriculum):
+            from coher_kit.curriculum.loader import load_curriculum
+
+            curriculum = load_curriculum(curriculum)
+        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
+            raise ValueError(f"render_mode must be one of {self.metadata['render_modes']} or None; got {render_mode!r}")
+        self.curriculum = curriculum
+        self.task = curriculum.task
+        self.has_object = curriculum.task != "reach"
+        self.block_gripper = curriculum.task != "pick_and_place"
+        self.distance_threshold = curriculum.distance_threshold_m
+        self.max_episode_steps = curriculum.episode_steps
+        self.render_mode = render_mode
+        self.width, self.height = width, height
+        check_stage_index(curriculum, stage)
+        self._stages = curriculum.resolved_stages()
+        self._sims = [self._build(i, scenes_dir) for i in range(len(self._stages))]
+        self._renderers: dict[int, object] = {}
+        self.set_stage(stage)
+        self.goal = self._sim.initial_gripper_xpos.copy()
+
+        obs_dim = 25 if self.has_object else 10
+        self.action_space = spaces.Box(-1.0, 1.0, shape=(4,), dtype="float32")
+        self.observation_space = spaces.Dict(
+            dict(
+                desired_goal=spaces.Box(-np.inf, np.inf, shape=(3,), dtype="float64"),
+                achieved_goal=spaces.Box(-np.inf, np.inf, shape=(3,), dtype="float64"),
+                observation=spaces.Box(-np.inf, np.inf, shape=(obs_dim,), dtype="float64"),
+            )
+        )
+        self._low, self._high = self.action_space.low, self.action_space.high
+
+    # ---------------------------------------------------------------- set-up
+    def _build(self, index: int, scenes_dir) -> _Sim:
+        cur, stage = self.curriculum, self._stages[index]
+        if scenes_dir is None:
+            model = model_from_root(compile_stage(cur, index))
+        else:
+            model = load_scene(stage_dir(Path(scenes_dir), cur, index) / SCENE_FILE, cur, index)
+        data = mujoco.MjData(model)
+        boxes = Boxes.of_stage(stage)
+        ctx = dict(index=index, stage=stage.name)
+        top = FETCH_WORLD_FROM_TABLE_M[2]
+        sim = _Sim(model, data, None, None)  # samplers need the settled heights, set below
+        self._cache_indices(sim)
+
+        # gymnasium-robotics _env_setup: joints, mocap welds, 10 x 20 substeps at the start target.
+        for name, value in zip(SLIDE_JOINTS, INITIAL_SLIDES[cur.task]):
+            data.qpos[model.jnt_qposadr[_id(model, mujoco.mjtObj.mjOBJ_JOINT, name)]] = value
+        if self.has_object:
+            half = cur.object.half_size_m
+            spot = self._settle_spot(cur, boxes, half, ctx)
+            data.qpos[sim.obj_qadr : sim.obj_qadr + 7] = (*spot, 1.0, 0.0, 0.0, 0.0)
+        for i in range(model.neq):
+            if int(model.eq_type[i]) == int(mujoco.mjtEq.mjEQ_WELD):
+                model.eq_data[i, :7] = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0)
+        mujoco.mj_forward(model, data)
+        data.mocap_pos[sim.mocap] = table_to_fetch_world(cur.gripper.start_m)
+        data.mocap_quat[sim.mocap] = GRIPPER_QUAT
+        for _ in range(SETTLE_STEPS):
+            mujoco.mj_step(model, data, nstep=SUBSTEPS)
+        sim.initial_gripper_xpos = data.site_xpos[sim.grip_site].copy()
+        sim.init_time = data.time
+        sim.init_qpos = data.qpos.copy()
+        sim.init_qvel = data.qvel.copy()
+
+        if self.has_object:
+            sim.height_offset = float(data.site_xpos[sim.obj_site][2])
+            ob_ctx = dict(ctx, what="object", region=describe(cur.object.region, "object.region"))
+            sim.object_sampler = PointSampler(cur.object.region, sim.height_offset, cur.object.half_size_m, boxes, ob_ctx)
+        goal_ctx = dict(ctx, what="goal", region=describe(cur.goal.region, "goal.region"))
+        clearance = cur.object.half_size_m if self.has_object else REACH_GOAL_CLEARANCE_M
+        base_z = sim.height_offset if self.has_object else top + clearance
+        sim.goal_sampler = PointSampler(
+            cur.goal.region, base_z, clearance, boxes, goal_ctx, cur.goal.air_probability, cur.goal.air_height_m
+        )
+        # A fully blocked region fails here, at construction, not at the first reset of that stage.
+        probe = np.random.default_rng(0)
+        for sampler in (sim.object_sampler, sim.goal_sampler):
+            if sampler is not None:
+                sampler.sample(probe)
+        return sim
+
+    @staticmethod
+    def _settle_spot(cur: Curriculum, boxes: Boxes, half: float, ctx: dict) -> tuple[float, float, float]:
+        # Fetch's own spot unless an obstacle is there; else a free spot of the object region.
+        # Fetch drops the cube in at table height (z = table top), the set-up pushes it out.
+        world = table_to_fetch_world(SETTLE_OBJECT_TABLE_M)
+        resting = world + (0.0, 0.0, half)
+        if boxes.overlaps(resting, half)[0]:
+            region = dict(ctx, what="object", region=describe(cur.object.region, "object.region"))
+            sampler = PointSampler(cur.object.region, float(resting[2]), half, boxes, region)
+            world = sampler.sample(np.random.default_rng(0)) - (0.0, 0.0, half)
+        return tuple(float(v) for v in world)
+
+    def _cache_indices(self, s: _Sim) -> None:
+        m = s.model
+        site, body, joint = mujoco.mjtObj.mjOBJ_SITE, mujoco.mjtObj.mjOBJ_BODY, mujoco.mjtObj.mjOBJ_JOINT
+        s.grip_site = _id(m, site, "robot0:grip")
+        s.grip_body = _id(m, body, "robot0:gripper_link")
+        s.mocap = int(m.body_mocapid[_id(m, body, "robot0:mocap")])
+        s.target_site = _id(m, site, "target0")
+        robot = [j for j in range(m.njnt) if mujoco.mj_id2name(m, joint, j).startswith("robot")]
+        s.grip_state_qadr = np.array([m.jnt_qposadr[j] for j in robot[-2:]])
+        s.grip_state_dadr = np.array([m.jnt_dofadr[j] for j in robot[-2:]])
+        s.finger_qadr = np.array([m.jnt_qposadr[_id(m, joint, n)] for n in FINGER_JOINTS])
+        s.ctrl_qadr = np.array([m.jnt_qposadr[m.actuator_trnid[i, 0]] for i in range(m.nu)], dtype=int)
+        s.ctrl_relative = np.array([int(m.actuator_biastype[i]) != 0 for i in range(m.nu)], dtype=bool)
+        if self.has_object:
+            s.obj_site = _id(m, site, "object0")
+            s.obj_qadr = int(m.jnt_qposadr[_id(m, joint, "object0:joint")])
+        s.jacp = np.zeros((3, m.nv))
+        s.jacp_obj = np.zeros((3, m.nv))
+        s.jacr_obj = np.zeros((3, m.nv))
+        s.dt = SUBSTEPS * m.opt.timestep
+
+    # ---------------------------------------------------------------- stages
+    @property
+    def num_stages(self) -> int:
+        return len(self._sims)
+
+    @property
+    def stage(self) -> int:
+        return self._stage_index
+
+    @property
+    def model(self) -> mujoco.MjModel:
+        return self._sim.model
+
+    @property
+    def data(self) -> mujoco.MjData:
+        return self._sim.data
+
+    @property
+    def initial_gripper_xpos(self) -> np.ndarray:
+        return self._sim.initial_gripper_xpos.copy()
+
+    @property
+    def dt(self) -> float:
+        return self._sim.dt
+
+    def set_stage(self, index: int) -> None:
+        """Switch to stage `index` (already compiled and set up); call reset() before stepping."""
+        check_stage_index(self.curriculum, index)
+        self._stage_index = index
+        self._sim = self._sims[index]
+        self._needs_reset = True
+
+    # ---------------------------------------------------------------- goal env API
+    def compute_reward(self, achieved_goal, desired_goal, info=None):
+        """Sparse reward -(|a - d| > threshold) as float32, vectorised over leading dimensions."""
+        a, d = np.asarray(achieved_goal), np.asarray(desired_goal)
+        if a.shape != d.shape:
+            raise ValueError(f"achieved_goal shape {a.shape} differs from desired_goal shape {d.shape}")
+        return -(np.linalg.norm(a - d, axis=-1) > self.distance_threshold).astype(np.float32)
+
+    def compute_terminated(self, achieved_goal, desired_goal, info=None):
+        return False
+
+    def compute_truncated(self, achieved_goal, desired_goal, info=None):
+        return False
+
+    def _is_success(self, achieved_goal, desired_goal):
+        return (np.linalg.norm(achieved_goal - desired_goal, axis=-1) < self.distance_threshold).astype(np.float32)
+
+    # ---------------------------------------------------------------- dynamics
+    def step(self, action):
+        if self._needs_reset:
+            raise RuntimeError(ERR_NEEDS_RESET)
+        action = np.asarray(action)
+        if action.shape != (4,):
+            raise ValueError(f"action must have shape (4,); got {action.shape}")
+        a = np.clip(action, self._low, self._high)
+        s = self._sim
+        m, d = s.model, s.data
+        if m.nu:  # Fetch's ctrl_set_action: position actuators get qpos + command
+            g = 0.0 if self.block_gripper else a[3]
+            d.ctrl[:] = np.where(s.ctrl_relative, d.qpos[s.ctrl_qadr], 0.0) + g
+        # Fetch's mocap_set_action: the mocap jumps to the gripper body, then moves by the delta.
+        d.mocap_pos[s.mocap] = d.xpos[s.grip_body] + (a[:3] * ACTION_SCALE_M)
+        d.mocap_quat[s.mocap] = d.xquat[s.grip_body] + GRIPPER_QUAT
+        mujoco.mj_step(m, d, nstep=SUBSTEPS)
+        if self.block_gripper:
+            d.qpos[s.finger_qadr] = 0.0
+            # Fetch calls mj_forward here; the observation needs only positions and Jacobians,
+            # and mj_step recomputes everything else from qpos/qvel, so kinematics suffice.
+            mujoco.mj_kinematics(m, d)
+            mujoco.mj_comPos(m, d)
+        obs = self._get_obs()
+        self._elapsed += 1
+        ag = obs["achieved_goal"]
+        info = {"is_success": self._is_success(ag, self.goal)}
+        reward = self.compute_reward(ag, self.goal, info)
+        return obs, reward, False, self._elapsed >= self.max_episode_steps, info
+
+    def _get_obs(self):
+        s = self._sim
+        m, d, dt = s.model, s.data, s.dt
+        grip_pos = d.site_xpos[s.grip_site].copy()
+        mujoco.mj_jacSite(m, d, s.jacp, None, s.grip_site)
+        grip_velp = (s.jacp @ d.qvel) * dt
+        gripper_state = d.qpos[s.grip_state_qadr]
+        gripper_vel = d.qvel[s.grip_state_dadr] * dt
+        if not self.has_object:
+            obs = np.concatenate([grip_pos, gripper_state, grip_velp, gripper_vel])
+            return {"observation": obs, "achieved_goal": grip_pos.copy(), "desired_goal": self.goal.copy()}
+        object_pos = d.site_xpos[s.obj_site].copy()
+        object_rot = mat2euler(d.site_xmat[s.obj_site].reshape(3, 3))
+        mujoco.mj_jacSite(m, d, s.jacp_obj, s.jacr_obj, s.obj_site)
+        object_velp = (s.jacp_obj @ d.qvel) * dt
+        object_velr = (s.jacr_obj @ d.qvel) * dt
+        object_rel_pos = object_pos - grip_pos
+        object_velp -= grip_velp
+        obs = np.concatenate(
+            [grip_pos, object_pos, object_rel_pos, gripper_state, object_rot, object_velp, object_velr, grip_velp, gripper_vel]
+        )
+        return {"observation": obs, "achieved_goal": object_pos, "desired_goal": self.goal.copy()}
+
+    def _parse_options(self, options):
+        if options is None:
+            return None, None
+        if not isinstance(options, Mapping) or set(options) - set(OPTION_KEYS):
+            got = sorted(map(str, options)) if isinstance(options, Mapping) else type(options).__name__
+            raise ValueError(ERR_OPTIONS.format(keys=", ".join(OPTION_KEYS), got=got))
+        parsed = []
+        for key, sizes in (("object_pos", (2, 3)), ("goal", (3,))):
+            value = options.get(key)
+            if value is None:
+                parsed.append(None)
+                continue
+            if key == "object_pos" and not self.has_object:
+                raise ValueError(ERR_REACH_OBJECT)
+            try:
+                arr = np.array(value, dtype=float)
+            except (TypeError, ValueError):
+                arr = None
+            if arr is None or arr.ndim != 1 or arr.shape[0] not in sizes or not np.all(np.isfinite(arr)):
+                want = " or ".join(map(str, sizes))
+                raise ValueError(ERR_OPTION_VALUE.format(key=key, want=want, got=value))
+            parsed.append(arr)
+        return tuple(parsed)
+
+    def reset(self, *, seed: int | None = None, options: dict | None = None):
+        super().reset(seed=seed)
+        forced_obj, forced_goal = self._parse_options(options)
+        s = self._sim
+        m, d = s.model, s.data
+        stage = self._stages[self._stage_index]
+        ctx = dict(index=self._stage_index, stage=stage.name)
+        # gymnasium-robotics _reset_sim: clear buffers, restore the post-set-up state.
+        mujoco.mj_resetData(m, d)
+        d.time = s.init_time
+        d.qpos[:] = s.init_qpos
+        d.qvel[:] = s.init_qvel
+        if self.has_object:
+            if forced_obj is None:
+                xy = s.object_sampler.sample(self.np_random)[:2]
+            else:
+                xy = forced_obj[:2]
+                z = forced_obj[2] if forced_obj.shape[0] == 3 else s.init_qpos[s.obj_qadr + 2]
+                if s.object_sampler.blocked((*xy, z)):
+                    raise ValueError(ERR_FORCED_BLOCKED.format(key="object_pos", pos=forced_obj.tolist(), **ctx))
+                if forced_obj.shape[0] == 3:
+                    d.qpos[s.obj_qadr + 2] = z
+            d.qpos[s.obj_qadr : s.obj_qadr + 2] = xy
+        mujoco.mj_forward(m, d)
+        if forced_goal is None:
+            self.goal = s.goal_sampler.sample(self.np_random)
+        else:
+            if s.goal_sampler.blocked(forced_goal):
+                raise ValueError(ERR_FORCED_BLOCKED.format(key="goal", pos=forced_goal.tolist(), **ctx))
+            self.goal = forced_goal.copy()
+        self._elapsed = 0
+        self._needs_reset = False
+        return self._get_obs(), {}
+
+    # ---------------------------------------------------------------- rendering
+    def render(self):
+        if self.render_mode is None:
+            gymnasium.logger.warn("render() called without render_mode; pass render_mode='rgb_array'")
+            return None
+        s = self._sim
+        m, d = s.model, s.data
+        # Fetch's _render_callback: show the goal with the target0 site (body offset removed).
+        offset = d.site_xpos[s.target_site] - m.site_pos[s.target_site]
+        m.site_pos[s.target_site] = self.goal - offset
+        mujoco.mj_forward(m, d)
+        renderer = self._renderers.get(self._stage_index)
+        if renderer is None:
+            from gymnasium.envs.mujoco.mujoco_rendering import MujocoRenderer
+
+            m.vis.global_.offwidth, m.vis.global_.offheight = self.width, self.height
+            renderer = MujocoRenderer(m, d, DEFAULT_CAMERA_CONFIG, width=self.width, height=self.height)
+            self._renderers[self._stage_index] = renderer
+        return renderer.render(self.render_mode)
+
+    def close(self):
+        for r in self._renderers.values():
+            r.close()
+        self._renderers.clear()

@@ -1,0 +1,213 @@
+"""The goal env: gymnasium API, sampling clear of obstacles, stage switching, reset options."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import gymnasium
+import mujoco
+import numpy as np
+import pytest
+from gymnasium.utils.env_checker import check_env
+
+from coher_kit.curriculum.loader import load_curriculum
+from coher_kit.curriculum.models import Curriculum
+from coher_kit.curriculum.problems import CurriculumError
+from coher_kit.sim import ENV_ID
+from coher_kit.sim.compiler import CompileError
+from coher_kit.sim.env import StageEnv
+from coher_kit.sim.export import write_scenes
+from coher_kit.sim.sampling import SamplingError
+
+REPO = Path(__file__).resolve().parents[2]
+PUSH = REPO / "curricula" / "push.yaml"
+REACH = REPO / "curricula" / "reach_wall.yaml"
+
+
+@pytest.fixture(scope="module")
+def push_env():
+    env = StageEnv(PUSH, stage=3)
+    yield env
+    env.close()
+
+
+@pytest.mark.filterwarnings("ignore:.*infinity")
+def test_check_env_push_and_reach():
+    check_env(StageEnv(PUSH, stage=2), skip_render_check=True)
+    check_env(StageEnv(REACH, stage=1), skip_render_check=True)
+
+
+@pytest.mark.filterwarnings("ignore:.*infinity", "ignore:.*spec")
+def test_check_env_pick_and_place_renders_headless():
+    env = StageEnv(REPO / "curricula" / "pick_and_place.yaml", stage=3, render_mode="rgb_array", width=96, height=64)
+    check_env(env)
+    env.reset(seed=0)
+    img = env.render()
+    assert img.shape == (64, 96, 3) and img.dtype == np.uint8 and img.std() > 0
+    env.close()
+
+
+def test_observation_layout_and_reward(push_env):
+    obs, _ = push_env.reset(seed=3)
+    o = obs["observation"]
+    assert o.shape == (25,)
+    np.testing.assert_allclose(o[3:6], obs["achieved_goal"])
+    np.testing.assert_allclose(o[6:9], o[3:6] - o[0:3])
+    obs, reward, terminated, truncated, info = push_env.step(np.zeros(4, dtype=np.float32))
+    d = np.linalg.norm(obs["achieved_goal"] - obs["desired_goal"])
+    assert reward == -float(d > 0.05) and info["is_success"] == float(d < 0.05)
+    assert terminated is False and truncated is False
+
+
+def test_compute_reward_is_vectorised(push_env):
+    rng = np.random.default_rng(0)
+    a = rng.uniform(0, 0.1, (7, 5, 3))
+    b = a + rng.normal(0, 0.04, (7, 5, 3))
+    r = push_env.compute_reward(a, b, [{}] * 35)
+    assert r.shape == (7, 5) and r.dtype == np.float32
+    np.testing.assert_array_equal(r, -(np.linalg.norm(a - b, axis=-1) > 0.05).astype(float))
+    assert 0 < (r == 0).sum() < r.size
+    with pytest.raises(ValueError, match="shape"):
+        push_env.compute_reward(a[0], b, {})
+
+
+def test_truncates_after_episode_steps():
+    env = StageEnv(REACH, stage=0)
+    env.reset(seed=0)
+    flags = [env.step(env.action_space.sample())[3] for _ in range(env.curriculum.episode_steps)]
+    assert flags == [False] * (len(flags) - 1) + [True]
+    assert env.observation_space["observation"].shape == (10,)  # Fetch reach layout
+
+
+def _contacts(model, data, name):
+    """Names of the geoms touching geom `name` (MuJoCo's own collision detection)."""
+    gid = model.geom(name).id
+    out = set()
+    for c in data.contact[: data.ncon]:
+        if gid in (c.geom1, c.geom2) and c.dist < 0.001:
+            other = c.geom2 if c.geom1 == gid else c.geom1
+            out.add(mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_GEOM, other))
+    return out
+
+
+def test_samples_stay_in_regions_and_clear_of_obstacles():
+    data = load_curriculum(PUSH).model_dump()
+    # a wall across the middle of both regions, so rejection actually happens
+    data["stages"] = [{"name": "s", "delta": 0.9, "obstacles": [
+        {"name": "wall_a", "size_m": [0.06, 0.3, 0.1], "pos_m": [0.0, 0.25]},
+        {"name": "wall_b", "size_m": [0.3, 0.04, 0.1], "pos_m": [0.0, -0.25], "yaw_deg": 30.0}]}]
+    cur = Curriculum.model_validate(data)
+    env = StageEnv(cur)
+    m, d = env.model, env.data
+    off = np.array([1.30, 0.75])
+    for seed in range(60):
+        obs, _ = env.reset(seed=seed)
+        obj, goal = obs["achieved_goal"], obs["desired_goal"]
+        for p, reg in ((obj, cur.object.region), (goal, cur.goal.region)):
+            assert reg.x_m[0] <= p[0] - off[0] <= reg.x_m[1] and reg.y_m[0] <= p[1] - off[1] <= reg.y_m[1]
+        mujoco.mj_forward(m, d)
+        assert not _contacts(m, d, "object0") & {"wall_a", "wall_b"}
+        # the goal, checked by putting the cube there
+        adr = m.jnt_qposadr[m.joint("object0:joint").id]
+        d.qpos[adr : adr + 3] = goal
+        mujoco.mj_forward(m, d)
+        assert not _contacts(m, d, "object0") & {"wall_a", "wall_b"}
+
+
+def test_same_seed_same_episode(push_env):
+    runs = []
+    for _ in range(2):
+        obs, _ = push_env.reset(seed=11)
+        rng = np.random.default_rng(5)
+        seq = [obs["observation"]]
+        for _ in range(5):
+            seq.append(push_env.step(rng.uniform(-1, 1, 4))[0]["observation"])
+        runs.append(np.array(seq))
+    np.testing.assert_array_equal(runs[0], runs[1])
+
+
+def test_set_stage_switches_in_place(push_env):
+    env = push_env
+    seen = []
+    for i in (0, 3, 1):
+        env.set_stage(i)
+        with pytest.raises(RuntimeError, match="call reset"):
+            env.step(np.zeros(4))
+        env.reset(seed=0)
+        env.step(np.zeros(4))
+        seen.append((env.stage, env.num_stages, sorted(n for n in ("obstacle0", "obstacle1", "obstacle2")
+                     if mujoco.mj_name2id(env.model, mujoco.mjtObj.mjOBJ_GEOM, n) >= 0)))
+    assert seen == [(0, 4, []), (3, 4, ["obstacle0", "obstacle1", "obstacle2"]), (1, 4, ["obstacle0"])]
+    env.set_stage(3)
+
+
+def test_reset_options_replay_a_task(push_env):
+    obj = [1.22, 1.02]
+    goal = [1.40, 0.55, 0.43]
+    obs, _ = push_env.reset(seed=0, options={"object_pos": obj, "goal": goal})
+    np.testing.assert_allclose(obs["achieved_goal"][:2], obj)
+    np.testing.assert_allclose(obs["desired_goal"], goal)
+    obs3, _ = push_env.reset(options={"object_pos": [1.22, 1.02, 0.45]})
+    assert obs3["achieved_goal"][2] == pytest.approx(0.45)
+
+
+@pytest.mark.parametrize(
+    "options, message",
+    [
+        ({"goal_pos": [1, 1, 1]}, "reset options must be a dict with keys object_pos, goal; got \\['goal_pos'\\]"),
+        ([1, 2, 3], "reset options must be a dict with keys object_pos, goal; got list"),
+        ({"goal": [1.0, 0.5]}, "reset option 'goal' must be 3 finite numbers"),
+        ({"goal": [1.0, np.nan, 0.4]}, "reset option 'goal' must be 3 finite numbers"),
+        ({"object_pos": "left"}, "reset option 'object_pos' must be 2 or 3 finite numbers"),
+        ({"object_pos": [[1.3, 0.85]]}, "reset option 'object_pos' must be 2 or 3 finite numbers"),
+        ({"object_pos": [1.45, 0.85]}, "reset option 'object_pos' = \\[1.45, 0.85\\] touches an obstacle of stage 3 'middle_block'"),
+        ({"goal": [1.30, 0.65, 0.425]}, "reset option 'goal' = .* touches an obstacle of stage 3"),
+    ],
+)
+def test_malformed_reset_options(push_env, options, message):
+    with pytest.raises(ValueError, match=message):
+        push_env.reset(options=options)
+
+
+def test_reach_has_no_object_option():
+    with pytest.raises(ValueError, match="task 'reach' has no cube"):
+        StageEnv(REACH).reset(options={"object_pos": [1.3, 0.8]})
+
+
+def test_stage_out_of_range():
+    with pytest.raises(CompileError, match=r"stage 4 is out of range: curriculum 'push' has 4 stages \(0..3\)"):
+        StageEnv(PUSH, stage=4)
+    env = StageEnv(REACH)
+    with pytest.raises(CompileError, match=r"stage -1 is out of range: curriculum 'reach_wall' has 2 stages"):
+        env.set_stage(-1)
+    assert env.stage == 0
+
+
+def test_fully_blocked_region_is_a_clear_error():
+    # The loader refuses it with file:line ...
+    with pytest.raises(CurriculumError, match="blocked_object_region.yaml"):
+        StageEnv(REPO / "tests" / "sim" / "bad" / "blocked_object_region.yaml")
+    # ... and a curriculum built in Python (no loader checks) fails when the env is built.
+    import yaml
+
+    data = yaml.safe_load((REPO / "tests" / "sim" / "bad" / "blocked_object_region.yaml").read_text())
+    cur = Curriculum.model_validate(data)
+    with pytest.raises(SamplingError, match=r"stage 1 'blocked': could not place the object in object.region "
+                       r"x=\[-0.05, 0.05\] y=\[0.15, 0.25\] \(table frame\) clear of the obstacles \(slab\)"):
+        StageEnv(cur)
+
+
+def test_scenes_of_an_edited_curriculum_are_refused(tmp_path):
+    cur = load_curriculum(REACH)
+    write_scenes(cur, tmp_path)
+    env = StageEnv(cur, stage=1, scenes_dir=tmp_path)
+    assert env.num_stages == 2
+    edited = cur.model_copy(update={"episode_steps": 60})
+    with pytest.raises(CompileError, match="compiled from a different version of curriculum 'reach_wall'"):
+        StageEnv(edited, scenes_dir=tmp_path)
+
+
+def test_gymnasium_make():
+    env = gymnasium.make(ENV_ID, curriculum=str(REACH), stage=1)
+    obs, _ = env.reset(seed=0)
+    assert obs["observation"].shape == (10,) and env.unwrapped.stage == 1
