@@ -1,0 +1,86 @@
+"""`export-franka` and `import-franka` as library functions (the CLI only parses and prints).
+
+Output of an export, under DIR:
+    layout.json, layout.csv        every item in the Franka base frame (see coher_kit.franka.layout)
+    sheet.svg, sheet.pdf           the printable measurement sheet
+    meshes/<item>.stl, scene.stl, scene.glb
+    moveit/<scene>.scene, collision_objects.yaml
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import os
+from pathlib import Path
+
+import pydantic
+
+from coher_kit.curriculum.loader import load_curriculum
+from coher_kit.franka._io import select_stage, sha256_of, write_atomic
+from coher_kit.franka.importer import LayoutImportError, curriculum_yaml, import_layout
+from coher_kit.franka.layout import LayoutDoc, build_layout, read_layout, write_layout
+from coher_kit.franka.mounting import Mounting
+
+ERR_LAYOUT_JSON = "{path}:{line}: not valid JSON: {msg}"
+ERR_LAYOUT_FIELD = "{path}: {where}: {msg}"
+ERR_LAYOUT_READ = "{path}: cannot read: {msg}"
+
+
+@dataclasses.dataclass(frozen=True)
+class ExportResult:
+    layout: LayoutDoc
+    files: tuple[Path, ...]
+
+    @property
+    def warnings(self) -> tuple[str, ...]:
+        return self.layout.warnings
+
+
+def export_franka(
+    curriculum_path: str | os.PathLike, stage: str | int | None, out_dir: str | os.PathLike, mount: Mounting
+) -> ExportResult:
+    """Write every export artefact of one stage into out_dir (raises CurriculumError / StageError)."""
+    from coher_kit.franka.meshes import write_meshes
+    from coher_kit.franka.moveit import write_moveit
+    from coher_kit.franka.sheet import write_sheet
+
+    cur = load_curriculum(curriculum_path)
+    st = select_stage(cur, stage)
+    doc = build_layout(cur, st, mount, os.fspath(curriculum_path), sha256_of(curriculum_path))
+    out = Path(out_dir)
+    files = [*write_layout(doc, out), *write_sheet(doc, out), *write_meshes(doc, out / "meshes")]
+    files += write_moveit(doc, out / "moveit")
+    return ExportResult(doc, tuple(files))
+
+
+def load_layout_file(path: str | os.PathLike) -> LayoutDoc:
+    """Read a (possibly hand-edited) layout.json; raises LayoutImportError with one readable line."""
+    p = os.fspath(path)
+    try:
+        return read_layout(p)
+    except json.JSONDecodeError as e:
+        raise LayoutImportError(ERR_LAYOUT_JSON.format(path=p, line=e.lineno, msg=e.msg)) from None
+    except pydantic.ValidationError as e:
+        err = e.errors(include_url=False)[0]
+        where = "".join(f"[{x}]" if isinstance(x, int) else f".{x}" for x in err["loc"]).lstrip(".") or "<root>"
+        more = f" (and {e.error_count() - 1} more)" if e.error_count() > 1 else ""
+        raise LayoutImportError(ERR_LAYOUT_FIELD.format(path=p, where=where, msg=err["msg"] + more)) from None
+    except (OSError, UnicodeDecodeError) as e:
+        raise LayoutImportError(ERR_LAYOUT_READ.format(path=p, msg=getattr(e, "strerror", None) or e)) from None
+
+
+def default_import_path(layout_path: str | os.PathLike, doc: LayoutDoc) -> Path:
+    return Path(layout_path).with_name(f"{doc.source.curriculum_name}_as_built.yaml")
+
+
+def import_franka(layout_path: str | os.PathLike, out: str | os.PathLike | None = None) -> tuple[Path, list[str]]:
+    """layout.json -> one-stage curriculum YAML (atomically written); returns its path and the warnings."""
+    doc = load_layout_file(layout_path)
+    try:
+        _, data, warnings = import_layout(doc)
+    except LayoutImportError as e:
+        raise LayoutImportError(f"{os.fspath(layout_path)}: {e}") from None
+    target = Path(out) if out is not None else default_import_path(layout_path, doc)
+    write_atomic(target, curriculum_yaml(data, doc, sha256_of(layout_path)))
+    return target, warnings

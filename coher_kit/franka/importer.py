@@ -1,0 +1,181 @@
+"""layout.json (as measured in the real scene) -> a one-stage curriculum, so the policy can be checked
+in simulation on the as-built scene.
+
+The measured table defines the table frame: its top centre is the origin and its yaw the axes, so
+every other item is re-expressed relative to the real table (the simulated robot stands where the
+curriculum's robot stands relative to the table). Only `center_m`, `size_m` and `yaw_deg` of the
+items are read; the derived corners are compared with them and a disagreement is reported.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pydantic
+import yaml
+
+from coher_kit.curriculum.checks import check_curriculum
+from coher_kit.curriculum.models import MAGENTA_RGBA, Curriculum
+from coher_kit.curriculum.problems import path_to_str
+from coher_kit.franka.layout import TOUCH_TOL_M, LayoutDoc, LayoutItem, make_item
+from coher_kit.franka.mounting import Mounting
+
+ERR_NO_ITEM = "items: no item of kind '{kind}' (an exported layout.json always has one)"
+ERR_TWO_ITEMS = "items: {n} items of kind '{kind}', expected one"
+ERR_INVALID = "the imported stage is not a valid curriculum: {msg}"
+WARN_TABLE_MOVED = (
+    "table: measured {dist_mm:.1f} mm and {yaw:.2f} deg away from where the export put it; every item is "
+    "re-expressed relative to the measured table (as-built mounting: {mount})"
+)
+WARN_DERIVED = (
+    "{name}: min/max corners disagree with center_m/size_m/yaw_deg by {mm:.1f} mm; import uses "
+    "center_m/size_m/yaw_deg (edit those)"
+)
+WARN_REGION_YAW = "{name}: yawed {yaw:.2f} deg against the table; curriculum regions are axis-aligned, yaw dropped"
+MOVED_TOL_M, MOVED_TOL_DEG = 1e-3, 0.1
+YAW_TOL_DEG = 0.5
+# 10 micrometres: absorbs the export's micrometre rounding after a rotation, so values such as
+# 0.35 come back exactly; far below what a person measures.
+DIGITS = 5
+
+
+class LayoutImportError(ValueError):
+    """A layout that cannot become a curriculum; the message is one line for the user."""
+
+
+def _r(x: float) -> float:
+    return round(float(x), DIGITS) + 0.0
+
+
+def _one(doc: LayoutDoc, kind: str, required: bool = True) -> LayoutItem | None:
+    found = doc.of_kind(kind)
+    if len(found) > 1:
+        raise LayoutImportError(ERR_TWO_ITEMS.format(n=len(found), kind=kind))
+    if not found and required:
+        raise LayoutImportError(ERR_NO_ITEM.format(kind=kind))
+    return found[0] if found else None
+
+
+def _derived_warnings(doc: LayoutDoc) -> list[str]:
+    out = []
+    top = doc.table_top_z_m
+    for it in doc.items:
+        if it.min_corner_m is None or it.max_corner_m is None:
+            continue
+        fresh = make_item(it.name, it.kind, it.center_m, it.size_m, it.yaw_deg, top)
+        err = max(
+            np.abs(np.subtract(fresh.min_corner_m, it.min_corner_m)).max(),
+            np.abs(np.subtract(fresh.max_corner_m, it.max_corner_m)).max(),
+        )
+        if err > TOUCH_TOL_M:
+            out.append(WARN_DERIVED.format(name=it.name, mm=err * 1e3))
+    return out
+
+
+def _region(it: LayoutItem, mount: Mounting, warnings: list[str]) -> dict:
+    c = mount.point_to_table(it.center_m)
+    yaw = mount.yaw_to_table(it.yaw_deg)
+    if abs(yaw) > YAW_TOL_DEG:
+        warnings.append(WARN_REGION_YAW.format(name=it.name, yaw=yaw))
+    w, d, h = it.size_m
+    out = {"x_m": [_r(c[0] - w / 2), _r(c[0] + w / 2)], "y_m": [_r(c[1] - d / 2), _r(c[1] + d / 2)]}
+    if not it.rests_on_table:
+        out["z_m"] = [_r(c[2] - h / 2), _r(c[2] + h / 2)]
+    return out
+
+
+def _obstacle(it: LayoutItem, mount: Mounting) -> dict:
+    c = mount.point_to_table(it.center_m)
+    bottom = c[2] - it.size_m[2] / 2.0
+    # A box measured within a tape-measure millimetre of the table top rests on it: no z (the
+    # curriculum then puts its bottom exactly on the table).
+    pos = [_r(c[0]), _r(c[1])] if abs(bottom) <= TOUCH_TOL_M else [_r(c[0]), _r(c[1]), _r(c[2])]
+    out = {"name": it.name, "size_m": [_r(v) for v in it.size_m], "pos_m": pos}
+    yaw = mount.yaw_to_table(it.yaw_deg)
+    if yaw != 0.0:
+        out["yaw_deg"] = _r(yaw)
+    rgba = tuple(it.rgba) if it.rgba is not None else MAGENTA_RGBA
+    if rgba != MAGENTA_RGBA:
+        out["rgba"] = [_r(v) for v in rgba]
+    return out
+
+
+def import_layout(doc: LayoutDoc) -> tuple[Curriculum, dict, list[str]]:
+    """The as-built one-stage curriculum, its plain data (for YAML) and the import warnings."""
+    table = _one(doc, "table")
+    warnings = _derived_warnings(doc)
+    mount = doc.table_mounting()
+    m0 = doc.mounting
+    moved = math.dist((mount.x_m, mount.y_m, mount.z_m), (float(m0["x_m"]), float(m0["y_m"]), float(m0["z_m"])))
+    turned = abs(mount.yaw_to_table(-float(m0["yaw_deg"])))  # wrapped difference of the two yaws
+    if moved > MOVED_TOL_M or turned > MOVED_TOL_DEG:
+        warnings.append(WARN_TABLE_MOVED.format(dist_mm=moved * 1e3, yaw=turned, mount=mount.as_mount_string()))
+    s = doc.settings
+    data: dict = {
+        "name": f"{doc.source.curriculum_name}_as_built"[:64],
+        "description": f"as-built stage '{doc.source.stage_name}' of '{doc.source.curriculum_name}' "
+        f"(imported from a Franka layout)",
+        "task": s.task,
+        "robot": s.robot,
+        "episode_steps": s.episode_steps,
+        "distance_threshold_m": s.distance_threshold_m,
+        "table": {"size_m": [_r(v) for v in table.size_m]},
+    }
+    obj = _one(doc, "object_region", required=s.task != "reach")
+    if obj is not None:
+        data["object"] = {
+            "half_size_m": s.object_half_size_m,
+            "mass_kg": s.object_mass_kg,
+            "region": _region(obj, mount, warnings),
+        }
+    data["goal"] = {
+        "region": _region(_one(doc, "goal_region"), mount, warnings),
+        "air_probability": s.goal_air_probability,
+        "air_height_m": list(s.goal_air_height_m),
+    }
+    grip = mount.point_to_table(_one(doc, "gripper_start").center_m)
+    data["gripper"] = {"start_m": [_r(v) for v in grip]}
+    data["evaluation"] = {"test_rollouts": s.test_rollouts, "every_episodes": s.every_episodes}
+    data["stages"] = [
+        {
+            "name": doc.source.stage_name,
+            "delta": s.stage_delta,
+            "obstacles": [_obstacle(it, mount) for it in doc.of_kind("obstacle")],
+        }
+    ]
+    try:
+        cur = Curriculum.model_validate(data)
+    except pydantic.ValidationError as e:
+        first = e.errors(include_url=False)[0]
+        where = path_to_str(tuple(first["loc"]))
+        raise LayoutImportError(ERR_INVALID.format(msg=f"{where}: {first['msg']}")) from None
+    for path, msg, severity in check_curriculum(cur):
+        if severity == "error":
+            raise LayoutImportError(ERR_INVALID.format(msg=f"{path}: {msg}"))
+        warnings.append(f"{path}: {msg}")
+    return cur, data, warnings
+
+
+class _FlowLists(yaml.SafeDumper):
+    pass
+
+
+_FlowLists.add_representer(
+    list,
+    lambda d, v: d.represent_sequence(
+        "tag:yaml.org,2002:seq", v, flow_style=all(not isinstance(x, (dict, list)) for x in v)
+    ),
+)
+
+
+def curriculum_yaml(data: dict, doc: LayoutDoc, layout_sha256: str) -> str:
+    """YAML text of an imported curriculum, with a header saying where it came from."""
+    src = doc.source
+    header = (
+        "# Generated by `coher-kit import-franka` from a Franka layout (sha256 "
+        f"{layout_sha256[:16]}...),\n# as-built stage {src.stage_number} '{src.stage_name}' of "
+        f"'{src.curriculum_path}' (sha256 {src.curriculum_sha256[:16]}...).\n"
+        "# Positions are in the table frame of the measured table (see coher_kit.frames).\n"
+    )
+    return header + yaml.dump(data, Dumper=_FlowLists, sort_keys=False, allow_unicode=True, width=100)

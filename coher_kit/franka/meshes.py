@@ -1,0 +1,57 @@
+"""Meshes of the table and obstacles in the Franka base frame (STL per item and for the scene, GLB).
+
+The vertices are in the base frame (`panda_link0`), metres, so every mesh drops into a viewer or
+a planner at the right place without a transform. STL has no colour or names; the GLB keeps both
+(one named node per item).
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import numpy as np
+
+from coher_kit.franka._io import write_atomic
+from coher_kit.franka.layout import LayoutDoc, LayoutItem
+
+MESH_KINDS = ("table", "obstacle")
+SCENE_STL = "scene.stl"
+SCENE_GLB = "scene.glb"
+
+
+def item_pose(it: LayoutItem) -> np.ndarray:
+    """4x4 pose of an item's box centre in the base frame."""
+    import trimesh
+
+    m = trimesh.transformations.rotation_matrix(np.radians(it.yaw_deg), (0.0, 0.0, 1.0))
+    m[:3, 3] = it.center_m
+    return m
+
+
+def item_mesh(it: LayoutItem):
+    """trimesh box of an item (FULL extents), vertices in the base frame, coloured by its rgba."""
+    import trimesh
+
+    mesh = trimesh.creation.box(extents=it.size_m, transform=item_pose(it))
+    if it.rgba is not None:
+        mesh.visual.face_colors = np.round(np.asarray(it.rgba) * 255).astype(np.uint8)
+    return mesh
+
+
+def write_meshes(doc: LayoutDoc, out_dir: str | os.PathLike) -> list[Path]:
+    """<name>.stl for the table and each obstacle, plus scene.stl and scene.glb with all of them."""
+    import trimesh
+
+    out = Path(out_dir)
+    items = [it for it in doc.items if it.kind in MESH_KINDS]
+    written = []
+    scene = trimesh.Scene()
+    for it in items:
+        mesh = item_mesh(it)
+        written.append(write_atomic(out / f"{it.name}.stl", mesh.export(file_type="stl")))
+        scene.add_geometry(mesh, node_name=it.name, geom_name=it.name)
+    combined = trimesh.util.concatenate([item_mesh(it) for it in items])
+    written.append(write_atomic(out / SCENE_STL, combined.export(file_type="stl")))
+    written.append(write_atomic(out / SCENE_GLB, scene.export(file_type="glb")))
+    return written

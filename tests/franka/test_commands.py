@@ -1,0 +1,48 @@
+"""`coher-kit export-franka` / `import-franka` on the command line: outputs, messages, exit codes."""
+
+from __future__ import annotations
+
+import json
+
+from typer.testing import CliRunner
+
+from coher_kit.cli import app
+
+from tests.franka.conftest import PICK_AND_PLACE
+
+runner = CliRunner()
+
+
+def test_export_then_import(tmp_path):
+    out = tmp_path / "real"
+    res = runner.invoke(app, ["export-franka", str(PICK_AND_PLACE), "--stage", "4", "--out", str(out),
+                              "--mount", "x=-0.42,yaw=5"])  # fmt: skip
+    assert res.exit_code == 0, res.output
+    assert "stage 4 'tall_wall'" in res.stdout
+    assert "warning: obstacle2 (obstacle)" in res.stderr
+    for f in ("layout.json", "layout.csv", "sheet.svg", "sheet.pdf", "meshes/scene.glb", "meshes/scene.stl",
+              "moveit/collision_objects.yaml", "moveit/pick_and_place_stage4_tall_wall.scene"):  # fmt: skip
+        assert (out / f).is_file(), f
+        assert str(out / f) in res.stdout
+    doc = json.loads((out / "layout.json").read_text())
+    assert doc["mounting"]["x_m"] == -0.42 and doc["mounting"]["yaw_deg"] == 5.0
+    res = runner.invoke(app, ["import-franka", str(out / "layout.json"), "--out", str(tmp_path / "back.yaml")])
+    assert res.exit_code == 0, res.output
+    assert res.stdout.strip() == f"wrote {tmp_path / 'back.yaml'}"
+    res = runner.invoke(app, ["validate", str(tmp_path / "back.yaml")])
+    assert res.exit_code == 0, res.output
+
+
+def test_bad_inputs_one_line_exit_1(tmp_path):
+    cases = [
+        (["export-franka", str(PICK_AND_PLACE), "--stage", "9", "--out", str(tmp_path)], "--stage 9: curriculum"),
+        (["export-franka", str(PICK_AND_PLACE), "--mount", "pitch=3", "--out", str(tmp_path)], "--mount: unknown key"),
+        (["export-franka", str(tmp_path / "none.yaml"), "--out", str(tmp_path)], "none.yaml:1: <file>: "),
+        (["import-franka", str(tmp_path / "none.json")], "none.json: cannot read"),
+    ]
+    for args, start in cases:
+        res = runner.invoke(app, args)
+        assert res.exit_code == 1, (args, res.output)
+        assert start in res.stderr
+        assert len(res.stderr.strip().splitlines()) == 1 and "Traceback" not in res.output
+    assert not (tmp_path / "layout.json").exists()
