@@ -23,6 +23,7 @@ _COMMAND_MODULES = (
     "coher_kit.sim.commands",
     "coher_kit.train.commands",
     "coher_kit.franka.commands",
+    "coher_kit.sweep.commands",
 )
 
 

@@ -1,0 +1,71 @@
+"""`coher-kit sweep` and `coher-kit report`."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Annotated
+
+import typer
+
+
+def register(app: typer.Typer) -> None:
+    @app.command()
+    def sweep(
+        file: Annotated[Path, typer.Argument(help="curriculum YAML file", show_default=False)],
+        methods: Annotated[str, typer.Option("--methods", help="comma-separated, e.g. coher,her")] = "coher,her",
+        seeds: Annotated[str, typer.Option("--seeds", help="e.g. 0-19 or 0,3,7")] = "0-2",
+        workers: Annotated[int, typer.Option("--workers", min=1, help="parallel local runs (default: cores)")] = None,
+        out: Annotated[Path, typer.Option("--out", help="sweep directory (default runs/sweep_<curriculum>)")] = None,
+        ray_address: Annotated[str, typer.Option("--ray-address", help="Ray cluster address, 'auto', or 'local'")] = None,
+        max_episodes: Annotated[int, typer.Option("--max-episodes", min=1, help="episode budget per run")] = None,
+        config: Annotated[Path, typer.Option("--config", help="train override YAML passed to every run")] = None,
+    ) -> None:
+        """Run every (method, seed); finished runs are skipped, unfinished ones resume."""
+        from coher_kit.curriculum.loader import load_curriculum
+        from coher_kit.curriculum.problems import CurriculumError
+        from coher_kit.sweep.sweep import SweepError, parse_seeds, run_sweep
+        from coher_kit.train.config import METHODS
+
+        try:
+            cur = load_curriculum(file)
+            method_list = [m.strip() for m in methods.split(",") if m.strip()]
+            bad = [m for m in method_list if m not in METHODS]
+            if bad or not method_list:
+                raise SweepError(f"--methods: unknown method '{bad[0] if bad else methods}' (known: {', '.join(METHODS)})")
+            seed_list = parse_seeds(seeds)
+            if config is not None and not config.is_file():
+                raise SweepError(f"--config: {config}: no such file")
+        except (CurriculumError, SweepError) as e:
+            typer.echo(str(e), err=True)
+            raise typer.Exit(1) from None
+        out = out or Path("runs") / f"sweep_{cur.name}"
+        extra = (["--max-episodes", str(max_episodes)] if max_episodes else []) + (["--config", str(config.resolve())] if config else [])
+        try:
+            result = run_sweep(file.resolve(), method_list, seed_list, out, workers, ray_address, extra, echo=typer.echo)
+        except SweepError as e:
+            typer.echo(str(e), err=True)
+            raise typer.Exit(1) from None
+        except KeyboardInterrupt:
+            raise typer.Exit(130) from None
+        typer.echo(f"sweep: results in {out} (report: coher-kit report {out} --out {out / 'report'})")
+        raise typer.Exit(1 if result["failed"] else 0)
+
+    @app.command()
+    def report(
+        run_dirs: Annotated[list[Path], typer.Argument(help="run or sweep directories", show_default=False)],
+        out: Annotated[Path, typer.Option("--out", help="report directory")] = Path("report"),
+    ) -> None:
+        """Table 1 statistics (with a Wilcoxon rank-sum test) and Fig. 3/4-style plots over runs."""
+        from coher_kit.sweep.report import build_report
+        from coher_kit.sweep.runs import RunReadError
+
+        try:
+            doc = build_report(run_dirs, out)
+        except RunReadError as e:
+            typer.echo(str(e), err=True)
+            raise typer.Exit(1) from None
+        for row in doc["table1"]:
+            med = "-" if row["median"] is None else f"{row['median']:.0f}"
+            typer.echo(f"{row['method']}: {row['solved']}/{row['runs']} solved, median episodes {med}")
+        for f in doc["files"]:
+            typer.echo(f"wrote {f}")

@@ -1,0 +1,203 @@
+"""`coher-kit report`: the paper's Table 1 and Fig. 3/4 for our runs, next to the paper's numbers.
+
+Writes into OUT: table1.csv, stats.json, fig_success.{png,svg} (Fig. 3a/4a: success curves with the
+stage shifts marked), fig_episodes.{png,svg} (Fig. 3b/4b: episodes to solve per run with mean and
+median lines), fig_stages.{png,svg} (Fig. 3c/4c: episodes per stage), report.md and report.html.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import os
+from pathlib import Path
+
+from coher_kit.sweep.runs import RunRecord, find_runs
+from coher_kit.sweep.stats import PAPER_TABLE1, method_stats, rank_sum, stage_means
+
+SHIFT_COLOURS = ("tab:orange", "tab:brown", "tab:purple", "tab:pink", "tab:olive")
+METHOD_ORDER = ("coher", "her", "hgg", "cher")
+
+
+def _methods(runs: list[RunRecord]) -> list[str]:
+    present = {r.method for r in runs}
+    return [m for m in METHOD_ORDER if m in present] + sorted(present - set(METHOD_ORDER))
+
+
+def _atomic_text(path: Path, text: str) -> None:
+    tmp = path.with_name(f".{path.name}.tmp")
+    tmp.write_text(text, encoding="utf-8")
+    os.replace(tmp, path)
+
+
+def _save(fig, out: Path, stem: str) -> list[Path]:
+    paths = []
+    for ext in ("png", "svg"):
+        p = out / f"{stem}.{ext}"
+        tmp = out / f".{stem}.tmp.{ext}"
+        fig.savefig(tmp, dpi=120, bbox_inches="tight", metadata={"Date": None} if ext == "svg" else None)
+        os.replace(tmp, p)
+        paths.append(p)
+    return paths
+
+
+def _showcase(runs: list[RunRecord], method: str) -> RunRecord | None:
+    """The paper's choice: the worst solved run for coher/her, the best solved run otherwise
+    (falling back to the longest run when none solved)."""
+    mine = [r for r in runs if r.method == method]
+    solved = [r for r in mine if r.solved]
+    if solved:
+        pick = max if method in ("coher", "her") else min
+        return pick(solved, key=lambda r: r.episodes_to_solve)
+    return max(mine, key=lambda r: r.episodes, default=None)
+
+
+def plot_success(runs, out: Path) -> list[Path]:
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(7, 4))
+    for k, m in enumerate(_methods(runs)):
+        colour = f"C{k}"
+        for r in runs:
+            if r.method == m and r.curve:
+                ax.plot([c[0] for c in r.curve], [c[1] for c in r.curve], color=colour, alpha=0.15, lw=0.8)
+        show = _showcase(runs, m)
+        if show is None or not show.curve:
+            continue
+        ax.plot([c[0] for c in show.curve], [c[1] for c in show.curve], color=colour, lw=1.8,
+                label=f"{m} (seed {show.seed})")
+        for i, e in enumerate(show.shift_episodes[:-1] if show.solved else show.shift_episodes):
+            y = max((c[1] for c in show.curve if c[0] == e), default=None)
+            ax.plot([e], [y if y is not None else 1.0], "o", color=SHIFT_COLOURS[i % len(SHIFT_COLOURS)], ms=7,
+                    label="stage shift" if k == 0 and i == 0 else None)
+    ax.set_xlabel("training episodes")
+    ax.set_ylabel("test success rate")
+    ax.set_ylim(-0.02, 1.02)
+    ax.set_title("success rate (bold: worst solved run of coher/her, best of the others)")
+    ax.legend(fontsize=8)
+    paths = _save(fig, out, "fig_success")
+    plt.close(fig)
+    return paths
+
+
+def plot_episodes(runs, out: Path) -> list[Path]:
+    import matplotlib.pyplot as plt
+    import numpy as np
+
+    methods, labels = _methods(runs), []
+    fig, ax = plt.subplots(figsize=(6, 4))
+    for k, m in enumerate(methods):
+        vals = [r.episodes_to_solve for r in runs if r.method == m and r.solved]
+        unsolved = [r for r in runs if r.method == m and not r.solved]
+        jitter = np.linspace(-0.15, 0.15, max(len(vals), 1))[: len(vals)]
+        ax.scatter(k + jitter, vals, color=f"C{k}", s=18, zorder=3)
+        if vals:
+            ax.hlines(np.mean(vals), k - 0.3, k + 0.3, colors="black", linestyles="dashed", label="mean" if k == 0 else None)
+            ax.hlines(np.median(vals), k - 0.3, k + 0.3, colors="black", label="median" if k == 0 else None)
+        labels.append(f"{m}\n({len(unsolved)} unsolved)" if unsolved else m)
+    ax.set_xticks(range(len(methods)), labels)
+    ax.set_ylabel("episodes to pass the curriculum")
+    ax.legend(fontsize=8)
+    paths = _save(fig, out, "fig_episodes")
+    plt.close(fig)
+    return paths
+
+
+def plot_stages(runs, out: Path, method: str = "coher") -> list[Path]:
+    import matplotlib.pyplot as plt
+    import numpy as np
+
+    per = [r.episodes_per_stage() for r in runs if r.method == method]
+    n = max((len(p) for p in per), default=0)
+    fig, ax = plt.subplots(figsize=(6, 4))
+    for i in range(n):
+        vals = [p[i] for p in per if len(p) > i]
+        ax.scatter(i + np.linspace(-0.15, 0.15, len(vals)), vals, color=f"C{i}", s=18)
+        ax.hlines(np.mean(vals), i - 0.3, i + 0.3, colors="black", linestyles="dashed")
+        ax.hlines(np.median(vals), i - 0.3, i + 0.3, colors="black")
+    ax.set_xticks(range(n), [f"stage {i + 1}" for i in range(n)])
+    ax.set_ylabel(f"episodes in the stage ({method})")
+    paths = _save(fig, out, "fig_stages")
+    plt.close(fig)
+    return paths
+
+
+def _fmt(x, digits=0):
+    return "-" if x is None else f"{x:,.{digits}f}"
+
+
+def build_report(paths, out: str | Path) -> dict:
+    """Read runs under `paths`, write every artefact into `out`, return the statistics."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    runs = find_runs(paths)
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    methods = _methods(runs)
+    tasks = sorted({r.task for r in runs})
+    table = [method_stats(runs, m) for m in methods]
+    pairs = [(a, b) for i, a in enumerate(methods) for b in methods[i + 1 :]]  # coher first
+    tests = [t for a, b in pairs for censored in (False, True) if (t := rank_sum(runs, a, b, censored))]
+    doc = {
+        "tasks": tasks,
+        "runs": [{"path": str(r.path), "method": r.method, "seed": r.seed, "status": r.status,
+                  "episodes": r.episodes, "episodes_to_solve": r.episodes_to_solve,
+                  "shift_episodes": list(r.shift_episodes)} for r in runs],
+        "table1": [dataclasses.asdict(s) for s in table],
+        "rank_sum": [dataclasses.asdict(t) for t in tests],
+        "episodes_per_stage_mean": {m: stage_means(runs, m) for m in methods if m == "coher"},
+        "paper": {t: PAPER_TABLE1[t] for t in tasks if t in PAPER_TABLE1},
+    }
+    _atomic_text(out / "stats.json", json.dumps(doc, indent=2) + "\n")
+    csv_lines = ["method,runs,solved,mean,median,std,min,max,unsolved_seeds"]
+    csv_lines += [f"{s.method},{s.runs},{s.solved},{_fmt(s.mean, 2).replace(',', '')},{_fmt(s.median, 1).replace(',', '')},"
+                  f"{_fmt(s.std, 2).replace(',', '')},{s.min if s.min is not None else '-'},{s.max if s.max is not None else '-'},"
+                  f"{' '.join(map(str, s.unsolved_seeds))}" for s in table]
+    _atomic_text(out / "table1.csv", "\n".join(csv_lines) + "\n")
+    figs = plot_success(runs, out) + plot_episodes(runs, out) + plot_stages(runs, out)
+    md = _markdown(doc, table, tests, tasks)
+    _atomic_text(out / "report.md", md)
+    _atomic_text(out / "report.html", _html(md))
+    doc["files"] = [str(p) for p in [out / "stats.json", out / "table1.csv", *figs, out / "report.md", out / "report.html"]]
+    return doc
+
+
+def _markdown(doc, table, tests, tasks) -> str:
+    lines = [f"# coher-kit report: {', '.join(tasks)}", "",
+             "Episodes are training episodes of T steps over all stages (test rollouts not counted), "
+             "until the last stage's test success reached its delta. Runs that never got there are "
+             "counted as unsolved, not dropped.", "",
+             "| method | runs | solved | mean | median | std (ddof=1) | min | max | unsolved seeds |",
+             "|---|---|---|---|---|---|---|---|---|"]
+    for s in table:
+        lines.append(f"| {s.method} | {s.runs} | {s.solved} | {_fmt(s.mean)} | {_fmt(s.median)} | {_fmt(s.std)} | "
+                     f"{_fmt(s.min)} | {_fmt(s.max)} | {', '.join(map(str, s.unsolved_seeds)) or '-'} |")
+    if tests:
+        lines += ["", "Wilcoxon rank-sum (scipy.stats.ranksums) on episodes to solve:", "",
+                  "| a | b | runs used | statistic | p (two-sided) | p (a < b) |", "|---|---|---|---|---|---|"]
+        for t in tests:
+            used = "all; unsolved ranked last" if t.censored else "solved only"
+            lines.append(f"| {t.a} | {t.b} | {used} | {t.statistic:.3f} | {t.p_two_sided:.4g} | {t.p_a_less:.4g} |")
+    for task, paper in doc["paper"].items():
+        lines += ["", f"## The paper's numbers ({task}, COHER paper Table 1)", "",
+                  "| method | seeds | mean | median | std |", "|---|---|---|---|---|"]
+        for m in ("coher", "her"):
+            p = paper[m]
+            lines.append(f"| {m} (paper) | {p['seeds']} | {p['mean']:,} | {p['median']:,} | {p['std']:,} |")
+        lines.append(f"\nPaper: rank-sum COHER < HER p = {paper['p_coher_lt_her']}; mean episodes per stage "
+                     f"(COHER): {', '.join(map(str, paper['episodes_per_stage_coher']))}.")
+    ours = doc["episodes_per_stage_mean"].get("coher")
+    if ours:
+        lines.append(f"\nOurs: mean episodes per stage (COHER): {', '.join(f'{x:.1f}' for x in ours)}.")
+    lines += ["", "![success](fig_success.png)", "", "![episodes](fig_episodes.png)", "", "![stages](fig_stages.png)", ""]
+    return "\n".join(lines)
+
+
+def _html(md: str) -> str:
+    import markdown
+
+    body = markdown.markdown(md, extensions=["tables"])
+    return ("<!doctype html><html><head><meta charset='utf-8'><title>coher-kit report</title>"
+            "<style>table{border-collapse:collapse}td,th{border:1px solid #999;padding:3px 8px}</style>"
+            f"</head><body>\n{body}\n</body></html>\n")

@@ -1,0 +1,89 @@
+"""Read finished or unfinished run directories (the trainer's format, coher_kit/train/rundir.py)."""
+
+from __future__ import annotations
+
+import csv
+import dataclasses
+import json
+from pathlib import Path
+
+
+class RunReadError(ValueError):
+    """A directory that is not a readable coher-kit run."""
+
+
+@dataclasses.dataclass(frozen=True)
+class RunRecord:
+    """What the report needs of one run. episodes_to_solve is None when the run never finished."""
+
+    path: Path
+    task: str
+    method: str
+    seed: int
+    status: str  # "passed", "budget", "running" (no summary yet)
+    episodes: int
+    episodes_to_solve: int | None
+    shift_episodes: tuple[int, ...]  # training episodes at each stage shift (and at the final pass)
+    curve: tuple[tuple[int, float, int], ...]  # (episodes, test success, stage) per evaluation
+
+    @property
+    def solved(self) -> bool:
+        return self.episodes_to_solve is not None
+
+    def episodes_per_stage(self) -> list[int]:
+        """Training episodes spent in each stage that was passed, in order."""
+        out, prev = [], 0
+        for e in self.shift_episodes:
+            out.append(e - prev)
+            prev = e
+        return out
+
+
+def _json(path: Path) -> dict:
+    try:
+        return json.loads(path.read_text())
+    except (OSError, ValueError) as e:
+        raise RunReadError(f"{path}: unreadable ({e})") from None
+
+
+def read_run(path: str | Path) -> RunRecord:
+    path = Path(path)
+    if not (path / "run.json").is_file():
+        raise RunReadError(f"{path}: not a coher-kit run directory (no run.json)")
+    ident = _json(path / "run.json")
+    summary = _json(path / "summary.json") if (path / "summary.json").is_file() else None
+    curve = []
+    if (path / "metrics.csv").is_file():
+        with open(path / "metrics.csv", newline="") as f:
+            for row in csv.DictReader(f):
+                try:
+                    curve.append((int(row["episodes"]), float(row["success"]), int(row["stage"])))
+                except (KeyError, ValueError):
+                    raise RunReadError(f"{path / 'metrics.csv'}: malformed row {row}") from None
+    if summary is None:
+        status, episodes, shifts = "running", (curve[-1][0] if curve else 0), []
+    else:
+        status, episodes = str(summary["result"]), int(summary["episodes"])
+        shifts = [int(s["episodes"]) for s in summary.get("shifts", [])]
+    solved = status == "passed"
+    return RunRecord(
+        path=path, task=str(ident.get("task", "?")), method=str(ident["method"]), seed=int(ident["seed"]),
+        status=status, episodes=episodes, episodes_to_solve=(shifts[-1] if shifts else episodes) if solved else None,
+        shift_episodes=tuple(shifts), curve=tuple(curve),
+    )
+
+
+def find_runs(paths) -> list[RunRecord]:
+    """Every run under the given directories (a run directory itself, or a sweep's tree)."""
+    runs, seen = [], set()
+    for p in map(Path, paths):
+        if not p.exists():
+            raise RunReadError(f"{p}: no such directory")
+        candidates = [p] if (p / "run.json").is_file() else sorted(q.parent for q in p.rglob("run.json"))
+        if not candidates:
+            raise RunReadError(f"{p}: holds no coher-kit run (no run.json below it)")
+        for c in candidates:
+            if c.resolve() not in seen:
+                seen.add(c.resolve())
+                runs.append(read_run(c))
+    return sorted(runs, key=lambda r: (r.method, r.seed, str(r.path)))

@@ -1,0 +1,90 @@
+"""Table 1 statistics over runs and the Wilcoxon rank-sum test (scipy)."""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+from scipy import stats
+
+from coher_kit.sweep.runs import RunRecord
+
+# COHER paper, Table 1 and section V (episodes to pass the whole curriculum / the last stage).
+PAPER_TABLE1 = {
+    "pick_and_place": {
+        "coher": {"mean": 22101, "median": 18800, "std": 9301, "seeds": 20},
+        "her": {"mean": 50502, "median": 31850, "std": 54767, "seeds": 20},
+        "p_coher_lt_her": 0.000954,
+        "episodes_per_stage_coher": [6411.29, 2575.81, 7948.39, 5216.13],
+    },
+    "push": {
+        "coher": {"mean": 21287, "median": 20450, "std": 4196, "seeds": 40},
+        "her": {"mean": 28594, "median": 27050, "std": 10032, "seeds": 40},
+        "p_coher_lt_her": 0.01441,
+        "episodes_per_stage_coher": [5810.25, 2332.05, 3453.85, 9741.03],
+    },
+}
+
+
+@dataclasses.dataclass(frozen=True)
+class MethodStats:
+    method: str
+    runs: int
+    solved: int
+    mean: float | None
+    median: float | None
+    std: float | None  # sample standard deviation (ddof = 1), as a table of 20-40 seeds reports
+    min: int | None
+    max: int | None
+    unsolved_seeds: tuple[int, ...]
+
+
+def method_stats(runs: list[RunRecord], method: str) -> MethodStats:
+    mine = [r for r in runs if r.method == method]
+    done = np.array([r.episodes_to_solve for r in mine if r.solved], dtype=float)
+    n = len(done)
+    return MethodStats(
+        method=method, runs=len(mine), solved=n,
+        mean=float(done.mean()) if n else None,
+        median=float(np.median(done)) if n else None,
+        std=float(done.std(ddof=1)) if n > 1 else None,
+        min=int(done.min()) if n else None, max=int(done.max()) if n else None,
+        unsolved_seeds=tuple(r.seed for r in mine if not r.solved),
+    )
+
+
+@dataclasses.dataclass(frozen=True)
+class RankSum:
+    a: str
+    b: str
+    statistic: float
+    p_two_sided: float
+    p_a_less: float  # one-sided: a needs fewer episodes than b
+    censored: bool  # True: unsolved runs counted as worse than every solved run
+
+
+def rank_sum(runs: list[RunRecord], a: str, b: str, censored: bool) -> RankSum | None:
+    """Wilcoxon rank-sum of episodes to solve between methods a and b.
+
+    censored=False uses solved runs only. censored=True ranks every unsolved run above every
+    solved one (it needed more episodes than its budget), which is what a rank test can do with
+    runs that never finished; ties among them are ties.
+    """
+
+    def values(m):
+        return [r.episodes_to_solve if r.solved else math.inf for r in runs if r.method == m and (censored or r.solved)]
+
+    xa, xb = values(a), values(b)
+    if not xa or not xb:
+        return None
+    two = stats.ranksums(xa, xb)
+    less = stats.ranksums(xa, xb, alternative="less")
+    return RankSum(a, b, float(two.statistic), float(two.pvalue), float(less.pvalue), censored)
+
+
+def stage_means(runs: list[RunRecord], method: str = "coher") -> list[float]:
+    """Mean training episodes per stage over the runs that passed that stage."""
+    per = [r.episodes_per_stage() for r in runs if r.method == method]
+    n = max((len(p) for p in per), default=0)
+    return [float(np.mean([p[i] for p in per if len(p) > i])) for i in range(n)]

@@ -1,0 +1,245 @@
+"""`coher-kit sweep`: every (method, seed) as an ordinary run directory, locally or on Ray.
+
+Layout: OUT/<method>/seed_<s>/ (a `coher-kit train` run directory), OUT/logs/<method>_seed_<s>.log.
+Each run is a separate `coher-kit train` process, so a sweep is exactly the runs a person would
+start by hand. Restarting a sweep skips finished runs (summary.json written) and resumes the
+others from their last checkpoint.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import io
+import os
+import re
+import shutil
+import signal
+import subprocess
+import sys
+import tarfile
+import tempfile
+import threading
+import time
+from pathlib import Path
+
+
+class SweepError(ValueError):
+    """Bad sweep arguments; the message names the argument."""
+
+
+def parse_seeds(text: str) -> list[int]:
+    """'0-4,9' -> [0, 1, 2, 3, 4, 9]."""
+    seeds: list[int] = []
+    for part in text.split(","):
+        m = re.fullmatch(r"\s*(\d+)\s*(?:-\s*(\d+)\s*)?", part)
+        if not m:
+            raise SweepError(f"--seeds: '{part}' is not a seed or a range like 0-19")
+        lo, hi = int(m.group(1)), int(m.group(2) or m.group(1))
+        if hi < lo:
+            raise SweepError(f"--seeds: range '{part}' runs backwards")
+        seeds.extend(range(lo, hi + 1))
+    return sorted(set(seeds))
+
+
+@dataclasses.dataclass(frozen=True)
+class RunSpec:
+    method: str
+    seed: int
+
+    @property
+    def name(self) -> str:
+        return f"{self.method}_seed_{self.seed}"
+
+    def run_dir(self, out: Path) -> Path:
+        return out / self.method / f"seed_{self.seed}"
+
+
+def run_state(run_dir: Path) -> str:
+    """'done' (summary written), 'resume' (a checkpoint to continue from) or 'new'."""
+    if (run_dir / "summary.json").is_file():
+        return "done"
+    if (run_dir / "run.json").is_file() and (run_dir / "checkpoints" / "latest").is_file():
+        return "resume"
+    return "new"
+
+
+def train_command(curriculum: Path, spec: RunSpec, run_dir: Path, resume: bool, extra: list[str]) -> list[str]:
+    cmd = [sys.executable, "-m", "coher_kit.cli", "train", str(curriculum), "--method", spec.method,
+           "--seed", str(spec.seed), "--run-dir", str(run_dir), "--no-progress", *extra]
+    return cmd + (["--resume"] if resume else [])
+
+
+def _prepare(run_dir: Path) -> bool:
+    """Make run_dir ready; returns True when the run resumes. A run killed before its first
+    checkpoint holds nothing worth keeping and starts again."""
+    state = run_state(run_dir)
+    if state == "new" and run_dir.exists():
+        shutil.rmtree(run_dir)
+    return state == "resume"
+
+
+@dataclasses.dataclass
+class Progress:
+    total: int
+    skipped: int = 0
+    done: int = 0
+    failed: int = 0
+    running: int = 0
+    started: float = dataclasses.field(default_factory=time.monotonic)
+
+    def line(self) -> str:
+        finished = self.done + self.failed
+        el = time.monotonic() - self.started
+        todo = self.total - self.skipped - finished
+        eta = f"{el / finished * todo / 60:.1f} min" if finished and todo else "-"
+        return (f"sweep: {self.done + self.skipped}/{self.total} done ({self.skipped} from before), "
+                f"{self.running} running, {self.failed} failed, ETA {eta}")
+
+
+def _local_run(curriculum: Path, spec: RunSpec, out: Path, extra: list[str], procs: dict, lock) -> int:
+    run_dir = spec.run_dir(out)
+    resume = _prepare(run_dir)
+    log = out / "logs" / f"{spec.name}.log"
+    with open(log, "ab") as f:
+        p = subprocess.Popen(train_command(curriculum, spec, run_dir, resume, extra), stdout=f, stderr=subprocess.STDOUT,
+                             start_new_session=True)  # our Ctrl-C handler forwards SIGINT itself
+        with lock:
+            procs[spec] = p
+        rc = p.wait()
+    with lock:
+        procs.pop(spec, None)
+    return rc
+
+
+def _tar_dir(path: Path) -> bytes | None:
+    if not path.exists():
+        return None
+    buf = io.BytesIO()
+    with tarfile.open(fileobj=buf, mode="w:gz") as tar:
+        tar.add(path, arcname="run")
+    return buf.getvalue()
+
+
+def _untar_into(blob: bytes, dest: Path) -> None:
+    """Replace dest by the tarred run, never leaving a half-extracted directory in its place."""
+    tmp = Path(tempfile.mkdtemp(prefix=".gather-", dir=dest.parent))
+    with tarfile.open(fileobj=io.BytesIO(blob), mode="r:gz") as tar:
+        tar.extractall(tmp, filter="data")
+    old = dest.with_name(dest.name + ".old")
+    if dest.exists():
+        os.replace(dest, old)
+    os.replace(tmp / "run", dest)
+    shutil.rmtree(old, ignore_errors=True)
+    shutil.rmtree(tmp, ignore_errors=True)
+
+
+def ray_train(curriculum_name: str, curriculum_text: str, spec: RunSpec, run_blob: bytes | None,
+              extra: list[str]) -> tuple[int, bytes | None, str]:
+    """Body of one Ray task: train in a scratch directory on whichever node runs it and send the
+    run directory back as a tarball (no shared file system needed)."""
+    with tempfile.TemporaryDirectory(prefix="coher-sweep-") as scratch:
+        scratch = Path(scratch)
+        cur = scratch / curriculum_name
+        cur.write_text(curriculum_text)
+        run_dir = scratch / "run"
+        if run_blob is not None:
+            with tarfile.open(fileobj=io.BytesIO(run_blob), mode="r:gz") as tar:
+                tar.extractall(scratch, filter="data")
+        resume = _prepare(run_dir)
+        p = subprocess.run(train_command(cur, spec, run_dir, resume, extra), capture_output=True, text=True)
+        return p.returncode, _tar_dir(run_dir), p.stdout + p.stderr
+
+
+def run_sweep(curriculum: Path, methods: list[str], seeds: list[int], out: Path, workers: int | None = None,
+              ray_address: str | None = None, extra: list[str] | None = None, echo=print) -> dict:
+    """Run (or continue) every (method, seed). Returns {'done': [...], 'failed': [...], 'skipped': [...]}."""
+    curriculum, out, extra = Path(curriculum), Path(out), list(extra or [])
+    (out / "logs").mkdir(parents=True, exist_ok=True)
+    specs = [RunSpec(m, s) for m in methods for s in seeds]
+    todo = [s for s in specs if run_state(s.run_dir(out)) != "done"]
+    prog = Progress(total=len(specs), skipped=len(specs) - len(todo))
+    result = {"done": [], "failed": [], "skipped": [s.name for s in specs if s not in todo]}
+    echo(prog.line())
+    if not todo:
+        return result
+    if ray_address is not None:
+        _sweep_ray(curriculum, todo, out, ray_address, extra, prog, result, echo)
+    else:
+        _sweep_local(curriculum, todo, out, workers or os.cpu_count() or 1, extra, prog, result, echo)
+    return result
+
+
+def _finish(spec: RunSpec, rc: int, out: Path, prog: Progress, result: dict, echo) -> None:
+    ok = rc == 0 and run_state(spec.run_dir(out)) == "done"
+    prog.running -= 1
+    if ok:
+        prog.done += 1
+        result["done"].append(spec.name)
+    else:
+        prog.failed += 1
+        result["failed"].append(spec.name)
+        echo(f"sweep: {spec.name} failed (exit {rc}); see {out / 'logs' / (spec.name + '.log')}")
+    echo(prog.line())
+
+
+def _sweep_local(curriculum, todo, out, workers, extra, prog, result, echo) -> None:
+    from concurrent.futures import FIRST_COMPLETED, ThreadPoolExecutor, wait
+
+    procs: dict = {}
+    lock = threading.Lock()
+    pool = ThreadPoolExecutor(max_workers=workers)
+    pending = {}
+    queue = list(todo)
+    try:
+        while queue or pending:
+            while queue and len(pending) < workers:
+                spec = queue.pop(0)
+                pending[pool.submit(_local_run, curriculum, spec, out, extra, procs, lock)] = spec
+                prog.running += 1
+            finished, _ = wait(pending, return_when=FIRST_COMPLETED)
+            for fut in finished:
+                _finish(pending.pop(fut), fut.result(), out, prog, result, echo)
+    except KeyboardInterrupt:
+        echo("sweep: interrupted; stopping runs (each saves a checkpoint); run the same command again to continue")
+        with lock:
+            for p in procs.values():
+                p.send_signal(signal.SIGINT)
+        for p in list(procs.values()):
+            try:
+                p.wait(timeout=120)
+            except subprocess.TimeoutExpired:
+                p.kill()
+        pool.shutdown(wait=True, cancel_futures=True)
+        raise
+    pool.shutdown(wait=True)
+
+
+def _sweep_ray(curriculum, todo, out, address, extra, prog, result, echo) -> None:
+    try:
+        import ray
+    except ImportError:
+        raise SweepError("--ray-address needs Ray: pip install 'coher-kit[ray]'") from None
+    if not ray.is_initialized():
+        if address == "local":  # a throw-away single-machine cluster (tests, laptops)
+            ray.init(num_cpus=os.cpu_count(), include_dashboard=False, log_to_driver=False)
+        else:
+            ray.init(address=address, log_to_driver=False)
+    task = ray.remote(num_cpus=1)(ray_train)
+    text = curriculum.read_text()
+    refs = {}
+    for spec in todo:
+        blob = _tar_dir(spec.run_dir(out)) if run_state(spec.run_dir(out)) == "resume" else None
+        refs[task.remote(curriculum.name, text, spec, blob, extra)] = spec
+        prog.running += 1
+    while refs:
+        ready, _ = ray.wait(list(refs), num_returns=1)
+        spec = refs.pop(ready[0])
+        try:
+            rc, blob, log = ray.get(ready[0])
+        except Exception as e:  # noqa: BLE001 - a lost node or worker: report, keep gathering
+            rc, blob, log = 1, None, f"ray task failed: {e}\n"
+        (out / "logs" / f"{spec.name}.log").write_text(log)
+        if blob is not None:
+            spec.run_dir(out).parent.mkdir(parents=True, exist_ok=True)
+            _untar_into(blob, spec.run_dir(out))
+        _finish(spec, rc, out, prog, result, echo)

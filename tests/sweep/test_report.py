@@ -1,0 +1,78 @@
+"""The report on run directories with known numbers: statistics checked against numpy/scipy."""
+
+from __future__ import annotations
+
+import json
+import xml.etree.ElementTree as ET
+
+import numpy as np
+import pytest
+from scipy import stats
+from typer.testing import CliRunner
+
+from coher_kit.cli import app
+from coher_kit.sweep.report import build_report
+from coher_kit.sweep.runs import RunReadError, find_runs
+from tests.sweep.fixtures import make_run
+
+COHER = {0: [100, 150, 250, 400], 1: [50, 100, 200, 300], 2: [200, 300, 350, 500]}
+HER = {0: [600], 1: [450], 2: None}  # seed 2 never solved (budget 1000)
+
+
+@pytest.fixture()
+def runs_root(tmp_path):
+    root = tmp_path / "sweep"
+    for s, sh in COHER.items():
+        make_run(root, "coher", s, sh)
+    for s, sh in HER.items():
+        make_run(root, "her", s, sh, episodes=1000)
+    return root
+
+
+def test_statistics_match_numpy_and_scipy(runs_root, tmp_path):
+    doc = build_report([runs_root], tmp_path / "out")
+    table = {row["method"]: row for row in doc["table1"]}
+    coher = [400, 300, 500]
+    assert table["coher"]["solved"] == 3 and table["coher"]["runs"] == 3
+    assert table["coher"]["mean"] == pytest.approx(np.mean(coher))
+    assert table["coher"]["median"] == pytest.approx(np.median(coher))
+    assert table["coher"]["std"] == pytest.approx(np.std(coher, ddof=1))
+    assert table["her"]["solved"] == 2 and tuple(table["her"]["unsolved_seeds"]) == (2,)
+    assert table["her"]["mean"] == pytest.approx(525.0)
+    tests = {(t["a"], t["b"], t["censored"]): t for t in doc["rank_sum"]}
+    solved_only = tests[("coher", "her", False)]
+    assert solved_only["p_two_sided"] == pytest.approx(stats.ranksums(coher, [600, 450]).pvalue)
+    censored = tests[("coher", "her", True)]
+    assert censored["p_a_less"] == pytest.approx(stats.ranksums(coher, [600, 450, np.inf], alternative="less").pvalue)
+    # episodes per stage of coher: differences of the shift points, averaged over seeds
+    per_stage = np.mean([np.diff([0] + sh) for sh in COHER.values()], axis=0)
+    assert doc["episodes_per_stage_mean"]["coher"] == pytest.approx(per_stage.tolist())
+    assert doc["paper"]["push"]["coher"]["median"] == 20450
+
+
+def test_artefacts_exist_and_are_not_empty(runs_root, tmp_path):
+    out = tmp_path / "out"
+    build_report([runs_root], out)
+    for stem in ("fig_success", "fig_episodes", "fig_stages"):
+        png = (out / f"{stem}.png").read_bytes()
+        assert png[:8] == b"\x89PNG\r\n\x1a\n" and len(png) > 5000
+        root = ET.parse(out / f"{stem}.svg").getroot()
+        assert root.tag.endswith("svg") and len(list(root.iter())) > 50
+    md = (out / "report.md").read_text()
+    assert "| her | 3 | 2 |" in md and "unsolved" in md and "20,450" in md
+    assert "<table>" in (out / "report.html").read_text()
+    assert json.loads((out / "stats.json").read_text())["tasks"] == ["push"]
+    assert (out / "table1.csv").read_text().splitlines()[2].startswith("her,3,2,525.00,525.0,")
+
+
+def test_report_command_and_bad_input(runs_root, tmp_path):
+    runner = CliRunner()
+    result = runner.invoke(app, ["report", str(runs_root), "--out", str(tmp_path / "o")])
+    assert result.exit_code == 0, result.output
+    assert "report.md" in result.output
+    empty = tmp_path / "empty"
+    empty.mkdir()
+    result = runner.invoke(app, ["report", str(empty), "--out", str(tmp_path / "o2")])
+    assert result.exit_code == 1 and f"{empty}: holds no coher-kit run" in result.output
+    with pytest.raises(RunReadError, match="no such directory"):
+        find_runs([tmp_path / "missing"])
