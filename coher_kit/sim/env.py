@@ -12,6 +12,7 @@ of the obstacles, and episodes are truncated after the curriculum's `episode_ste
 
 from __future__ import annotations
 
+import copy
 import math
 import os
 from collections.abc import Mapping
@@ -84,12 +85,23 @@ def mat2euler(mat: np.ndarray) -> np.ndarray:
     return np.array([0.0, -math.atan2(-mat[0, 2], cy), -math.atan2(-mat[1, 0], mat[1, 1])])
 
 
+def compile_models(curriculum: Curriculum, scenes_dir: str | os.PathLike | None = None) -> list[mujoco.MjModel]:
+    """Every stage's MjModel: compiled in memory, or loaded (and checked) from an export root."""
+    if scenes_dir is None:
+        return [model_from_root(compile_stage(curriculum, i)) for i in range(len(curriculum.stages))]
+    return [
+        load_scene(stage_dir(Path(scenes_dir), curriculum, i) / SCENE_FILE, curriculum, i)
+        for i in range(len(curriculum.stages))
+    ]
+
+
 class StageEnv(gymnasium.Env):
     """Goal env of one curriculum; all stages compiled up front, `set_stage(i)` switches in place.
 
     curriculum: path of a curriculum YAML file, or a `Curriculum`.
     stage: index of the active stage. scenes_dir: load the stages from an export root written by
     `coher-kit compile` (checked against the curriculum) instead of compiling them in memory.
+    _models: compiled stage models to copy (vector.py compiles once for all its envs).
     """
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 25}
@@ -102,6 +114,7 @@ class StageEnv(gymnasium.Env):
         width: int = DEFAULT_SIZE,
         height: int = DEFAULT_SIZE,
         scenes_dir: str | os.PathLike | None = None,
+        _models: list[mujoco.MjModel] | None = None,
     ):
         if not isinstance(curriculum, Curriculum):
             from coher_kit.curriculum.loader import load_curriculum
@@ -119,7 +132,9 @@ class StageEnv(gymnasium.Env):
         self.width, self.height = width, height
         check_stage_index(curriculum, stage)
         self._stages = curriculum.resolved_stages()
-        self._sims = [self._build(i, scenes_dir) for i in range(len(self._stages))]
+        if _models is None:
+            _models = compile_models(curriculum, scenes_dir)
+        self._sims = [self._build(i, copy.copy(m)) for i, m in enumerate(_models)]
         self._renderers: dict[int, object] = {}
         self.set_stage(stage)
         self.goal = self._sim.initial_gripper_xpos.copy()
@@ -136,12 +151,8 @@ class StageEnv(gymnasium.Env):
         self._low, self._high = self.action_space.low, self.action_space.high
 
     # ---------------------------------------------------------------- set-up
-    def _build(self, index: int, scenes_dir) -> _Sim:
+    def _build(self, index: int, model: mujoco.MjModel) -> _Sim:
         cur, stage = self.curriculum, self._stages[index]
-        if scenes_dir is None:
-            model = model_from_root(compile_stage(cur, index))
-        else:
-            model = load_scene(stage_dir(Path(scenes_dir), cur, index) / SCENE_FILE, cur, index)
         data = mujoco.MjData(model)
         boxes = Boxes.of_stage(stage)
         ctx = dict(index=index, stage=stage.name)
