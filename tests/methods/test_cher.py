@@ -1,0 +1,61 @@
+"""CHER's selection step on small hand-made inputs with known answers."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from coher_kit.methods.cher import CHERConfig, lambda_at, nn_similarity, select
+
+
+def _stars(centres, arm=0.01):
+    """A centre and four satellites around each centre: every satellite's nearest neighbour is its centre."""
+    pts = []
+    for c in centres:
+        c = np.asarray(c, dtype=float)
+        pts.append(c)
+        pts += [c + arm * np.array(v) for v in ((1, 0, 0), (-1, 0, 0), (0, 1, 0), (0, -1, 0))]
+    return np.array(pts)
+
+
+def test_similarity_graph():
+    goals = np.array([[0.0, 0, 0], [1.0, 0, 0], [3.0, 0, 0]])
+    nn, sim = nn_similarity(goals)
+    assert nn.tolist() == [1, 0, 1]
+    d = np.array([1.0, 1.0, 2.0])
+    assert sim == pytest.approx(np.exp(-(d**2) / d.mean() ** 2))
+
+
+def test_greedy_selection_prefers_diverse_goals():
+    goals = _stars([(0, 0, 0), (1, 0, 0), (0, 1, 0)])
+    # full greedy (every remaining candidate examined), no proximity term
+    chosen = select(goals, goals, n_select=3, lam=0.0, rng=np.random.default_rng(0), sub_size=len(goals))
+    assert sorted(chosen.tolist()) == [0, 5, 10]  # one centre per cluster, not two of the same cluster
+
+
+def test_proximity_weight_prefers_goals_near_the_achieved_goal():
+    rng = np.random.default_rng(1)
+    goals = rng.uniform(-1, 1, size=(40, 3))
+    achieved = goals.copy()
+    far = np.arange(20)
+    achieved[far] += 5.0  # half of the candidates have their relabelled goal far from the achieved goal
+    chosen = select(goals, achieved, n_select=10, lam=100.0, rng=np.random.default_rng(2), sub_size=len(goals))
+    assert set(chosen.tolist()).isdisjoint(far.tolist())
+
+
+def test_lambda_grows_as_specified():
+    assert lambda_at(0) == 1.0
+    assert lambda_at(10_000) == pytest.approx(1.0001**10_000)
+    assert lambda_at(10_000) == pytest.approx(math.e, rel=1e-3)
+    assert lambda_at(5, CHERConfig(lambda_start=2.0, lambda_rate=0.5)) == pytest.approx(2.0 * 1.5**5)
+
+
+def test_selection_is_distinct_sized_and_reproducible():
+    goals = np.random.default_rng(3).normal(size=(128, 3))
+    a = select(goals, goals * 0.9, 64, 1.0, np.random.default_rng(7))
+    b = select(goals, goals * 0.9, 64, 1.0, np.random.default_rng(7))
+    assert len(set(a.tolist())) == 64 and np.array_equal(a, b)
+    with pytest.raises(ValueError, match="cannot select 200 of 128"):
+        select(goals, goals, 200, 1.0, np.random.default_rng(0))

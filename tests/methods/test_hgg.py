@@ -1,0 +1,80 @@
+"""HGG's selection step on small hand-made inputs with known answers."""
+
+from __future__ import annotations
+
+import itertools
+
+import numpy as np
+import pytest
+
+from coher_kit.methods.hgg import HGGConfig, TrajectoryPool, add_xy_noise, match, matching_costs, select_goals
+
+
+def test_match_is_the_cheapest_assignment():
+    rng = np.random.default_rng(0)
+    for _ in range(20):
+        costs = rng.uniform(0, 10, size=(3, 5))
+        chosen = match(costs)
+        assert len(set(chosen)) == 3  # distinct trajectories
+        best = min(itertools.permutations(range(5), 3), key=lambda p: sum(costs[j, p[j]] for j in range(3)))
+        assert sum(costs[j, chosen[j]] for j in range(3)) == pytest.approx(sum(costs[j, best[j]] for j in range(3)))
+
+
+def test_match_prefers_global_optimum_over_greedy():
+    # greedy row by row would give row 0 column 0 (cost 1) and row 1 column 1 (cost 100)
+    costs = np.array([[1.0, 2.0], [3.0, 100.0]])
+    assert match(costs).tolist() == [1, 0]
+
+
+def test_matching_costs_by_hand():
+    traj = np.array([[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [2.0, 0.0, 0.0]])
+    values = np.array([0.0, -10.0, -40.0])  # inside the clip range [-1/(1-gamma), 0] = [-50, 0]
+    init = np.array([[0.0, 1.0, 0.0]])
+    desired = np.array([[2.0, 0.0, 0.0]])
+    c, L, max_dis, gamma = 3.0, 5.0, 1.0, 0.98
+    costs, best_t = matching_costs([traj], [values], init, desired, c, L, max_dis, gamma)
+    scale = L / max_dis / (1 - gamma)  # 250
+    res = [2.0 - 0.0 / scale, 1.0 + 10.0 / scale, 0.0 + 40.0 / scale]  # distance - V / scale
+    assert best_t[0, 0] == int(np.argmin(res))
+    assert costs[0, 0] == pytest.approx(min(res) + c * 1.0)
+
+
+def test_values_are_clipped_to_the_return_range():
+    traj = np.zeros((2, 3))
+    low, clipped = matching_costs([traj], [np.array([-1e6, -1e6])], np.zeros((1, 3)), np.ones((1, 3)), 3, 5, 1, 0.98)[0], \
+        matching_costs([traj], [np.array([-50.0, -50.0])], np.zeros((1, 3)), np.ones((1, 3)), 3, 5, 1, 0.98)[0]
+    assert low[0, 0] == pytest.approx(clipped[0, 0])
+
+
+def test_pool_admission_ring_and_padding():
+    pool = TrajectoryPool(capacity=3)
+    still = np.zeros((5, 3))
+    assert not pool.admit(still, np.zeros(4), 0.01)  # object never moved: not admitted
+    moved = [np.linspace([0, 0, 0], [0.1 * (k + 1), 0, 0], 5) for k in range(4)]
+    for k, t in enumerate(moved):
+        assert pool.admit(t, np.full(4, k), 0.01)
+    assert len(pool.trajs) == 3 and pool.count == 4
+    assert pool.trajs[0][-1, 0] == pytest.approx(0.4)  # the 4th overwrote the oldest slot
+    small = TrajectoryPool(capacity=5)
+    small.admit(moved[0], np.zeros(4), 0.01)
+    small.admit(moved[1], np.zeros(4), 0.01)
+    trajs, inits = small.padded()
+    assert len(trajs) == 5 and [t[-1, 0] for t in trajs] == pytest.approx([0.1, 0.2, 0.1, 0.2, 0.1])
+
+
+def test_select_goals_moves_towards_the_desired_goal():
+    pool = TrajectoryPool(capacity=4)
+    # two trajectories starting where the episodes start; the second gets closer to the goal
+    pool.admit(np.array([[0, 0, 0], [0.1, 0, 0]], dtype=float), np.zeros(4), 0.01)
+    pool.admit(np.array([[0, 0, 0], [0.3, 0, 0], [0.5, 0, 0]], dtype=float), np.zeros(4), 0.01)
+    goals = select_goals(pool, lambda obs, t: np.zeros(len(t)), np.zeros((2, 3)), np.array([[1.0, 0, 0], [1.0, 0, 0]]),
+                         HGGConfig(), max_dis=1.0, gamma=0.98)
+    assert sorted(goals[:, 0].tolist()) == pytest.approx([0.5, 0.5])  # padded pool holds it twice
+
+
+def test_empty_pool_explores_the_desired_goals_and_noise_is_xy_only():
+    des = np.array([[1.0, 2.0, 3.0]])
+    out = select_goals(TrajectoryPool(3), None, np.zeros((1, 3)), des, HGGConfig(), 1.0, 0.98)
+    assert np.array_equal(out, des)
+    noisy = add_xy_noise(np.zeros((1000, 3)), 0.05, np.random.default_rng(0))
+    assert np.all(noisy[:, 2] == 0) and noisy[:, :2].std() == pytest.approx(0.05, rel=0.1)
