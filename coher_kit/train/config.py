@@ -1,0 +1,106 @@
+"""Training configuration: one frozen model, defaults from the COHER paper (Table 2) and the authors' code.
+
+Sources: paper Table 2 / Algorithm 1 ("paper"), the authors' published code erdiphd/COHER,
+folder code/coher (a fork of the HGG code; "code"). Where the two differ the field says which
+one the default follows and how to get the other. An override file (`--config FILE.yaml`) holds
+a subset of these fields; an unknown key is an error, not silently ignored.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Literal
+
+from pydantic import BaseModel, ConfigDict, Field, ValidationError
+
+METHODS = ("coher", "her")
+
+
+class ConfigError(ValueError):
+    """A bad override file or value; the message names the file and the key."""
+
+
+class TrainConfig(BaseModel):
+    """Every knob of one training run. Same (curriculum, config) -> same run."""
+
+    model_config = ConfigDict(frozen=True, extra="forbid", allow_inf_nan=False)
+
+    method: Literal["coher", "her"] = Field(
+        "coher", description="coher: start on stage 1 and shift at success >= delta; her: the paper's "
+        "baseline, the same learner trained directly on the last stage")
+    seed: int = Field(0, description="seeds torch, numpy and the envs")
+    device: Literal["auto", "cpu", "cuda"] = Field("auto", description="learner device; auto = cuda when present")
+    max_episodes: int | None = Field(None, gt=0, description="episode budget; None = until the last stage is passed")
+
+    # --- networks and DDPG update (paper Table 2; code: params.yaml) ---
+    hidden_sizes: tuple[int, ...] = Field((256, 256, 256), description="ReLU MLP widths of actor and critic")
+    actor_lr: float = Field(1e-3, gt=0)
+    critic_lr: float = Field(1e-3, gt=0)
+    gamma: float = Field(0.98, gt=0, lt=1)
+    polyak: float = Field(0.95, ge=0, le=1, description="target <- polyak * target + (1 - polyak) * main")
+    action_l2: float = Field(1.0, ge=0, description="weight of mean(pi^2) in the actor loss")
+    clip_return: bool = Field(True, description="clip the target net's Q to [-1/(1-gamma), 0] (code)")
+    batch_size: int = Field(256, gt=0)
+    batches_per_episode: int = Field(20, gt=0, description="gradient batches after each training episode (code)")
+    target_update: Literal["episode", "batch"] = Field(
+        "episode", description="polyak step after each episode's batches (code) or after every batch")
+
+    # --- replay (paper Table 2) ---
+    buffer_episodes: int = Field(10_000, gt=0, description="replay capacity in episodes (Table 2: 10^4)")
+    her_ratio: float = Field(0.8, ge=0, le=1, description="share of samples relabelled with a 'future' goal (k = 4)")
+    prioritization: Literal["energy", "uniform"] = Field(
+        "energy", description="episode sampling: energy-based prioritisation (Table 2) or uniform")
+    energy_clip: float = Field(0.5, gt=0, description="EBP: per-transition energy clip (code: 0.5)")
+
+    # --- exploration (code: eps_act, std_act, warmup) ---
+    random_eps: float = Field(0.3, ge=0, le=1, description="probability of a uniform random action")
+    noise_std: float = Field(0.2, ge=0, description="Gaussian action noise, in action units ([-1, 1])")
+    warmup_steps: int = Field(10_000, ge=0, description="random actions and no training until the replay holds this many steps (code)")
+
+    # --- normaliser (code / OpenAI baselines) ---
+    norm_clip: float = Field(5.0, gt=0)
+    norm_eps: float = Field(1e-2, gt=0, description="minimum standard deviation")
+
+    # --- evaluation and the COHER scheduler ---
+    eval_every_episodes: int | None = Field(
+        None, gt=0, description="training episodes between evaluations; None = the curriculum's value "
+        "(50 in the shipped ones, as the code's cycles). The paper's Algorithm 1 tests after every episode: set 1")
+    test_rollouts: int | None = Field(
+        None, gt=0, description="deterministic test rollouts per evaluation; None = the curriculum's "
+        "value (100, as the code; the paper's Algorithm 1 says 99)")
+    promotion: Literal[">=", ">"] = Field(
+        ">=", description="shift when success >= delta (paper Algorithm 1) or > delta (code)")
+
+    # --- machinery ---
+    num_envs: int = Field(2, gt=0, description="env copies stepped together (worker processes when > 1)")
+    torch_threads: int | None = Field(None, gt=0, description="torch CPU threads; None = number of cores (max 4)")
+    checkpoint_every_episodes: int = Field(1000, gt=0, description="checkpoint cadence (also at each shift and at the end)")
+    keep_checkpoints: int = Field(2, gt=0, description="newest checkpoints kept on disk")
+
+
+def load_overrides(path: Path) -> dict:
+    """Read an override YAML file (a mapping of TrainConfig fields)."""
+    import yaml
+
+    try:
+        data = yaml.safe_load(Path(path).read_text()) or {}
+    except (OSError, yaml.YAMLError) as e:
+        raise ConfigError(f"{path}: cannot read override file: {e}") from None
+    if not isinstance(data, dict):
+        raise ConfigError(f"{path}: an override file must be a mapping of config keys")
+    return data
+
+
+def build_config(overrides: dict | None = None, source: str = "config", **cli: object) -> TrainConfig:
+    """Defaults < override file < command-line values (None = not given). Raises ConfigError."""
+    values = dict(overrides or {})
+    values.update({k: v for k, v in cli.items() if v is not None})
+    try:
+        return TrainConfig(**values)
+    except ValidationError as e:
+        err = e.errors()[0]
+        key = ".".join(str(p) for p in err["loc"]) or "?"
+        if err["type"] == "extra_forbidden":
+            known = ", ".join(TrainConfig.model_fields)
+            raise ConfigError(f"{source}: unknown key '{key}' (known: {known})") from None
+        raise ConfigError(f"{source}: {key}: {err['msg']}") from None

@@ -1,0 +1,131 @@
+"""DDPG for goal-conditioned tasks: actor, critic, their targets, the normaliser and exploration.
+
+The update follows the HGG/COHER code: target y = r + gamma * clip(Q'(o2, g, pi'(o2, g)),
+-1/(1-gamma), 0); critic loss mean((Q(o, g, a) - y)^2); actor loss -mean(Q(o, g, pi(o, g)))
++ action_l2 * mean(pi^2); both gradients are taken from the same pre-update networks (the code
+runs both train ops in one session call); target nets move by polyak averaging.
+Actions are in [-1, 1] (the env scales them).
+"""
+
+from __future__ import annotations
+
+import copy
+import math
+
+import numpy as np
+import torch
+
+from coher_kit.train.config import TrainConfig
+from coher_kit.train.networks import Actor, Critic
+from coher_kit.train.normalizer import RunningNormalizer
+
+NAN_MESSAGE = "training diverged: {what} is not finite at update {step}"
+
+
+class DivergedError(RuntimeError):
+    """A loss or Q value became NaN/inf."""
+
+
+class DDPGAgent:
+    """Goal-conditioned DDPG. obs_dim/goal_dim/act_dim: sizes of observation, goal, action."""
+
+    def __init__(self, obs_dim: int, goal_dim: int, act_dim: int, cfg: TrainConfig, device: torch.device):
+        self.cfg, self.device, self.act_dim = cfg, device, act_dim
+        in_dim = obs_dim + goal_dim
+        self.normalizer = RunningNormalizer(in_dim, eps=cfg.norm_eps, clip=cfg.norm_clip)
+        self.actor = Actor(in_dim, act_dim, cfg.hidden_sizes).to(device)
+        self.critic = Critic(in_dim, act_dim, cfg.hidden_sizes).to(device)
+        self.actor_target = copy.deepcopy(self.actor)
+        self.critic_target = copy.deepcopy(self.critic)
+        for p in (*self.actor_target.parameters(), *self.critic_target.parameters()):
+            p.requires_grad_(False)
+        self.actor_opt = torch.optim.Adam(self.actor.parameters(), lr=cfg.actor_lr)
+        self.critic_opt = torch.optim.Adam(self.critic.parameters(), lr=cfg.critic_lr)
+        self.clip_low = -1.0 / (1.0 - cfg.gamma) if cfg.clip_return else -math.inf
+        self.clip_high = 0.0 if cfg.clip_return else math.inf
+        self.updates = 0
+
+    def _input(self, o: np.ndarray, g: np.ndarray) -> torch.Tensor:
+        x = self.normalizer.normalize(np.concatenate([o, g], axis=-1))
+        return torch.as_tensor(x, device=self.device)
+
+    @torch.no_grad()
+    def act(self, o: np.ndarray, g: np.ndarray, rng: np.random.Generator | None = None,
+            explore: bool = False, random_only: bool = False) -> np.ndarray:
+        """Actions [n, a] in [-1, 1] for observations o [n, o] and goals g [n, g].
+
+        explore: with probability random_eps a uniform action, else pi + N(0, noise_std), clipped.
+        random_only: uniform random actions (the warm-up).
+        """
+        n = o.shape[0]
+        if random_only:
+            return rng.uniform(-1.0, 1.0, size=(n, self.act_dim)).astype(np.float32)
+        a = self.actor(self._input(o, g)).cpu().numpy()
+        if explore:
+            a = np.clip(a + rng.normal(0.0, self.cfg.noise_std, size=a.shape), -1.0, 1.0)
+            rand = rng.uniform(-1.0, 1.0, size=a.shape)
+            a = np.where((rng.random(n) < self.cfg.random_eps)[:, None], rand, a)
+        return a.astype(np.float32)
+
+    def update_normalizer(self, batch: dict[str, np.ndarray]) -> None:
+        """The code updates the statistics with a replay batch: [o, g] and [o2, g]."""
+        self.normalizer.update(np.concatenate([batch["o"], batch["g"]], -1))
+        self.normalizer.update(np.concatenate([batch["o2"], batch["g"]], -1))
+
+    def update(self, batch: dict[str, np.ndarray]) -> dict[str, float]:
+        """One gradient step of critic and actor on a replay batch. Raises DivergedError on NaN."""
+        x = self._input(batch["o"], batch["g"])
+        x2 = self._input(batch["o2"], batch["g"])
+        a = torch.as_tensor(batch["a"], device=self.device)
+        r = torch.as_tensor(batch["r"], device=self.device).reshape(-1, 1)
+        with torch.no_grad():
+            q_next = self.critic_target(x2, self.actor_target(x2)).clamp(self.clip_low, self.clip_high)
+            y = r + self.cfg.gamma * q_next
+        q = self.critic(x, a)
+        critic_loss = torch.mean((q - y) ** 2)
+        pi = self.actor(x)
+        q_pi = self.critic(x, pi)
+        actor_q_loss = -q_pi.mean()
+        actor_l2 = self.cfg.action_l2 * torch.mean(pi**2)
+        actor_loss = actor_q_loss + actor_l2
+        critic_grads = torch.autograd.grad(critic_loss, list(self.critic.parameters()))
+        actor_grads = torch.autograd.grad(actor_loss, list(self.actor.parameters()))
+        self.updates += 1
+        stats = {"critic_loss": critic_loss.item(), "actor_loss": actor_loss.item(), "q_mean": q_pi.mean().item()}
+        for k, v in stats.items():
+            if not math.isfinite(v):
+                raise DivergedError(NAN_MESSAGE.format(what=k, step=self.updates))
+        for p, gr in zip(self.critic.parameters(), critic_grads):
+            p.grad = gr
+        for p, gr in zip(self.actor.parameters(), actor_grads):
+            p.grad = gr
+        self.critic_opt.step()
+        self.actor_opt.step()
+        return stats
+
+    @torch.no_grad()
+    def update_targets(self) -> None:
+        tau = self.cfg.polyak
+        for net, tgt in ((self.actor, self.actor_target), (self.critic, self.critic_target)):
+            for p, pt in zip(net.parameters(), tgt.parameters()):
+                pt.mul_(tau).add_(p, alpha=1.0 - tau)
+
+    # --- checkpointing ------------------------------------------------------------------------
+
+    def state_dict(self) -> dict:
+        return {
+            "actor": self.actor.state_dict(), "critic": self.critic.state_dict(),
+            "actor_target": self.actor_target.state_dict(), "critic_target": self.critic_target.state_dict(),
+            "actor_opt": self.actor_opt.state_dict(), "critic_opt": self.critic_opt.state_dict(),
+            "normalizer": self.normalizer.state_dict(), "updates": self.updates,
+        }
+
+    def load_state_dict(self, state: dict) -> None:
+        for name in ("actor", "critic", "actor_target", "critic_target", "actor_opt", "critic_opt"):
+            getattr(self, name).load_state_dict(state[name])
+        self.normalizer.load_state_dict(state["normalizer"])
+        self.updates = int(state["updates"])
+
+    def policy_state(self) -> dict:
+        """What `evaluate` needs: the actor and the normaliser."""
+        return {"actor": self.actor.state_dict(), "normalizer": self.normalizer.state_dict()}

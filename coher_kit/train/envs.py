@@ -1,0 +1,232 @@
+"""The environment interface the trainer needs, the task description, and vectorised rollouts.
+
+The trainer talks to any gymnasium goal env with `set_stage(i)` and `num_stages` (the Fetch-style
+curriculum env of `coher_kit.sim`, the toy env of `coher_kit.train.toy`, or a one-stage wrapper of
+gymnasium-robotics' FetchReach). Rollouts run in `num_envs` copies: in worker processes
+(gymnasium's AsyncVectorEnv) when more than one, so physics uses the other cores while the
+learner works.
+"""
+
+from __future__ import annotations
+
+import functools
+import os
+import signal
+from dataclasses import dataclass
+from typing import Any, Callable, Protocol, runtime_checkable
+
+import numpy as np
+
+
+@runtime_checkable
+class StagedGoalEnv(Protocol):
+    """A gymnasium goal env over the stages of a curriculum (Fetch semantics)."""
+
+    num_stages: int
+
+    def reset(self, *, seed: int | None = None, options: dict | None = None) -> tuple[dict, dict]: ...
+
+    def step(self, action: np.ndarray) -> tuple[dict, float, bool, bool, dict]: ...
+
+    def compute_reward(self, achieved_goal: np.ndarray, desired_goal: np.ndarray, info: Any) -> np.ndarray: ...
+
+    def set_stage(self, index: int) -> None: ...
+
+
+@dataclass(frozen=True)
+class TrainTask:
+    """What the trainer needs to know about a curriculum.
+
+    make_env: picklable zero-argument factory of a StagedGoalEnv (it runs in worker processes).
+    episode_steps: T, steps per episode. stage_deltas: promotion threshold per stage.
+    eval_every_episodes / test_rollouts: the curriculum's evaluation settings.
+    energy_dt_s: control period used by energy-based prioritisation, seconds (Fetch: 0.04).
+    """
+
+    name: str
+    make_env: Callable[[], StagedGoalEnv]
+    episode_steps: int
+    stage_names: tuple[str, ...]
+    stage_deltas: tuple[float, ...]
+    eval_every_episodes: int = 50
+    test_rollouts: int = 100
+    energy_dt_s: float = 0.04
+
+    @property
+    def num_stages(self) -> int:
+        return len(self.stage_deltas)
+
+
+def _worker_env(make_env: Callable[[], StagedGoalEnv]) -> StagedGoalEnv:
+    # Ctrl-C goes to the whole process group; the trainer (parent) decides when to stop and
+    # closes the workers itself, so they must not die halfway through a step.
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    return make_env()
+
+
+class Rollouts:
+    """`num_envs` copies of the env, stepped together. Episodes have exactly `episode_steps` steps."""
+
+    def __init__(self, make_env: Callable[[], StagedGoalEnv], num_envs: int, episode_steps: int):
+        import gymnasium as gym
+
+        self.num_envs = num_envs
+        self.episode_steps = episode_steps
+        if num_envs > 1:
+            fns = [functools.partial(_worker_env, make_env) for _ in range(num_envs)]
+            # fork: workers start in milliseconds and need no importable __main__; they are made
+            # before the learner touches torch threads or CUDA, and never use torch themselves.
+            import multiprocessing as mp
+
+            context = "fork" if "fork" in mp.get_all_start_methods() else "spawn"
+            self.vec = gym.vector.AsyncVectorEnv(fns, context=context)
+        else:
+            self.vec = gym.vector.SyncVectorEnv([make_env])
+        self._seeded = False
+
+    def set_stage(self, index: int) -> None:
+        self.vec.call("set_stage", index)
+
+    def seed(self, seed: int) -> None:
+        """Seed the next reset (copy i gets seed + i)."""
+        self._seed = seed
+        self._seeded = False
+
+    def run(self, policy: Callable[[dict], np.ndarray]) -> dict[str, np.ndarray]:
+        """One episode in every copy. policy maps a batched dict observation to actions [n, a].
+
+        Returns obs [n, T+1, o], ag [n, T+1, g], g [n, T, g], actions [n, T, a] (float32) and
+        success [n] (info["is_success"] after the last step).
+        """
+        T = self.episode_steps
+        seed = None if self._seeded else self._seed
+        obs, _ = self.vec.reset(seed=seed)
+        self._seeded = True
+        o, ag, g, acts = [obs["observation"]], [obs["achieved_goal"]], [], []
+        info: dict = {}
+        for t in range(T):
+            a = policy(obs)
+            g.append(obs["desired_goal"])
+            acts.append(a)
+            obs, _, terminated, truncated, info = self.vec.step(a)
+            o.append(obs["observation"])
+            ag.append(obs["achieved_goal"])
+            if t < T - 1 and np.any(terminated | truncated):
+                raise RuntimeError(f"the env ended an episode after {t + 1} steps; the task says {T}")
+        success = np.asarray(info.get("is_success", np.zeros(self.num_envs)), dtype=np.float64)
+        f32 = np.float32
+        return {
+            "obs": np.stack(o, 1).astype(f32),
+            "ag": np.stack(ag, 1).astype(f32),
+            "g": np.stack(g, 1).astype(f32),
+            "actions": np.stack(acts, 1).astype(f32),
+            "success": success,
+        }
+
+    def close(self) -> None:
+        self.vec.close()
+
+
+# --- gymnasium-robotics FetchReach as a one-stage task (realism checks, benchmark vs SB3) ---------
+
+
+def _patch_fetch_for_mujoco4() -> None:
+    """gymnasium-robotics 1.4.2 compares mujoco enums with numpy ints, which fails under mujoco 4.
+
+    Re-execute `gymnasium_robotics.utils.mujoco_utils` with the joint type cast to int (the fix of
+    Gymnasium-Robotics PR #330, not released yet).
+    """
+    import inspect
+
+    from gymnasium_robotics.utils import mujoco_utils
+
+    if getattr(mujoco_utils, "_coher_kit_patched", False):
+        return
+    src = inspect.getsource(mujoco_utils)
+    old = "joint_type = model.jnt_type[joint_id]"
+    if old in src:
+        exec(compile(src.replace(old, "joint_type = int(model.jnt_type[joint_id])"), mujoco_utils.__file__, "exec"), mujoco_utils.__dict__)
+    mujoco_utils._coher_kit_patched = True
+
+
+def _one_stage(env):
+    """Wrap a goal env that has no stages as a one-stage StagedGoalEnv."""
+    import gymnasium as gym
+
+    class OneStage(gym.Wrapper):
+        num_stages = 1
+
+        def compute_reward(self, achieved_goal, desired_goal, info):
+            return self.env.unwrapped.compute_reward(achieved_goal, desired_goal, info)
+
+        def set_stage(self, index: int) -> None:
+            if index != 0:
+                raise ValueError(f"stage {index} out of range 0..0")
+
+    return OneStage(env)
+
+
+def make_fetch_reach(max_episode_steps: int = 50):
+    import gymnasium as gym
+    import gymnasium_robotics
+
+    _patch_fetch_for_mujoco4()
+    gym.register_envs(gymnasium_robotics)
+    return _one_stage(gym.make("FetchReach-v4", max_episode_steps=max_episode_steps))
+
+
+def fetch_reach_task(episode_steps: int = 50, delta: float = 0.9) -> TrainTask:
+    return TrainTask(
+        name="FetchReach-v4",
+        make_env=functools.partial(make_fetch_reach, episode_steps),
+        episode_steps=episode_steps,
+        stage_names=("reach",),
+        stage_deltas=(delta,),
+    )
+
+
+def make_toy(episode_steps: int = 25):
+    from coher_kit.train.toy import PointGoalEnv
+
+    return PointGoalEnv(episode_steps=episode_steps)
+
+
+def toy_task(episode_steps: int = 25, delta: float = 0.9, eval_every: int = 10, test_rollouts: int = 20) -> TrainTask:
+    """The 2-D point-mass task of `coher_kit.train.toy` (open square, then a wall)."""
+    return TrainTask(
+        name="toy-point",
+        make_env=functools.partial(make_toy, episode_steps),
+        episode_steps=episode_steps,
+        stage_names=("open", "wall"),
+        stage_deltas=(delta, delta),
+        eval_every_episodes=eval_every,
+        test_rollouts=test_rollouts,
+        energy_dt_s=1.0,
+    )
+
+
+# --- a curriculum file (the Fetch-style env of coher_kit.sim) ----------------------------------
+
+
+def make_stage_env(curriculum_path: str, render_mode: str | None = None):
+    from coher_kit.sim.env import StageEnv
+
+    return StageEnv(curriculum_path, render_mode=render_mode)
+
+
+def curriculum_task(path: str | os.PathLike) -> TrainTask:
+    """The task of a curriculum file (raises the loader's CurriculumError on a bad file)."""
+    from coher_kit.curriculum.loader import load_curriculum
+
+    cur = load_curriculum(path)
+    stages = cur.resolved_stages()
+    return TrainTask(
+        name=cur.name,
+        make_env=functools.partial(make_stage_env, str(path)),
+        episode_steps=cur.episode_steps,
+        stage_names=tuple(s.name for s in stages),
+        stage_deltas=tuple(s.delta for s in stages),
+        eval_every_episodes=cur.evaluation.every_episodes,
+        test_rollouts=cur.evaluation.test_rollouts,
+        energy_dt_s=0.04,  # Fetch control period: 20 substeps of 0.002 s
+    )

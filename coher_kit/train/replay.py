@@ -1,0 +1,120 @@
+"""Episodic replay buffer with HER "future" relabelling and energy-based prioritisation.
+
+Whole episodes of exactly T steps are stored in ring arrays (the oldest episode is overwritten
+when full). A sample picks an episode (uniformly, or with probability proportional to its
+trajectory energy: Zhao & Tresp 2018, as in the HGG/COHER code), a time step t uniformly, and
+with probability `her_ratio` replaces the desired goal by the achieved goal of a step in
+t+1..T of the SAME episode; the reward is recomputed with the env's vectorised compute_reward.
+"""
+
+from __future__ import annotations
+
+from typing import Callable
+
+import numpy as np
+
+G_MPS2 = 9.81
+EMPTY_MESSAGE = "cannot sample: the replay buffer holds no complete episode yet (store an episode first)"
+
+
+class EmptyReplayError(RuntimeError):
+    """Sampling before the first episode was stored."""
+
+
+def trajectory_energy(ag: np.ndarray, dt_s: float, clip: float, mass_kg: float = 1.0) -> np.ndarray:
+    """Energy of achieved-goal trajectories ag [..., T+1, g] (positions, metres), EBP style.
+
+    E_t = m g (z_t - z_0) + 0.5 m |(x_t - x_{t-1}) / dt|^2 for t = 1..T (z = third coordinate when
+    there is one, else no potential term); dE_1 = E_1, dE_t = E_t - E_{t-1}; each clipped to
+    [0, clip] and summed. Returns [...] (joules for m = 1 kg).
+    """
+    ag = np.asarray(ag, dtype=np.float64)
+    vel = np.diff(ag, axis=-2) / dt_s
+    energy = 0.5 * mass_kg * np.sum(vel**2, axis=-1)
+    if ag.shape[-1] >= 3:
+        energy = energy + mass_kg * G_MPS2 * (ag[..., 1:, 2] - ag[..., :1, 2])
+    d_energy = np.concatenate([energy[..., :1], np.diff(energy, axis=-1)], axis=-1)
+    return np.clip(d_energy, 0.0, clip).sum(-1)
+
+
+class EpisodeReplay:
+    """Ring buffer of `capacity` episodes of `episode_steps` steps.
+
+    obs [T+1, o], achieved goals ag [T+1, g], desired goals g [T, g], actions [T, a], float32.
+    reward_fn(achieved [n, g], desired [n, g], infos) -> rewards [n] (the env's compute_reward).
+    """
+
+    def __init__(self, capacity: int, episode_steps: int, obs_dim: int, goal_dim: int, act_dim: int,
+                 reward_fn: Callable, her_ratio: float = 0.8, prioritization: str = "uniform",
+                 energy_clip: float = 0.5, energy_dt_s: float = 0.04):
+        if prioritization not in ("uniform", "energy"):
+            raise ValueError(f"unknown prioritization '{prioritization}' (uniform or energy)")
+        self.capacity, self.T = capacity, episode_steps
+        self.reward_fn, self.her_ratio = reward_fn, her_ratio
+        self.prioritization, self.energy_clip, self.energy_dt_s = prioritization, energy_clip, energy_dt_s
+        T = episode_steps
+        self.obs = np.zeros((capacity, T + 1, obs_dim), np.float32)
+        self.ag = np.zeros((capacity, T + 1, goal_dim), np.float32)
+        self.g = np.zeros((capacity, T, goal_dim), np.float32)
+        self.actions = np.zeros((capacity, T, act_dim), np.float32)
+        self.energy = np.zeros(capacity, np.float64)
+        self.size = 0  # episodes held
+        self.next = 0  # slot the next episode goes to
+        self.episodes_added = 0
+
+    @property
+    def steps_added(self) -> int:
+        """Transitions ever stored (the warm-up counter)."""
+        return self.episodes_added * self.T
+
+    def add(self, obs: np.ndarray, ag: np.ndarray, g: np.ndarray, actions: np.ndarray) -> np.ndarray:
+        """Store n episodes (arrays with a leading episode axis). Returns their slots."""
+        n = obs.shape[0]
+        if obs.shape[1] != self.T + 1 or g.shape[1] != self.T or actions.shape[1] != self.T:
+            raise ValueError(f"episodes must have {self.T} steps (obs {self.T + 1}); got obs {obs.shape}, g {g.shape}")
+        slots = (self.next + np.arange(n)) % self.capacity
+        self.obs[slots], self.ag[slots], self.g[slots], self.actions[slots] = obs, ag, g, actions
+        if self.prioritization == "energy":
+            self.energy[slots] = trajectory_energy(ag, self.energy_dt_s, self.energy_clip)
+        self.next = int((self.next + n) % self.capacity)
+        self.size = int(min(self.capacity, self.size + n))
+        self.episodes_added += n
+        return slots
+
+    def _episodes(self, n: int, rng: np.random.Generator) -> np.ndarray:
+        if self.prioritization == "energy":
+            e = self.energy[: self.size]
+            total = e.sum()
+            if total > 0:  # an episode whose trajectory never moved is never replayed (as the code)
+                return rng.choice(self.size, size=n, p=e / total)
+        return rng.integers(0, self.size, size=n)
+
+    def sample(self, n: int, rng: np.random.Generator) -> dict[str, np.ndarray]:
+        """n transitions: o, g, a, r, o2 (next observation) and ag2 (achieved goal after the step)."""
+        if self.size == 0:
+            raise EmptyReplayError(EMPTY_MESSAGE)
+        ep = self._episodes(n, rng)
+        t = rng.integers(0, self.T, size=n)
+        future = rng.integers(t + 1, self.T + 1)  # achieved goal after one of the steps t..T-1
+        her = rng.random(n) < self.her_ratio
+        goal = np.where(her[:, None], self.ag[ep, future], self.g[ep, t])
+        ag2 = self.ag[ep, t + 1]
+        reward = np.asarray(self.reward_fn(ag2, goal, np.array([{}] * n)), dtype=np.float32).reshape(n)
+        return {"o": self.obs[ep, t], "g": goal, "a": self.actions[ep, t], "r": reward,
+                "o2": self.obs[ep, t + 1], "ag2": ag2, "episode": ep, "t": t, "future": future, "her": her}
+
+    # --- checkpointing ------------------------------------------------------------------------
+
+    def state_dict(self) -> dict[str, np.ndarray]:
+        """The filled part of the buffer and its counters (numpy arrays, for np.savez)."""
+        k = self.size
+        return {"obs": self.obs[:k], "ag": self.ag[:k], "g": self.g[:k], "actions": self.actions[:k],
+                "energy": self.energy[:k], "counters": np.array([self.size, self.next, self.episodes_added])}
+
+    def load_state_dict(self, state: dict[str, np.ndarray]) -> None:
+        size, nxt, added = (int(v) for v in state["counters"])
+        if state["obs"].shape[1:] != self.obs.shape[1:] or size > self.capacity:
+            raise ValueError(f"replay state of shape {state['obs'].shape} does not fit this buffer {self.obs.shape}")
+        self.obs[:size], self.ag[:size], self.g[:size] = state["obs"], state["ag"], state["g"]
+        self.actions[:size], self.energy[:size] = state["actions"], state["energy"]
+        self.size, self.next, self.episodes_added = size, nxt, added

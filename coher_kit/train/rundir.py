@@ -1,0 +1,272 @@
+"""The run directory: what a run is, what it measured, and checkpoints to resume from.
+
+Layout (all paths relative to the run directory):
+  run.json                 identity (task, its sha256, method, seed) and status
+  config.yaml              the resolved TrainConfig
+  curriculum.yaml          the curriculum file as given (when the task came from one)
+  stages.json              the resolved stages (name, delta)
+  versions.json            library versions and the git revision of coher-kit
+  metrics.csv, tb/         one row / TensorBoard point per evaluation
+  events.jsonl             stage transitions (episode count at each shift)
+  checkpoints/ckpt_<episodes>/{state.pt, replay.npz, manifest.json}, checkpoints/latest
+  policy_best.pt, policy_final.pt, summary.json
+Every file is written atomically (temporary file + os.replace), so a kill never leaves a torn file.
+"""
+
+from __future__ import annotations
+
+import csv
+import hashlib
+import io
+import json
+import os
+import shutil
+import subprocess
+import sys
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+FORMAT = 1
+METRIC_FIELDS = ("episodes", "env_steps", "stage", "stage_name", "success", "critic_loss", "actor_loss",
+                 "q_mean", "updates", "wall_s", "episodes_per_s")
+
+
+class RunDirError(RuntimeError):
+    """A run directory that cannot be used: holds another run, nothing to resume, corrupt checkpoint."""
+
+
+def atomic_write_bytes(path: Path, data: bytes) -> None:
+    path = Path(path)
+    tmp = path.with_name(f".{path.name}.tmp{os.getpid()}")
+    with open(tmp, "wb") as f:
+        f.write(data)
+        f.flush()
+        os.fsync(f.fileno())
+    os.replace(tmp, path)
+
+
+def atomic_write_text(path: Path, text: str) -> None:
+    atomic_write_bytes(path, text.encode())
+
+
+def sha256_bytes(data: bytes) -> str:
+    return hashlib.sha256(data).hexdigest()
+
+
+def library_versions() -> dict[str, str | None]:
+    """Versions of the libraries that change results, and the git revision of this checkout."""
+    from importlib import metadata
+
+    out: dict[str, str | None] = {"python": sys.version.split()[0]}
+    for name in ("coher-kit", "numpy", "torch", "mujoco", "gymnasium", "gymnasium-robotics", "dm-control"):
+        try:
+            out[name] = metadata.version(name)
+        except metadata.PackageNotFoundError:
+            out[name] = None
+    here = Path(__file__).resolve().parent
+    try:
+        rev = subprocess.run(["git", "rev-parse", "HEAD"], cwd=here, capture_output=True, text=True, timeout=10)
+        dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no", "--", "."],
+                               cwd=here.parent, capture_output=True, text=True, timeout=20)
+        out["git_revision"] = rev.stdout.strip() or None
+        out["git_dirty"] = str(bool(dirty.stdout.strip())) if rev.returncode == 0 else None
+    except (OSError, subprocess.SubprocessError):
+        out["git_revision"] = None
+    return out
+
+
+@dataclass(frozen=True)
+class RunIdentity:
+    task: str
+    task_sha256: str
+    method: str
+    seed: int
+
+    def describe(self) -> str:
+        return f"task '{self.task}', method {self.method}, seed {self.seed}"
+
+
+class RunDir:
+    """A run directory opened for a new run (`create`) or for resuming (`open_for_resume`)."""
+
+    def __init__(self, root: Path, identity: RunIdentity):
+        self.root = Path(root)
+        self.identity = identity
+        self.ckpt_root = self.root / "checkpoints"
+        self._tb = None
+
+    # --- opening ------------------------------------------------------------------------------
+
+    @staticmethod
+    def _read_identity(root: Path) -> RunIdentity | None:
+        meta = root / "run.json"
+        if not meta.exists():
+            return None
+        try:
+            d = json.loads(meta.read_text())
+            return RunIdentity(d["task"], d["task_sha256"], d["method"], int(d["seed"]))
+        except (ValueError, KeyError, TypeError) as e:
+            raise RunDirError(f"{meta}: unreadable run description ({e})") from None
+
+    @classmethod
+    def open(cls, root: Path, identity: RunIdentity, resume: bool) -> RunDir:
+        """Check that `root` may hold this run. Raises RunDirError with the reason."""
+        root = Path(root)
+        existing = cls._read_identity(root) if root.exists() else None
+        if resume:
+            if existing is None:
+                raise RunDirError(f"{root}: no run to resume here (no run.json); drop --resume to start one")
+            if existing != identity:
+                raise RunDirError(f"{root}: holds another run ({existing.describe()}), not {identity.describe()}")
+            return cls(root, identity)
+        if existing is not None:
+            raise RunDirError(f"{root}: already holds a run ({existing.describe()}); "
+                              "pass --resume to continue it or choose another --run-dir")
+        if root.exists() and any(root.iterdir()):
+            raise RunDirError(f"{root}: directory is not empty and holds no coher-kit run; choose another --run-dir")
+        root.mkdir(parents=True, exist_ok=True)
+        run = cls(root, identity)
+        atomic_write_text(root / "run.json", json.dumps({"format": FORMAT, **identity.__dict__}, indent=2) + "\n")
+        return run
+
+    def write_setup(self, config_yaml: str, stages: list[dict], curriculum_text: str | None) -> None:
+        atomic_write_text(self.root / "config.yaml", config_yaml)
+        atomic_write_text(self.root / "stages.json", json.dumps(stages, indent=2) + "\n")
+        if curriculum_text is not None:
+            atomic_write_text(self.root / "curriculum.yaml", curriculum_text)
+        atomic_write_text(self.root / "versions.json", json.dumps(library_versions(), indent=2) + "\n")
+
+    # --- metrics and events ---------------------------------------------------------------------
+
+    def tensorboard(self, purge_step: int | None = None):
+        if self._tb is None:
+            try:
+                from torch.utils.tensorboard import SummaryWriter
+            except ImportError:  # tensorboard missing: the CSV still has everything
+                return None
+            self._tb = SummaryWriter(str(self.root / "tb"), purge_step=purge_step)
+        return self._tb
+
+    def append_metrics(self, row: dict) -> None:
+        path = self.root / "metrics.csv"
+        new = not path.exists()
+        with open(path, "a", newline="") as f:
+            w = csv.DictWriter(f, fieldnames=METRIC_FIELDS)
+            if new:
+                w.writeheader()
+            w.writerow({k: row.get(k, "") for k in METRIC_FIELDS})
+        tb = self.tensorboard()
+        if tb is not None:
+            for k, v in row.items():
+                if isinstance(v, (int, float)) and k != "episodes":
+                    tb.add_scalar(f"train/{k}", v, global_step=int(row["episodes"]))
+            tb.flush()
+
+    def append_event(self, event: dict) -> None:
+        with open(self.root / "events.jsonl", "a") as f:
+            f.write(json.dumps(event) + "\n")
+
+    def read_metrics(self) -> list[dict]:
+        path = self.root / "metrics.csv"
+        if not path.exists():
+            return []
+        with open(path, newline="") as f:
+            return list(csv.DictReader(f))
+
+    def read_events(self) -> list[dict]:
+        path = self.root / "events.jsonl"
+        return [json.loads(x) for x in path.read_text().splitlines() if x.strip()] if path.exists() else []
+
+    def truncate_after(self, episodes: int) -> None:
+        """Drop metric rows and events newer than a checkpoint (they are redone after resume)."""
+        rows = [r for r in self.read_metrics() if int(r["episodes"]) <= episodes]
+        if (self.root / "metrics.csv").exists():
+            buf = io.StringIO()
+            w = csv.DictWriter(buf, fieldnames=METRIC_FIELDS, lineterminator="\r\n")
+            w.writeheader()
+            w.writerows(rows)
+            atomic_write_text(self.root / "metrics.csv", buf.getvalue())
+        if (self.root / "events.jsonl").exists():
+            events = [e for e in self.read_events() if int(e["episodes"]) <= episodes]
+            atomic_write_text(self.root / "events.jsonl", "".join(json.dumps(e) + "\n" for e in events))
+
+    # --- checkpoints ----------------------------------------------------------------------------
+
+    def save_checkpoint(self, episodes: int, state: dict, replay: dict[str, np.ndarray], keep: int) -> Path:
+        """Write checkpoints/ckpt_<episodes>/ atomically (a directory rename) and point `latest` at it."""
+        import torch
+
+        self.ckpt_root.mkdir(exist_ok=True)
+        name = f"ckpt_{episodes:09d}"
+        final = self.ckpt_root / name
+        tmp = self.ckpt_root / f".{name}.tmp"
+        if tmp.exists():
+            shutil.rmtree(tmp)
+        tmp.mkdir()
+        files = {}
+        buf = io.BytesIO()
+        torch.save(state, buf)
+        files["state.pt"] = buf.getvalue()
+        buf = io.BytesIO()
+        np.savez(buf, **replay)
+        files["replay.npz"] = buf.getvalue()
+        for fname, data in files.items():
+            atomic_write_bytes(tmp / fname, data)
+        manifest = {"format": FORMAT, "episodes": episodes, "sha256": {k: sha256_bytes(v) for k, v in files.items()}}
+        atomic_write_text(tmp / "manifest.json", json.dumps(manifest, indent=2) + "\n")
+        if final.exists():
+            shutil.rmtree(final)
+        os.replace(tmp, final)
+        atomic_write_text(self.ckpt_root / "latest", name + "\n")
+        for old in sorted(p for p in self.ckpt_root.glob("ckpt_*") if p.is_dir())[:-keep]:
+            shutil.rmtree(old)
+        return final
+
+    def latest_checkpoint(self) -> Path | None:
+        pointer = self.ckpt_root / "latest"
+        if not pointer.exists():
+            return None
+        return self.ckpt_root / pointer.read_text().strip()
+
+    def load_checkpoint(self, path: Path | None = None) -> tuple[dict, dict[str, np.ndarray], Path]:
+        """Read and verify a checkpoint (the latest by default). Raises RunDirError when corrupt."""
+        import torch
+
+        path = path or self.latest_checkpoint()
+        if path is None:
+            raise RunDirError(f"{self.root}: no checkpoint to resume from")
+        others = sorted(p.name for p in self.ckpt_root.glob("ckpt_*") if p.is_dir() and p != path)
+        hint = f"; delete it to resume from {others[-1]}" if others else ""
+        try:
+            manifest = json.loads((path / "manifest.json").read_text())
+            blobs = {k: (path / k).read_bytes() for k in manifest["sha256"]}
+            for k, digest in manifest["sha256"].items():
+                if sha256_bytes(blobs[k]) != digest:
+                    raise ValueError(f"{k} does not match its checksum")
+            state = torch.load(io.BytesIO(blobs["state.pt"]), map_location="cpu", weights_only=False)
+            with np.load(io.BytesIO(blobs["replay.npz"])) as z:
+                replay = {k: z[k] for k in z.files}
+        except (OSError, ValueError, KeyError, EOFError, RuntimeError) as e:
+            raise RunDirError(f"{path}: corrupt checkpoint ({e}){hint}") from None
+        return state, replay, path
+
+    # --- results --------------------------------------------------------------------------------
+
+    def save_policy(self, name: str, policy: dict) -> Path:
+        import torch
+
+        buf = io.BytesIO()
+        torch.save(policy, buf)
+        path = self.root / name
+        atomic_write_bytes(path, buf.getvalue())
+        return path
+
+    def write_summary(self, summary: dict) -> None:
+        atomic_write_text(self.root / "summary.json", json.dumps(summary, indent=2) + "\n")
+
+    def close(self) -> None:
+        if self._tb is not None:
+            self._tb.close()
+            self._tb = None

@@ -1,0 +1,318 @@
+"""The training loop: DDPG + HER on the stages of a curriculum, shifted by the COHER scheduler.
+
+Per round: every env copy plays one episode (random actions during warm-up, else the explorative
+policy); the episodes go to the replay; for each episode the normaliser is updated from a replay
+batch, then `batches_per_episode` gradient batches and a polyak step follow (authors' loop,
+learner/normal.py). When the scheduler says so, `test_rollouts` deterministic episodes on the
+current stage measure success (info["is_success"] after the last step) and the scheduler may
+shift the stage; networks, normaliser and replay carry over. An "episode" is one training
+episode of T steps; test rollouts are not counted.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import os
+import signal
+import threading
+import time
+from dataclasses import dataclass, field
+from typing import Callable
+
+import numpy as np
+import torch
+
+from coher_kit.train.config import TrainConfig
+from coher_kit.train.ddpg import DDPGAgent, DivergedError
+from coher_kit.train.envs import Rollouts, TrainTask
+from coher_kit.train.replay import EpisodeReplay
+from coher_kit.train.rundir import RunDir
+from coher_kit.train.scheduler import SchedulerState, Shift, StageScheduler
+
+INTERRUPTED_MESSAGE = "interrupted: saved a checkpoint at episode {episodes}; continue with --resume"
+
+
+class TrainingError(RuntimeError):
+    """Training stopped (diverged); the message says where the last good checkpoint is."""
+
+
+@dataclass
+class TrainResult:
+    state: SchedulerState
+    env_steps: int
+    shifts: list[Shift]
+    metrics: list[dict]
+    interrupted: bool = False
+    wall_s: float = 0.0
+
+    @property
+    def solved(self) -> bool:
+        return self.state.reason == "passed"
+
+
+def resolve_device(name: str) -> torch.device:
+    if name == "cuda" and not torch.cuda.is_available():
+        raise ValueError("--device cuda: no CUDA device is available to torch here; use --device cpu")
+    if name == "auto":
+        name = "cuda" if torch.cuda.is_available() else "cpu"
+    return torch.device(name)
+
+
+def set_seeds(seed: int, threads: int | None) -> np.random.Generator:
+    torch.manual_seed(seed)
+    torch.set_num_threads(threads or max(1, min(4, os.cpu_count() or 1)))
+    return np.random.default_rng(seed)
+
+
+class _StopFlag:
+    """First Ctrl-C asks the loop to stop at the next safe point; a second one aborts at once."""
+
+    def __init__(self) -> None:
+        self.requested = False
+        self._old = None
+
+    def __enter__(self) -> _StopFlag:
+        if threading.current_thread() is threading.main_thread():
+            self._old = signal.signal(signal.SIGINT, self._handle)
+        return self
+
+    def _handle(self, signum, frame) -> None:
+        if self.requested:
+            raise KeyboardInterrupt
+        self.requested = True
+
+    def __exit__(self, *exc) -> None:
+        if self._old is not None:
+            signal.signal(signal.SIGINT, self._old)
+
+
+@dataclass
+class _Accum:
+    """Losses since the last evaluation."""
+
+    sums: dict[str, float] = field(default_factory=dict)
+    n: int = 0
+
+    def add(self, stats: dict[str, float]) -> None:
+        for k, v in stats.items():
+            self.sums[k] = self.sums.get(k, 0.0) + v
+        self.n += 1
+
+    def means(self) -> dict[str, float]:
+        return {k: v / self.n for k, v in self.sums.items()} if self.n else {}
+
+
+class Trainer:
+    """One run of (task, config). `run_dir` None: nothing written (tests, benchmarks)."""
+
+    def __init__(self, task: TrainTask, cfg: TrainConfig, run_dir: RunDir | None = None,
+                 reporter: Callable[[dict], None] | None = None):
+        self.task, self.cfg, self.run_dir, self.reporter = task, cfg, run_dir, reporter
+        self.device = resolve_device(cfg.device)
+        self.rng = set_seeds(cfg.seed, cfg.torch_threads)
+        self.scheduler = StageScheduler(
+            deltas=task.stage_deltas,
+            eval_every=cfg.eval_every_episodes or task.eval_every_episodes,
+            max_episodes=cfg.max_episodes, method=cfg.method, promotion=cfg.promotion)
+        self.test_rollouts = cfg.test_rollouts or task.test_rollouts
+        self.rollouts = Rollouts(task.make_env, cfg.num_envs, task.episode_steps)
+        try:
+            vec = self.rollouts.vec
+            obs_space, act_space = vec.single_observation_space, vec.single_action_space
+            self._reward_env = task.make_env()  # HER recomputes rewards with the env's own function
+            o, g, a = (obs_space["observation"].shape[0], obs_space["desired_goal"].shape[0], act_space.shape[0])
+            self.agent = DDPGAgent(o, g, a, cfg, self.device)
+            self.replay = EpisodeReplay(
+                cfg.buffer_episodes, task.episode_steps, o, g, a, self._reward_env.compute_reward,
+                her_ratio=cfg.her_ratio, prioritization=cfg.prioritization,
+                energy_clip=cfg.energy_clip, energy_dt_s=task.energy_dt_s)
+        except BaseException:
+            self.rollouts.close()
+            raise
+        self.state = self.scheduler.start()
+        self.env_steps = 0
+        self.wall_offset_s = 0.0  # wall time of earlier sessions of this run (resume)
+        self._t0 = time.perf_counter()
+        self.last_eval_episodes = -1
+        self.best: tuple[int, float] = (-1, -1.0)  # (stage, success) of the best saved policy
+        self.shifts: list[Shift] = []
+        self.metrics: list[dict] = []
+        self._acc = _Accum()
+        self._last_ckpt_episodes = -1
+        self._ckpt_good: str | None = None
+
+    # --- acting -------------------------------------------------------------------------------
+
+    def _policy(self, explore: bool, random_only: bool = False) -> Callable[[dict], np.ndarray]:
+        def policy(obs: dict) -> np.ndarray:
+            return self.agent.act(obs["observation"], obs["desired_goal"], self.rng, explore=explore, random_only=random_only)
+        return policy
+
+    def evaluate(self, stage: int | None = None, episodes: int | None = None) -> float:
+        """Success rate of the deterministic policy over `episodes` test rollouts on `stage`."""
+        stage = self.state.stage if stage is None else stage
+        n = episodes or self.test_rollouts
+        if stage != self.state.stage:
+            self.rollouts.set_stage(stage)
+        successes: list[float] = []
+        while len(successes) < n:
+            successes.extend(self.rollouts.run(self._policy(explore=False))["success"].tolist())
+        if stage != self.state.stage:
+            self.rollouts.set_stage(self.state.stage)
+        return float(np.mean(successes[:n]))
+
+    # --- one round ----------------------------------------------------------------------------
+
+    def _train_round(self) -> None:
+        cfg = self.cfg
+        warm = self.replay.steps_added < cfg.warmup_steps
+        ep = self.rollouts.run(self._policy(explore=True, random_only=warm))
+        self.replay.add(ep["obs"], ep["ag"], ep["g"], ep["actions"])
+        n = ep["obs"].shape[0]
+        for _ in range(n):
+            self.agent.update_normalizer(self.replay.sample(cfg.batch_size, self.rng))
+            if self.replay.steps_added < cfg.warmup_steps:
+                continue
+            for _ in range(cfg.batches_per_episode):
+                self._acc.add(self.agent.update(self.replay.sample(cfg.batch_size, self.rng)))
+                if cfg.target_update == "batch":
+                    self.agent.update_targets()
+            if cfg.target_update == "episode":
+                self.agent.update_targets()
+        self.env_steps += n * self.task.episode_steps
+        self.state = self.scheduler.add_episodes(self.state, n)
+
+    def wall_s(self) -> float:
+        """Wall time of the run so far, all sessions, seconds."""
+        return self.wall_offset_s + time.perf_counter() - self._t0
+
+    def _evaluate_and_schedule(self) -> None:
+        stage = self.state.stage
+        success = self.evaluate()
+        self.last_eval_episodes = self.state.episodes
+        self.state, shift = self.scheduler.record(self.state, success)
+        wall = self.wall_s()
+        losses = self._acc.means()
+        self._acc = _Accum()
+        row = {"episodes": self.state.episodes, "env_steps": self.env_steps, "stage": stage,
+               "stage_name": self.task.stage_names[stage], "success": success,
+               "critic_loss": losses.get("critic_loss", math.nan), "actor_loss": losses.get("actor_loss", math.nan),
+               "q_mean": losses.get("q_mean", math.nan), "updates": self.agent.updates, "wall_s": round(wall, 3),
+               "episodes_per_s": round(self.state.episodes / wall, 3) if wall > 0 else 0.0}
+        self.metrics.append(row)
+        if self.run_dir is not None:
+            self.run_dir.append_metrics(row)
+            if (stage, success) > self.best:
+                self.best = (stage, success)
+                self.run_dir.save_policy("policy_best.pt", self._policy_file(stage, success))
+        if shift is not None:
+            self.shifts.append(shift)
+            if self.run_dir is not None:
+                self.run_dir.append_event({"event": "passed" if shift.to_stage is None else "shift",
+                                           **dataclasses.asdict(shift), "env_steps": self.env_steps})
+            if shift.to_stage is not None:
+                self.rollouts.set_stage(shift.to_stage)
+        if self.reporter is not None:
+            self.reporter({**row, "finished": self.state.finished, "max_episodes": self.cfg.max_episodes})
+        if shift is not None and self.run_dir is not None:
+            self.checkpoint()
+
+    def run(self) -> TrainResult:
+        """Train until the last stage is passed or the budget is spent (or Ctrl-C)."""
+        self._t0 = time.perf_counter()
+        interrupted = False
+        self.rollouts.seed(self.cfg.seed + 7919 * self.state.episodes)
+        self.rollouts.set_stage(self.state.stage)
+        if self.run_dir is not None and self.state.episodes == 0:
+            self.checkpoint()  # a resume point from the very start
+        with _StopFlag() as stop:
+            try:
+                while not self.state.finished:
+                    self._train_round()
+                    if self.scheduler.evaluation_due(self.state) or (
+                            self.state.finished and self.last_eval_episodes != self.state.episodes):
+                        self._evaluate_and_schedule()
+                    if (self.run_dir is not None and not self.state.finished and
+                            self.state.episodes - self._last_ckpt_episodes >= self.cfg.checkpoint_every_episodes):
+                        self.checkpoint()
+                    if stop.requested:
+                        interrupted = True
+                        break
+            except DivergedError as e:
+                where = f"; the last good checkpoint is {self._ckpt_good}" if self._ckpt_good else ""
+                raise TrainingError(f"{e} (episode {self.state.episodes}){where}") from None
+        if self.run_dir is not None:
+            self.checkpoint()
+            if not interrupted:
+                self.run_dir.save_policy("policy_final.pt", self._policy_file(self.state.stage, None))
+                self.run_dir.write_summary(self.summary())
+        return TrainResult(self.state, self.env_steps, list(self.shifts), list(self.metrics), interrupted,
+                           self.wall_s())
+
+    def summary(self) -> dict:
+        return {"task": self.task.name, "method": self.cfg.method, "seed": self.cfg.seed,
+                "result": self.state.reason, "episodes": self.state.episodes, "env_steps": self.env_steps,
+                "stage": self.state.stage, "stage_name": self.task.stage_names[self.state.stage],
+                "shifts": [dataclasses.asdict(s) for s in self.shifts], "wall_s": round(self.wall_s(), 2),
+                "episode_counting": "training episodes of T steps, all stages; test rollouts not counted"}
+
+    def close(self) -> None:
+        self.rollouts.close()
+        close = getattr(self._reward_env, "close", None)
+        if close is not None:
+            close()
+        if self.run_dir is not None:
+            self.run_dir.close()
+
+    # --- checkpoints --------------------------------------------------------------------------
+
+    def _policy_file(self, stage: int, success: float | None) -> dict:
+        return {"format": 1, "task": self.task.name, "stage": stage, "success": success,
+                "episodes": self.state.episodes, "obs_dims": self._dims(), "hidden_sizes": list(self.cfg.hidden_sizes),
+                **self.agent.policy_state()}
+
+    def _dims(self) -> list[int]:
+        vec = self.rollouts.vec
+        return [vec.single_observation_space["observation"].shape[0],
+                vec.single_observation_space["desired_goal"].shape[0], vec.single_action_space.shape[0]]
+
+    def state_dict(self) -> dict:
+        return {"agent": self.agent.state_dict(), "scheduler": dataclasses.asdict(self.state),
+                "env_steps": self.env_steps, "wall_s": self.wall_s(), "last_eval_episodes": self.last_eval_episodes,
+                "best": list(self.best), "shifts": [dataclasses.asdict(s) for s in self.shifts],
+                "metrics": self.metrics, "rng": self.rng.bit_generator.state, "torch_rng": torch.get_rng_state(),
+                "config": self.cfg.model_dump(mode="json")}
+
+    def load_state_dict(self, state: dict, replay: dict[str, np.ndarray]) -> None:
+        self.agent.load_state_dict(state["agent"])
+        self.replay.load_state_dict(replay)
+        self.state = SchedulerState(**state["scheduler"])
+        self.env_steps, self.wall_offset_s = int(state["env_steps"]), float(state["wall_s"])
+        self._t0 = time.perf_counter()
+        self.last_eval_episodes = int(state["last_eval_episodes"])
+        self.best = (int(state["best"][0]), float(state["best"][1]))
+        self.shifts = [Shift(**s) for s in state["shifts"]]
+        self.metrics = list(state["metrics"])
+        self.rng.bit_generator.state = state["rng"]
+        torch.set_rng_state(state["torch_rng"])
+        self._last_ckpt_episodes = self.state.episodes
+        if self.state.finished and self.cfg.max_episodes and self.state.reason == "budget" \
+                and self.state.episodes < self.cfg.max_episodes:
+            self.state = dataclasses.replace(self.state, finished=False, reason="")  # a larger budget
+
+    def checkpoint(self) -> None:
+        assert self.run_dir is not None
+        path = self.run_dir.save_checkpoint(self.state.episodes, self.state_dict(), self.replay.state_dict(),
+                                            keep=self.cfg.keep_checkpoints)
+        self._last_ckpt_episodes = self.state.episodes
+        self._ckpt_good = str(path)
+
+    def resume(self) -> None:
+        """Continue from the run directory's latest checkpoint (raises RunDirError if corrupt)."""
+        assert self.run_dir is not None
+        state, replay, path = self.run_dir.load_checkpoint()
+        self.load_state_dict(state, replay)
+        self._ckpt_good = str(path)
+        self.run_dir.truncate_after(self.state.episodes)
+        self.run_dir.tensorboard(purge_step=self.state.episodes + 1)

@@ -1,0 +1,112 @@
+import math
+
+import numpy as np
+import pytest
+import torch
+
+from coher_kit.train.config import TrainConfig
+from coher_kit.train.ddpg import DDPGAgent, DivergedError
+from coher_kit.train.normalizer import RunningNormalizer
+
+
+def test_normalizer_statistics_clip_and_min_std():
+    rng = np.random.default_rng(0)
+    x = rng.normal([1.0, -2.0, 5.0], [2.0, 0.5, 0.0], size=(5000, 3))
+    n = RunningNormalizer(3, eps=1e-2, clip=5.0)
+    assert np.array_equal(n.normalize(np.ones(3)), np.ones(3, np.float32))  # identity before data
+    n.update(x[:2000])
+    n.update(x[2000:])
+    assert np.allclose(n.mean, x.mean(0), atol=1e-5)
+    assert np.allclose(n.std[:2], x.std(0)[:2], rtol=1e-4)
+    assert n.std[2] == pytest.approx(1e-2)  # constant input: std floor
+    assert n.normalize(np.array([1.0, -2.0, 6.0]))[2] == 5.0  # (6 - 5) / 0.01 clipped
+    m = RunningNormalizer(3)
+    m.load_state_dict(n.state_dict())
+    assert np.array_equal(m.mean, n.mean) and np.array_equal(m.std, n.std)
+
+
+def small_cfg(**kw):
+    return TrainConfig(hidden_sizes=(16, 16), batch_size=8, **kw)
+
+
+def batch(rng, n=8, r=-1.0):
+    return {"o": rng.normal(size=(n, 3)).astype(np.float32), "g": rng.normal(size=(n, 2)).astype(np.float32),
+            "a": rng.uniform(-1, 1, (n, 2)).astype(np.float32), "r": np.full(n, r, np.float32),
+            "o2": rng.normal(size=(n, 3)).astype(np.float32)}
+
+
+def test_critic_target_is_clipped_to_the_return_range():
+    torch.manual_seed(0)
+    agent = DDPGAgent(3, 2, 2, small_cfg(gamma=0.9), torch.device("cpu"))
+    with torch.no_grad():  # a target critic that says +100 everywhere, then -100 everywhere
+        agent.critic_target.net[-1].bias.fill_(100.0)
+        agent.critic_target.net[-1].weight.zero_()
+    rng = np.random.default_rng(0)
+    b = batch(rng, r=-1.0)
+    x = agent._input(b["o"], b["g"])
+    q = agent.critic(x, torch.as_tensor(b["a"])).detach()
+    stats = agent.update(b)
+    assert stats["critic_loss"] == pytest.approx(torch.mean((q - (-1.0 + 0.9 * 0.0)) ** 2).item(), rel=1e-5)
+    with torch.no_grad():
+        agent.critic_target.net[-1].bias.fill_(-100.0)
+    q = agent.critic(x, torch.as_tensor(b["a"])).detach()
+    stats = agent.update(b)
+    assert stats["critic_loss"] == pytest.approx(torch.mean((q - (-1.0 + 0.9 * -10.0)) ** 2).item(), rel=1e-5)
+
+
+def test_actor_loss_has_the_action_l2_term():
+    torch.manual_seed(0)
+    agent = DDPGAgent(3, 2, 2, small_cfg(action_l2=2.0), torch.device("cpu"))
+    b = batch(np.random.default_rng(1))
+    x = agent._input(b["o"], b["g"])
+    with torch.no_grad():
+        pi = agent.actor(x)
+        expected = (-agent.critic(x, pi).mean() + 2.0 * (pi**2).mean()).item()
+    assert agent.update(b)["actor_loss"] == pytest.approx(expected, rel=1e-5)
+
+
+def test_polyak_moves_targets_by_one_minus_polyak():
+    torch.manual_seed(0)
+    agent = DDPGAgent(3, 2, 2, small_cfg(polyak=0.95), torch.device("cpu"))
+    before = [p.clone() for p in agent.critic_target.parameters()]
+    agent.update(batch(np.random.default_rng(2)))
+    main = [p.clone() for p in agent.critic.parameters()]
+    agent.update_targets()
+    for b0, m, t in zip(before, main, agent.critic_target.parameters()):
+        assert torch.allclose(t, 0.95 * b0 + 0.05 * m, atol=1e-7)
+
+
+def test_actor_gradient_does_not_change_the_critic_through_the_actor_loss():
+    torch.manual_seed(0)
+    cfg = small_cfg(critic_lr=1e-12)  # critic practically frozen: only the actor may move
+    agent = DDPGAgent(3, 2, 2, cfg, torch.device("cpu"))
+    before = [p.clone() for p in agent.critic.parameters()]
+    actor_before = [p.clone() for p in agent.actor.parameters()]
+    agent.update(batch(np.random.default_rng(3)))
+    assert all(torch.allclose(a, b, atol=1e-9) for a, b in zip(before, agent.critic.parameters()))
+    assert any(not torch.equal(a, b) for a, b in zip(actor_before, agent.actor.parameters()))
+
+
+def test_exploration_random_actions_with_probability_eps_and_gaussian_noise():
+    o, g = np.zeros((4000, 3), np.float32), np.zeros((4000, 2), np.float32)
+    torch.manual_seed(0)
+    agent = DDPGAgent(3, 2, 2, small_cfg(random_eps=0.3, noise_std=0.0), torch.device("cpu"))
+    greedy = agent.act(o, g)
+    assert np.allclose(greedy, greedy[0]) and np.all(np.abs(greedy) < 1)
+    a = agent.act(o, g, np.random.default_rng(4), explore=True)
+    assert np.all(np.abs(a) <= 1.0)
+    assert abs(np.mean(np.any(a != greedy, axis=1)) - 0.3) < 0.03
+    agent = DDPGAgent(3, 2, 2, small_cfg(random_eps=0.0, noise_std=0.2), torch.device("cpu"))
+    greedy = agent.act(o, g)
+    a = agent.act(o, g, np.random.default_rng(5), explore=True)
+    assert abs(np.std(a - greedy) - 0.2) < 0.01 and np.all(np.abs(a) <= 1.0)
+    r = agent.act(o, g, np.random.default_rng(6), random_only=True)
+    assert abs(r.mean()) < 0.05 and r.min() >= -1 and r.max() <= 1 and r.std() > 0.5
+
+
+def test_nan_loss_stops_with_a_clear_error():
+    agent = DDPGAgent(3, 2, 2, small_cfg(), torch.device("cpu"))
+    b = batch(np.random.default_rng(5))
+    b["r"][:] = math.nan
+    with pytest.raises(DivergedError, match="critic_loss is not finite at update 1"):
+        agent.update(b)

@@ -1,0 +1,131 @@
+"""Replay buffer tests in the Stable-Baselines3 style (tests/test_her.py)."""
+
+import numpy as np
+import pytest
+
+from coher_kit.train.replay import EMPTY_MESSAGE, EmptyReplayError, EpisodeReplay, trajectory_energy
+
+T, OBS, GOAL, ACT = 5, 3, 2, 2
+
+
+def reward_fn(achieved, desired, info):
+    return -(np.linalg.norm(achieved - desired, axis=-1) > 0.05).astype(np.float32)
+
+
+def episode(tag: float, n: int = 1):
+    """Episodes whose every value encodes its tag (episode id) and time step."""
+    t = np.arange(T + 1, dtype=np.float32)
+    obs = np.stack([np.stack([np.full(T + 1, tag + k), t, t], -1) for k in range(n)]).astype(np.float32)
+    ag = np.stack([np.stack([np.full(T + 1, tag + k), t], -1) for k in range(n)]).astype(np.float32)
+    g = np.stack([np.stack([np.full(T, tag + k), np.full(T, -1.0)], -1) for k in range(n)]).astype(np.float32)
+    act = np.zeros((n, T, ACT), np.float32)
+    return obs, ag, g, act
+
+
+def make(capacity=3, **kw):
+    return EpisodeReplay(capacity, T, OBS, GOAL, ACT, reward_fn, **kw)
+
+
+def test_sampling_before_an_episode_is_stored_raises_a_clear_error():
+    buf = make()
+    with pytest.raises(EmptyReplayError) as e:
+        buf.sample(4, np.random.default_rng(0))
+    assert str(e.value) == EMPTY_MESSAGE
+
+
+def test_wrap_around_overwrites_the_oldest_episode():
+    buf = make(capacity=3)
+    for tag in (0, 10, 20, 30, 40):
+        buf.add(*episode(tag))
+    assert buf.size == 3 and buf.episodes_added == 5 and buf.steps_added == 5 * T
+    # slots: 30 went to slot 0, 40 to slot 1, 20 stays in slot 2
+    assert buf.obs[:, 0, 0].tolist() == [30, 40, 20]
+    tags = buf.sample(500, np.random.default_rng(1))["o"][:, 0]
+    assert set(np.unique(tags)) == {20, 30, 40}
+
+
+def test_adding_several_episodes_at_once_wraps_too():
+    buf = make(capacity=3)
+    buf.add(*episode(0, n=2))
+    slots = buf.add(*episode(100, n=2))
+    assert slots.tolist() == [2, 0]
+    assert buf.obs[:, 0, 0].tolist() == [101, 1, 100]
+
+
+def test_future_goals_stay_inside_their_episode_and_after_the_step():
+    buf = make(capacity=4, her_ratio=1.0)
+    for tag in (0, 10, 20, 30):
+        buf.add(*episode(tag))
+    b = buf.sample(2000, np.random.default_rng(2))
+    assert np.all(b["g"][:, 0] == b["o"][:, 0])  # relabelled goal from the same episode
+    t, future = b["o"][:, 1], b["g"][:, 1]
+    assert np.all(future >= t + 1) and np.all(future <= T)
+    assert set(np.unique(future - t)) >= {1.0}  # the very next step is a possible goal
+    assert np.all(b["o2"][:, 1] == t + 1)
+    # the reward is recomputed for the relabelled goal: 0 exactly when the goal is the next step
+    assert np.array_equal(b["r"] == 0, future == t + 1)
+
+
+def test_her_ratio_zero_keeps_the_desired_goal_and_ratio_is_respected():
+    buf = make(her_ratio=0.0)
+    buf.add(*episode(0))
+    b = buf.sample(100, np.random.default_rng(3))
+    assert np.all(b["g"][:, 1] == -1.0) and np.all(b["r"] == -1.0)
+    buf = make(her_ratio=0.8)
+    buf.add(*episode(0))
+    b = buf.sample(20000, np.random.default_rng(4))
+    assert abs(np.mean(b["g"][:, 1] != -1.0) - 0.8) < 0.02
+
+
+def test_wrong_episode_length_is_refused():
+    buf = make()
+    obs, ag, g, act = episode(0)
+    with pytest.raises(ValueError, match="5 steps"):
+        buf.add(obs[:, :-1], ag[:, :-1], g[:, :-1], act[:, :-1])
+
+
+def test_trajectory_energy_matches_the_ebp_formula():
+    dt = 0.04
+    still = np.zeros((T + 1, 3))
+    assert trajectory_energy(still, dt, 0.5) == 0.0
+    # constant velocity v along x: E_1 = 0.5 v^2 (clipped), then no increase
+    v = 0.2
+    line = np.stack([np.arange(T + 1) * v * dt, np.zeros(T + 1), np.zeros(T + 1)], -1)
+    assert trajectory_energy(line, dt, 0.5) == pytest.approx(0.5 * v**2)
+    # lifting by 1 cm per step: potential m g dz per step (kinetic 0.5 (0.25)^2 = 0.03125 once)
+    lift = np.stack([np.zeros(T + 1), np.zeros(T + 1), np.arange(T + 1) * 0.01], -1)
+    expected = 0.5 * 0.25**2 + T * 9.81 * 0.01
+    assert trajectory_energy(lift, dt, 0.5) == pytest.approx(expected)
+    # clip per transition
+    assert trajectory_energy(lift, dt, 0.05) == pytest.approx(T * 0.05)
+
+
+def test_energy_prioritisation_never_replays_still_episodes():
+    buf = make(capacity=4, prioritization="energy", energy_dt_s=1.0)
+    obs, ag, g, act = episode(0, n=2)
+    ag[1, :, 1] = 0.0  # episode 1 never moves
+    buf.add(obs, ag, g, act)
+    assert buf.energy[1] == 0.0 and buf.energy[0] > 0
+    b = buf.sample(300, np.random.default_rng(5))
+    assert set(np.unique(b["episode"])) == {0}
+
+
+def test_energy_prioritisation_falls_back_to_uniform_when_nothing_moved():
+    buf = make(capacity=4, prioritization="energy")
+    obs, ag, g, act = episode(0, n=2)
+    ag[:] = 0.0
+    buf.add(obs, ag, g, act)
+    b = buf.sample(300, np.random.default_rng(6))
+    assert set(np.unique(b["episode"])) == {0, 1}
+
+
+def test_state_dict_round_trip_keeps_samples_identical():
+    buf = make(capacity=3, prioritization="energy")
+    for tag in (0, 10, 20, 30):
+        buf.add(*episode(tag))
+    other = make(capacity=3, prioritization="energy")
+    other.load_state_dict(buf.state_dict())
+    a, b = buf.sample(64, np.random.default_rng(7)), other.sample(64, np.random.default_rng(7))
+    for k in a:
+        assert np.array_equal(a[k], b[k]), k
+    assert (other.size, other.next, other.episodes_added) == (3, 1, 4)
