@@ -42,6 +42,7 @@ SETTLE_OBJECT_TABLE_M = (-0.05, -0.22, 0.0)
 FINGER_JOINTS = ("robot0:l_gripper_finger_joint", "robot0:r_gripper_finger_joint")
 # Reach has no cube; its goals keep a cube of this half edge clear of obstacles (room for the fingers).
 REACH_GOAL_CLEARANCE_M = 0.025
+_EPS4 = 4.0 * float(np.finfo(np.float64).eps)  # gymnasium_robotics.utils.rotations
 OPTION_KEYS = ("object_pos", "goal")
 DEFAULT_SIZE = 480
 DEFAULT_CAMERA_CONFIG = {"distance": 2.5, "azimuth": 132.0, "elevation": -14.0, "lookat": np.array([1.3, 0.75, 0.55])}
@@ -75,14 +76,25 @@ def _id(m, kind, name):
     return i
 
 
-def mat2euler(mat: np.ndarray) -> np.ndarray:
-    """Euler angles of a 3x3 rotation matrix (gymnasium_robotics.utils.rotations.mat2euler, one matrix)."""
-    cy = math.sqrt(mat[2, 2] * mat[2, 2] + mat[1, 2] * mat[1, 2])
-    if cy > 4.0 * np.finfo(np.float64).eps:
-        return np.array(
-            [-math.atan2(mat[1, 2], mat[2, 2]), -math.atan2(-mat[0, 2], cy), -math.atan2(mat[0, 1], mat[0, 0])]
-        )
-    return np.array([0.0, -math.atan2(-mat[0, 2], cy), -math.atan2(-mat[1, 0], mat[1, 1])])
+def _as_slice(idx: list[int]):
+    """A slice when the indices are consecutive (a view, much cheaper than fancy indexing)."""
+    idx = [int(i) for i in idx]
+    if idx == list(range(idx[0], idx[0] + len(idx))):
+        return slice(idx[0], idx[0] + len(idx))
+    return np.array(idx)
+
+
+def mat2euler(mat) -> tuple[float, float, float]:
+    """Euler angles of a rotation matrix given as 9 row-major values.
+
+    gymnasium_robotics.utils.rotations.mat2euler for one matrix, on Python floats (numpy element
+    access would cost more than the whole formula).
+    """
+    m00, m01, m02, m10, m11, m12, _, _, m22 = mat
+    cy = math.sqrt(m22 * m22 + m12 * m12)
+    if cy > _EPS4:
+        return (-math.atan2(m12, m22), -math.atan2(-m02, cy), -math.atan2(m01, m00))
+    return (0.0, -math.atan2(-m02, cy), -math.atan2(-m10, m11))
 
 
 def compile_models(curriculum: Curriculum, scenes_dir: str | os.PathLike | None = None) -> list[mujoco.MjModel]:
@@ -217,17 +229,18 @@ class StageEnv(gymnasium.Env):
         s.mocap = int(m.body_mocapid[_id(m, body, "robot0:mocap")])
         s.target_site = _id(m, site, "target0")
         robot = [j for j in range(m.njnt) if mujoco.mj_id2name(m, joint, j).startswith("robot")]
-        s.grip_state_qadr = np.array([m.jnt_qposadr[j] for j in robot[-2:]])
-        s.grip_state_dadr = np.array([m.jnt_dofadr[j] for j in robot[-2:]])
-        s.finger_qadr = np.array([m.jnt_qposadr[_id(m, joint, n)] for n in FINGER_JOINTS])
+        s.grip_state_qadr = _as_slice([m.jnt_qposadr[j] for j in robot[-2:]])
+        s.grip_state_dadr = _as_slice([m.jnt_dofadr[j] for j in robot[-2:]])
+        s.finger_qadr = _as_slice([m.jnt_qposadr[_id(m, joint, n)] for n in FINGER_JOINTS])
         s.ctrl_qadr = np.array([m.jnt_qposadr[m.actuator_trnid[i, 0]] for i in range(m.nu)], dtype=int)
         s.ctrl_relative = np.array([int(m.actuator_biastype[i]) != 0 for i in range(m.nu)], dtype=bool)
         if self.has_object:
             s.obj_site = _id(m, site, "object0")
             s.obj_qadr = int(m.jnt_qposadr[_id(m, joint, "object0:joint")])
-        s.jacp = np.zeros((3, m.nv))
-        s.jacp_obj = np.zeros((3, m.nv))
-        s.jacr_obj = np.zeros((3, m.nv))
+        # One (9, nv) Jacobian: grip translation, cube translation, cube rotation; the three
+        # row blocks are C-contiguous views that mj_jacSite fills, one matrix product reads them.
+        s.jac = np.zeros((9, m.nv))
+        s.jacp, s.jacp_obj, s.jacr_obj = s.jac[0:3], s.jac[3:6], s.jac[6:9]
         s.dt = SUBSTEPS * m.opt.timestep
 
     # ---------------------------------------------------------------- stages
@@ -276,9 +289,6 @@ class StageEnv(gymnasium.Env):
     def compute_truncated(self, achieved_goal, desired_goal, info=None):
         return False
 
-    def _is_success(self, achieved_goal, desired_goal):
-        return (np.linalg.norm(achieved_goal - desired_goal, axis=-1) < self.distance_threshold).astype(np.float32)
-
     # ---------------------------------------------------------------- dynamics
     def step(self, action):
         if self._needs_reset:
@@ -304,33 +314,38 @@ class StageEnv(gymnasium.Env):
             mujoco.mj_comPos(m, d)
         obs = self._get_obs()
         self._elapsed += 1
-        ag = obs["achieved_goal"]
-        info = {"is_success": self._is_success(ag, self.goal)}
-        reward = self.compute_reward(ag, self.goal, info)
+        # One distance for both (compute_reward's formula; float32 values as in Fetch).
+        dist = math.dist(obs["achieved_goal"], self.goal)
+        info = {"is_success": np.float32(dist < self.distance_threshold)}
+        reward = np.float32(-1.0 if dist > self.distance_threshold else 0.0)
         return obs, reward, False, self._elapsed >= self.max_episode_steps, info
 
     def _get_obs(self):
         s = self._sim
-        m, d, dt = s.model, s.data, s.dt
-        grip_pos = d.site_xpos[s.grip_site].copy()
+        m, d = s.model, s.data
         mujoco.mj_jacSite(m, d, s.jacp, None, s.grip_site)
-        grip_velp = (s.jacp @ d.qvel) * dt
-        gripper_state = d.qpos[s.grip_state_qadr]
-        gripper_vel = d.qvel[s.grip_state_dadr] * dt
         if not self.has_object:
-            obs = np.concatenate([grip_pos, gripper_state, grip_velp, gripper_vel])
-            return {"observation": obs, "achieved_goal": grip_pos.copy(), "desired_goal": self.goal.copy()}
-        object_pos = d.site_xpos[s.obj_site].copy()
-        object_rot = mat2euler(d.site_xmat[s.obj_site].reshape(3, 3))
+            grip_velp = (s.jacp @ d.qvel) * s.dt
+            obs = np.concatenate(
+                [d.site_xpos[s.grip_site], d.qpos[s.grip_state_qadr], grip_velp, d.qvel[s.grip_state_dadr] * s.dt]
+            )
+            return {"observation": obs, "achieved_goal": obs[0:3].copy(), "desired_goal": self.goal.copy()}
         mujoco.mj_jacSite(m, d, s.jacp_obj, s.jacr_obj, s.obj_site)
-        object_velp = (s.jacp_obj @ d.qvel) * dt
-        object_velr = (s.jacr_obj @ d.qvel) * dt
-        object_rel_pos = object_pos - grip_pos
-        object_velp -= grip_velp
-        obs = np.concatenate(
-            [grip_pos, object_pos, object_rel_pos, gripper_state, object_rot, object_velp, object_velr, grip_velp, gripper_vel]
-        )
-        return {"observation": obs, "achieved_goal": object_pos, "desired_goal": self.goal.copy()}
+        # Built from Python floats: two dozen tiny numpy operations would cost more than the
+        # arithmetic; IEEE float64 either way, so the values are the same as Fetch's.
+        vel = ((s.jac @ d.qvel) * s.dt).tolist()  # grip velp, cube velp, cube velr (times dt)
+        gx, gy, gz = d.site_xpos[s.grip_site].tolist()
+        ox, oy, oz = d.site_xpos[s.obj_site].tolist()
+        dt = s.dt
+        fv0, fv1 = d.qvel[s.grip_state_dadr].tolist()
+        obs = np.array(
+            [gx, gy, gz, ox, oy, oz, ox - gx, oy - gy, oz - gz,
+             *d.qpos[s.grip_state_qadr].tolist(),
+             *mat2euler(d.site_xmat[s.obj_site].tolist()),
+             vel[3] - vel[0], vel[4] - vel[1], vel[5] - vel[2],  # cube velocity relative to the grip
+             vel[6], vel[7], vel[8], vel[0], vel[1], vel[2], fv0 * dt, fv1 * dt]
+        )  # fmt: skip
+        return {"observation": obs, "achieved_goal": obs[3:6].copy(), "desired_goal": self.goal.copy()}
 
     def _parse_options(self, options):
         if options is None:
