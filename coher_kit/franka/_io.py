@@ -9,7 +9,7 @@ from pathlib import Path
 
 from coher_kit.curriculum.models import Curriculum, ResolvedStage
 
-ERR_STAGE_RANGE = "--stage {spec}: curriculum '{name}' has stages 1..{n} (or give a stage name: {names})"
+ERR_STAGE_RANGE = "--stage {spec}: curriculum '{name}' has stages 0..{last} (or give a stage name: {names})"
 
 
 class StageError(ValueError):
@@ -43,9 +43,10 @@ def sha256_of(path: str | os.PathLike) -> str:
 
 
 def select_stage(cur: Curriculum, spec: str | int | None) -> ResolvedStage:
-    """The stage named by a 1-based number (as the paper counts: stage 1..N) or by its name.
+    """The stage named by its 0-based index (as `compile --stage` and `preview --stage` count) or name.
 
-    None selects the last stage (the one the paper builds in the real world).
+    None selects the last stage (the one the paper builds in the real world). The paper's "stage 4"
+    of pick-and-place is index 3, 'tall_wall'.
     """
     stages = cur.resolved_stages()
     if spec is None:
@@ -55,10 +56,10 @@ def select_stage(cur: Curriculum, spec: str | int | None) -> ResolvedStage:
         if st.name == text:
             return st
     try:
-        n = int(text)
+        i = int(text)
     except ValueError:
-        n = 0
-    if 1 <= n <= len(stages):
-        return stages[n - 1]
+        i = -1
+    if 0 <= i < len(stages):
+        return stages[i]
     names = ", ".join(st.name for st in stages)
-    raise StageError(ERR_STAGE_RANGE.format(spec=text, name=cur.name, n=len(stages), names=names))
+    raise StageError(ERR_STAGE_RANGE.format(spec=text, name=cur.name, last=len(stages) - 1, names=names))

@@ -79,7 +79,9 @@ class Workspace:
 class GripperLatch:
     """Threshold with hysteresis: clamp when g < close_below, release when g > open_above."""
 
-    def __init__(self, close_below: float = CLOSE_BELOW, open_above: float = OPEN_ABOVE, initial: GripperCommand = "release"):
+    def __init__(
+        self, close_below: float = CLOSE_BELOW, open_above: float = OPEN_ABOVE, initial: GripperCommand = "release"
+    ):
         if not close_below < open_above:
             raise ValueError(ERR_LATCH.format(lo=close_below, hi=open_above))
         self.close_below, self.open_above = close_below, open_above

@@ -22,7 +22,7 @@ def register(app: typer.Typer) -> None:
         out: Annotated[Path, typer.Option("--out", help="output folder (created if missing)")],
         stage: Annotated[
             Optional[str],
-            typer.Option("--stage", help="stage number as the paper counts (1 = first) or stage name; default: the last"),
+            typer.Option("--stage", help="stage index (0 = first, as in compile) or stage name; default: the last"),
         ] = None,
         mount: Annotated[Optional[str], typer.Option("--mount", help=MOUNT_HELP)] = None,
     ) -> None:
@@ -42,7 +42,7 @@ def register(app: typer.Typer) -> None:
         for w in result.warnings:
             typer.echo(f"warning: {w}", err=True)
         src = result.layout.source
-        typer.echo(f"stage {src.stage_number} '{src.stage_name}' of {file}: wrote {len(result.files)} files to {out}")
+        typer.echo(f"stage {src.stage_index} '{src.stage_name}' of {file}: wrote {len(result.files)} files to {out}")
         for f in result.files:
             typer.echo(f"  {f}")
 
@@ -51,7 +51,7 @@ def register(app: typer.Typer) -> None:
         layout: Annotated[Path, typer.Argument(help="layout.json written by export-franka, edited after measuring")],
         out: Annotated[
             Optional[Path],
-            typer.Option("--out", help="curriculum YAML to write; default: <curriculum>_as_built.yaml next to the layout"),
+            typer.Option("--out", help="curriculum YAML to write; default: <curriculum>_as_built.yaml beside it"),
         ] = None,
     ) -> None:
         """Turn a measured layout.json back into a one-stage curriculum (positions relative to the

@@ -90,7 +90,8 @@ class Source(_Model):
     curriculum_path: str
     curriculum_sha256: str
     curriculum_name: str
-    stage_number: int = Field(description="1-based, as the paper counts stages")
+    stage_index: int = Field(description="0-based, as --stage of export-franka and compile count")
+    stage_number: int = Field(description="1-based, as the paper counts stages (index + 1)")
     stage_name: str
 
 
@@ -224,8 +225,10 @@ def layout_items(cur: Curriculum, stage: ResolvedStage, mount: Mounting) -> list
         # Where lifted goals can be: the goal region raised by the air-height range (information only).
         lo = c - s / 2 + np.array([0, 0, cur.goal.air_height_m[0]])
         hi = c + s / 2 + np.array([0, 0, cur.goal.air_height_m[1]])
-        items.append(make_item("goal_air_volume", "goal_air_volume", mount.point_to_base((lo + hi) / 2), hi - lo, yaw0, top))
-    items.append(make_item("gripper_start", "gripper_start", mount.point_to_base(cur.gripper.start_m), (0, 0, 0), yaw0, top))
+        air_centre = mount.point_to_base((lo + hi) / 2)
+        items.append(make_item("goal_air_volume", "goal_air_volume", air_centre, hi - lo, yaw0, top))
+    grip = mount.point_to_base(cur.gripper.start_m)
+    items.append(make_item("gripper_start", "gripper_start", grip, (0, 0, 0), yaw0, top))
     return items
 
 
@@ -274,7 +277,7 @@ def build_layout(
         },
         source=Source(
             curriculum_path=source_path, curriculum_sha256=source_sha256, curriculum_name=cur.name,
-            stage_number=stage.index + 1, stage_name=stage.name,
+            stage_index=stage.index, stage_number=stage.index + 1, stage_name=stage.name,
         ),
         reach={
             "radius_m": PANDA_REACH_M,

@@ -37,7 +37,7 @@ def collision_items(doc: LayoutDoc) -> list[LayoutItem]:
 
 
 def scene_name(doc: LayoutDoc) -> str:
-    return f"{doc.source.curriculum_name}_stage{doc.source.stage_number}_{doc.source.stage_name}"
+    return f"{doc.source.curriculum_name}_{doc.source.stage_name}"
 
 
 def _quat_xyzw(yaw_deg: float) -> tuple[float, float, float, float]:

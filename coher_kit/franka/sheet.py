@@ -214,7 +214,8 @@ def sheet_figure(doc: LayoutDoc):
     _numbers_table(fig.add_subplot(gs[2, 0]), doc, fr)
     src, m = doc.source, doc.mounting
     fig.suptitle(
-        f"coher-kit Franka layout: '{src.curriculum_name}' stage {src.stage_number} '{src.stage_name}'   "
+        f"coher-kit Franka layout: '{src.curriculum_name}' stage {src.stage_index} '{src.stage_name}' "
+        f"(paper: stage {src.stage_number})   "
         f"(all lengths in metres, boxes are FULL sizes; not to scale, use the numbers)",
         fontsize=FONT + 5, weight="bold",
     )

@@ -21,6 +21,6 @@ def pick_and_place():
 
 @pytest.fixture(scope="session")
 def stage4_export(tmp_path_factory):
-    """Every artefact of the paper's pick-and-place stage 4 with the authors' mounting (exported once)."""
+    """Every artefact of the paper's pick-and-place stage 4 (index 3) with the authors' mounting."""
     out = tmp_path_factory.mktemp("stage4")
-    return export_franka(PICK_AND_PLACE, 4, out, DEFAULT_MOUNTING), out
+    return export_franka(PICK_AND_PLACE, 3, out, DEFAULT_MOUNTING), out  # paper stage 4, index 3

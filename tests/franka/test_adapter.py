@@ -70,7 +70,7 @@ def test_workspace_clamp_box_and_reach():
 
 
 def test_workspace_over_table(pick_and_place):
-    doc = build_layout(pick_and_place, select_stage(pick_and_place, 4), DEFAULT_MOUNTING, "p", "0" * 64)
+    doc = build_layout(pick_and_place, select_stage(pick_and_place, 3), DEFAULT_MOUNTING, "p", "0" * 64)
     ws = Workspace.over_table(doc)
     np.testing.assert_allclose(ws.low_m, (0.15, -0.35, 0.01))
     np.testing.assert_allclose(ws.high_m, (0.65, 0.35, 0.60))

@@ -15,13 +15,13 @@ runner = CliRunner()
 
 def test_export_then_import(tmp_path):
     out = tmp_path / "real"
-    res = runner.invoke(app, ["export-franka", str(PICK_AND_PLACE), "--stage", "4", "--out", str(out),
+    res = runner.invoke(app, ["export-franka", str(PICK_AND_PLACE), "--stage", "3", "--out", str(out),
                               "--mount", "x=-0.42,yaw=5"])  # fmt: skip
     assert res.exit_code == 0, res.output
-    assert "stage 4 'tall_wall'" in res.stdout
+    assert "stage 3 'tall_wall'" in res.stdout
     assert "warning: obstacle2 (obstacle)" in res.stderr
     for f in ("layout.json", "layout.csv", "sheet.svg", "sheet.pdf", "meshes/scene.glb", "meshes/scene.stl",
-              "moveit/collision_objects.yaml", "moveit/pick_and_place_stage4_tall_wall.scene"):  # fmt: skip
+              "moveit/collision_objects.yaml", "moveit/pick_and_place_tall_wall.scene"):  # fmt: skip
         assert (out / f).is_file(), f
         assert str(out / f) in res.stdout
     doc = json.loads((out / "layout.json").read_text())
@@ -35,7 +35,7 @@ def test_export_then_import(tmp_path):
 
 def test_bad_inputs_one_line_exit_1(tmp_path):
     cases = [
-        (["export-franka", str(PICK_AND_PLACE), "--stage", "9", "--out", str(tmp_path)], "--stage 9: curriculum"),
+        (["export-franka", str(PICK_AND_PLACE), "--stage", "4", "--out", str(tmp_path)], "--stage 4: curriculum"),
         (["export-franka", str(PICK_AND_PLACE), "--mount", "pitch=3", "--out", str(tmp_path)], "--mount: unknown key"),
         (["export-franka", str(tmp_path / "none.yaml"), "--out", str(tmp_path)], "none.yaml:1: <file>: "),
         (["import-franka", str(tmp_path / "none.json")], "none.json: cannot read"),

@@ -45,15 +45,15 @@ def assert_same_stage(src_cur, src_stage, cur, tol=2e-5):
     "mount", [DEFAULT_MOUNTING, Mounting(-0.55, 0.12, -0.03, 30.0), Mounting(0.9, -0.2, 0.1, -135.0)]
 )
 def test_round_trip_every_stage(tmp_path, pick_and_place, mount):
-    for number in (2, 4):
-        out = tmp_path / f"s{number}"
-        export_franka(PICK_AND_PLACE, number, out, mount)
+    for index in (1, 3):
+        out = tmp_path / f"s{index}"
+        export_franka(PICK_AND_PLACE, index, out, mount)
         path, warnings = import_franka(out / "layout.json")
         assert path == out / "pick_and_place_as_built.yaml"
         # Only the source curriculum's own warning: nothing was measured differently.
         assert warnings == ["object.region: a cube sampled at its edge hangs over the table edge"]
         cur = load_curriculum(path)  # the real loader reads the written file back
-        assert_same_stage(pick_and_place, select_stage(pick_and_place, number), cur)
+        assert_same_stage(pick_and_place, select_stage(pick_and_place, index), cur)
 
 
 def test_round_trip_push_with_yawed_obstacle(tmp_path):

@@ -44,7 +44,7 @@ def test_stage4_golden(stage4_export):
     np.testing.assert_allclose(doc.item("gripper_start").center_m, (0.40, 0.25, 0.16))
     np.testing.assert_allclose(doc.item("object_region").min_corner_m[:2], (0.25, 0.15))
     np.testing.assert_allclose(doc.item("goal_region").max_corner_m[:2], (0.60, -0.15))
-    assert doc.source.stage_number == 4 and doc.source.stage_name == "tall_wall"
+    assert (doc.source.stage_index, doc.source.stage_number, doc.source.stage_name) == (3, 4, "tall_wall")
     assert len(doc.source.curriculum_sha256) == 64
     assert doc.frame["name"] == "panda_link0" and doc.units == {"length": "m", "angle": "deg"}
     np.testing.assert_allclose(np.asarray(doc.transform["table_to_base"])[:3, 3], (0.40, 0.0, 0.0))
@@ -111,10 +111,11 @@ def test_yawed_mounting_keeps_the_geometry(pick_and_place):
 
 def test_stage_selection(pick_and_place):
     assert select_stage(pick_and_place, None).name == "tall_wall"
-    assert select_stage(pick_and_place, "1").name == "open_table"
+    assert select_stage(pick_and_place, "0").name == "open_table"
+    assert select_stage(pick_and_place, 3).name == "tall_wall"
     assert select_stage(pick_and_place, "low_wall").index == 2
-    for bad in ("0", "5", "nope"):
-        with pytest.raises(StageError, match=r"has stages 1\.\.4"):
+    for bad in ("-1", "4", "nope"):
+        with pytest.raises(StageError, match=r"has stages 0\.\.3 \(or give a stage name: open_table, high_wall"):
             select_stage(pick_and_place, bad)
 
 

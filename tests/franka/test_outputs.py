@@ -100,7 +100,7 @@ def test_moveit_scene_text(stage4_export):
     result, out = stage4_export
     name = scene_name(result.layout)
     scene_name_read, objects = _read_scene((out / "moveit" / f"{name}.scene").read_text())
-    assert scene_name_read == "pick_and_place_stage4_tall_wall"
+    assert scene_name_read == "pick_and_place_tall_wall"
     assert list(objects) == ["table", "obstacle0", "obstacle1", "obstacle2"]
     pose, [(dims, shape_pose, rgba)] = objects["obstacle1"]
     assert pose == [0.3, 0.05, 0.15, 0.0, 0.0, 0.0, 1.0]
@@ -129,7 +129,7 @@ def test_moveit_yawed_box_quaternion(tmp_path, pick_and_place):
     from coher_kit.franka.mounting import Mounting
     from coher_kit.franka.moveit import planning_scene_msg
 
-    doc = build_layout(pick_and_place, select_stage(pick_and_place, 4), Mounting(-0.4, 0, 0, 40.0), "p", "0" * 64)
+    doc = build_layout(pick_and_place, select_stage(pick_and_place, 3), Mounting(-0.4, 0, 0, 40.0), "p", "0" * 64)
     q = planning_scene_msg(doc)["world"]["collision_objects"][1]["pose"]["orientation"]
     assert math.degrees(2 * math.atan2(q["z"], q["w"])) == pytest.approx(-40.0)
     assert q["x"] == q["y"] == 0.0
