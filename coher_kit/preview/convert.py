@@ -37,6 +37,7 @@ REGION_ROLES = (ROLE_OBJECT_REGION, ROLE_GOAL_REGION)
 # The mocap body's marker geoms (Fetch: translucent 2 m axes): the controller's target, not a part.
 ROLE_MOCAP = "mocap"
 ROBOT_PREFIX = "robot0:"
+MJCF_PLACEHOLDER = "//unnamed"  # dm_control's names for unnamed elements: shown as "geom 22"
 
 
 @dataclass(frozen=True, eq=False)
@@ -179,14 +180,19 @@ def _shape_mesh(model: mujoco.MjModel, gtype: int, size, dataid: int) -> trimesh
     return None  # heightfields, SDFs: not used by coher-kit scenes
 
 
+def _name(model: mujoco.MjModel, obj, idx: int) -> str:
+    name = mujoco.mj_id2name(model, obj, idx) or ""
+    return "" if name.startswith(MJCF_PLACEHOLDER) else name
+
+
 def _elements(model: mujoco.MjModel):
     """(kind, id, name, type, size, rgba, group, dataid) of every geom and site."""
     for g in range(model.ngeom):
-        name = mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_GEOM, g) or ""
+        name = _name(model, mujoco.mjtObj.mjOBJ_GEOM, g)
         rgba = _effective_rgba(model.geom_rgba[g], int(model.geom_matid[g]), model.mat_rgba)
         yield "geom", g, name, int(model.geom_type[g]), model.geom_size[g], rgba, int(model.geom_group[g]), int(model.geom_dataid[g])
     for s in range(model.nsite):
-        name = mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_SITE, s) or ""
+        name = _name(model, mujoco.mjtObj.mjOBJ_SITE, s)
         rgba = _effective_rgba(model.site_rgba[s], int(model.site_matid[s]), model.mat_rgba)
         yield "site", s, name, int(model.site_type[s]), model.site_size[s], rgba, int(model.site_group[s]), -1
 
