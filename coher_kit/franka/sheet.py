@@ -145,6 +145,7 @@ def _elevation(ax, doc: LayoutDoc, fr: _Frames, axis: int) -> None:
     ax.axhline(0.0, color="black", lw=0.8)
     obstacles = sorted(doc.of_kind("obstacle"), key=lambda it: -it.height_above_table_m)
     placed: list[float] = []
+    max_top = max([it.height_above_table_m for it in obstacles] or [0.1])
     for it in obstacles:
         lo, hi = fr.table_aabb(it)
         bottom, top = it.bottom_above_table_m, it.height_above_table_m
@@ -152,12 +153,15 @@ def _elevation(ax, doc: LayoutDoc, fr: _Frames, axis: int) -> None:
         ax.add_patch(Rectangle((x0, bottom), x1 - x0, top - bottom, fc=tuple(it.rgba or (1, 0, 1, 1))[:3],
                                alpha=0.45, ec="black", lw=0.8))  # fmt: skip
         # Height arrow at the box's centre, moved aside when another box already has one there.
-        x = (x0 + x1) / 2.0
-        while any(abs(x - px) < 0.035 for px in placed):
-            x += 0.04
+        x, shifts = (x0 + x1) / 2.0, 0
+        while any(abs(x - px) < 0.06 for px in placed):
+            x, shifts = x + 0.07, shifts + 1
         placed.append(x)
         _dim(ax, (x, bottom), (x, top), f"{_fmt(top - bottom)}")
-        ax.text(x, top + 0.015, f"{it.name}\n{_fmt(top)} m", fontsize=FONT, ha="center", va="bottom")
+        # A shifted arrow's label goes up by two text lines (in points: independent of the scale).
+        leader = dict(arrowstyle="-", color="grey", lw=0.4) if shifts else None
+        ax.annotate(f"{it.name}\n{_fmt(top)} m", xy=(x, top), xytext=(0, 3 + 2.6 * FONT * shifts),
+                    textcoords="offset points", fontsize=FONT, ha="center", va="bottom", arrowprops=leader)  # fmt: skip
     ref = "right edge" if axis == 1 else "near edge"
     ax.set_xlabel(
         f"{'-y' if axis == 1 else 'x'} in the table frame, m from the table centre (table {ref} at "
@@ -166,12 +170,11 @@ def _elevation(ax, doc: LayoutDoc, fr: _Frames, axis: int) -> None:
     ax.set_ylabel("height above the table top, m", fontsize=FONT + 1)
     ax.tick_params(labelsize=FONT)
     ax.grid(True, lw=0.3, alpha=0.5)
-    ax.set_aspect("equal")
+    ax.set_aspect("auto")  # the sheet says "not to scale": the width gives the labels room
     view = "Front elevation (from behind the robot)" if axis == 1 else "Side elevation (from the robot's right)"
     ax.set_title(f"{view}: obstacle heights above the table top", fontsize=FONT + 2)
-    tops = [it.height_above_table_m for it in obstacles] or [0.1]
     ax.set_xlim(-half - 0.08, half + 0.12)
-    ax.set_ylim(-min(t.size_m[2], 0.15), max(tops) + 0.12)
+    ax.set_ylim(-min(t.size_m[2], 0.15), max_top * 1.25 + 0.1)
 
 
 def _numbers_table(ax, doc: LayoutDoc, fr: _Frames) -> None:
