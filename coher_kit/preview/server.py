@@ -25,7 +25,7 @@ from coher_kit.preview.draw import SceneDrawer
 from coher_kit.preview import stages
 from coher_kit.preview.policy import RandomPolicy
 from coher_kit.preview.stages import StageScene
-from coher_kit.sim.compiler import CompileError
+from coher_kit.sim.compiler import CompileError, check_stage_index
 
 DEFAULT_HOST = "127.0.0.1"
 DEFAULT_PORT = 8080
@@ -64,11 +64,11 @@ class PreviewServer:
         curriculum, problems = check_file(self.path)
         if curriculum is None:
             raise CurriculumError(problems)
+        if stage is not None:
+            check_stage_index(curriculum, stage)  # before the slow part and before binding a port
         self.curriculum = curriculum
         self.env = stages.open_env(curriculum)
         self.scenes = stages.build_all(curriculum, self.env)
-        if stage is not None and not 0 <= stage < len(self.scenes):
-            raise CompileError(f"--stage {stage}: curriculum '{curriculum.name}' has stages 0..{len(self.scenes) - 1}")
         self.policy = policy
         self.index = 0 if stage is None else stage
         self._lock = threading.RLock()

@@ -1,0 +1,86 @@
+"""`coher-kit preview` on real files: exports, bad input as one line, the command is registered."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+import typer
+from typer.testing import CliRunner
+
+from coher_kit.preview.commands import register
+
+REPO = Path(__file__).resolve().parents[2]
+REACH = str(REPO / "curricula" / "reach_wall.yaml")
+
+
+@pytest.fixture(scope="module")
+def app():
+    app = typer.Typer(pretty_exceptions_enable=False)
+    register(app)
+
+    @app.command("noop", hidden=True)
+    def _noop() -> None:  # a second command keeps typer from collapsing the app into `preview`
+        pass
+
+    return app
+
+
+def run(app, *args):
+    return CliRunner().invoke(app, ["preview", *args])
+
+
+def one_error_line(r) -> str:
+    assert r.exit_code == 1, r.output
+    assert "Traceback" not in r.output
+    lines = [ln for ln in r.output.splitlines() if ln.strip()]
+    assert len(lines) == 1, r.output
+    return lines[0]
+
+
+def test_png_and_html_exports(app, tmp_path):
+    r = run(app, REACH, "--png", str(tmp_path / "png"), "--html", str(tmp_path / "reach.html"))
+    assert r.exit_code == 0, r.output
+    assert sorted(p.name for p in (tmp_path / "png").iterdir()) == ["reach_wall_stage_0.png", "reach_wall_stage_1.png"]
+    assert (tmp_path / "reach.html").stat().st_size > 100_000
+    assert f"wrote {tmp_path / 'reach.html'}" in r.output
+
+
+def test_missing_file(app, tmp_path):
+    line = one_error_line(run(app, str(tmp_path / "none.yaml"), "--png", str(tmp_path)))
+    assert "none.yaml" in line
+
+
+def test_invalid_curriculum_names_file_and_line(app, tmp_path):
+    bad = tmp_path / "bad.yaml"
+    text = Path(REACH).read_text()
+    bad.write_text(text.replace("delta: 0.8", "delta: 1.8"))
+    lineno = text[: text.index("delta: 0.8")].count("\n") + 1
+    line = one_error_line(run(app, str(bad)))
+    assert line.startswith(f"{bad}:{lineno}: stages[1].delta:"), line
+
+
+def test_stage_out_of_range_before_anything_is_written(app, tmp_path):
+    line = one_error_line(run(app, REACH, "--stage", "4", "--png", str(tmp_path / "png")))
+    assert "stage 4 is out of range: curriculum 'reach_wall' has 2 stages (0..1)" in line
+    assert not (tmp_path / "png").exists()
+    line = one_error_line(run(app, REACH, "--stage", "4"))  # the server is never started
+    assert "stage 4 is out of range" in line
+
+
+def test_policy_without_a_loader_is_a_clear_error(app, tmp_path):
+    import coher_kit.train as train
+
+    if hasattr(train, "load_policy"):
+        pytest.skip("coher_kit.train.load_policy exists: covered by the policy tests")
+    line = one_error_line(run(app, REACH, "--policy", str(tmp_path / "run")))
+    assert "--policy" in line and "coher_kit.train.load_policy" in line
+
+
+def test_registered_in_the_coher_kit_cli():
+    from coher_kit import cli
+
+    if "coher_kit.preview.commands" not in cli._COMMAND_MODULES:
+        pytest.skip("coher_kit/cli.py does not list coher_kit.preview.commands yet (cli.py is the lead's file)")
+    r = CliRunner().invoke(cli.app, ["preview", "--help"])
+    assert r.exit_code == 0 and "--html" in r.output and "--policy" in r.output

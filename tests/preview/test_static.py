@@ -1,0 +1,53 @@
+"""Serverless outputs: MuJoCo thumbnails (offscreen) and the self-contained HTML page."""
+
+from __future__ import annotations
+
+import base64
+import re
+from pathlib import Path
+
+import numpy as np
+import pytest
+from PIL import Image
+
+from coher_kit.curriculum.loader import load_curriculum
+from coher_kit.preview import static
+from coher_kit.preview.stages import build_all
+
+REPO = Path(__file__).resolve().parents[2]
+
+
+def magenta_pixels(img: np.ndarray) -> int:
+    """Pixels of the obstacles' colour (1, 0, 1) under any shading: strong red and blue, little green."""
+    r, g, b = (img[..., i].astype(int) for i in range(3))
+    return int(((r > 120) & (b > 120) & (g < 0.45 * np.minimum(r, b))).sum())
+
+
+@pytest.fixture(scope="module")
+def push_scenes():
+    return build_all(load_curriculum(REPO / "curricula" / "push.yaml"))
+
+
+def test_thumbnails_show_the_obstacles_of_each_stage(push_scenes):
+    counts = [magenta_pixels(static.render_thumbnail(s, size=(160, 120))) for s in (push_scenes[0], push_scenes[3])]
+    assert counts[0] == 0 and counts[1] > 100, counts
+
+
+def test_write_pngs_one_file_per_stage(tmp_path):
+    cur = load_curriculum(REPO / "curricula" / "reach_wall.yaml")
+    paths = static.write_pngs(cur, tmp_path / "thumbs")
+    assert [p.name for p in paths] == ["reach_wall_stage_0.png", "reach_wall_stage_1.png"]
+    img = Image.open(paths[1])
+    assert img.size == static.THUMB_SIZE and img.mode == "RGB"
+    assert np.asarray(img).std() > 10  # a picture, not a blank frame
+    assert [p.name for p in static.write_pngs(cur, tmp_path / "one", only=1)] == ["reach_wall_stage_1.png"]
+
+
+def test_html_page_embeds_the_scene(tmp_path):
+    cur = load_curriculum(REPO / "curricula" / "reach_wall.yaml")
+    out = static.write_html(cur, tmp_path / "page.html")
+    text = out.read_text()
+    assert text.lstrip().lower().startswith("<!doctype html")
+    data = re.search(r'window.__VISER_EMBED_DATA__="([A-Za-z0-9+/=]+)"', text)
+    assert data is not None and len(base64.b64decode(data.group(1))) > 10_000  # meshes included
+
