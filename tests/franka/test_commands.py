@@ -46,3 +46,11 @@ def test_bad_inputs_one_line_exit_1(tmp_path):
         assert start in res.stderr
         assert len(res.stderr.strip().splitlines()) == 1 and "Traceback" not in res.output
     assert not (tmp_path / "layout.json").exists()
+
+
+def test_help_documents_the_mount_convention():
+    res = runner.invoke(app, ["export-franka", "--help"], env={"COLUMNS": "200"})
+    assert res.exit_code == 0
+    text = " ".join(res.stdout.split())
+    assert "Franka base pose in the TABLE frame" in text
+    assert "x=-0.40,y=0,z=0,yaw=0" in text
