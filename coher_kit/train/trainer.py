@@ -61,7 +61,9 @@ def resolve_device(name: str) -> torch.device:
 
 def set_seeds(seed: int, threads: int | None) -> np.random.Generator:
     torch.manual_seed(seed)
-    torch.set_num_threads(threads or max(1, min(4, os.cpu_count() or 1)))
+    # Half the cores by default: the env workers use the rest. Oversubscribed OpenMP threads spin
+    # and made updates 4x slower on a busy 2-core machine.
+    torch.set_num_threads(threads or max(1, min(4, (os.cpu_count() or 1) // 2)))
     return np.random.default_rng(seed)
 
 
@@ -166,14 +168,14 @@ class Trainer:
 
     def _train_round(self) -> None:
         cfg = self.cfg
-        warm = self.replay.steps_added < cfg.warmup_steps
-        ep = self.rollouts.run(self._policy(explore=True, random_only=warm))
+        before = self.replay.steps_added
+        ep = self.rollouts.run(self._policy(explore=True, random_only=before < cfg.warmup_steps))
         self.replay.add(ep["obs"], ep["ag"], ep["g"], ep["actions"])
         n = ep["obs"].shape[0]
-        for _ in range(n):
+        for i in range(n):
             self.agent.update_normalizer(self.replay.sample(cfg.batch_size, self.rng))
-            if self.replay.steps_added < cfg.warmup_steps:
-                continue
+            if before + (i + 1) * self.task.episode_steps < cfg.warmup_steps:
+                continue  # as the code: train once the stored steps reach the warm-up
             for _ in range(cfg.batches_per_episode):
                 self._acc.add(self.agent.update(self.replay.sample(cfg.batch_size, self.rng)))
                 if cfg.target_update == "batch":

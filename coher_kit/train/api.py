@@ -1,0 +1,158 @@
+"""Library functions behind `coher-kit train` and `coher-kit evaluate`."""
+
+from __future__ import annotations
+
+import hashlib
+from pathlib import Path
+from typing import Callable
+
+import numpy as np
+import yaml
+
+from coher_kit.train.config import METHODS, ConfigError, TrainConfig, build_config, load_overrides
+from coher_kit.train.rundir import RunDir, RunDirError, RunIdentity
+
+# Settings that may change when a run is resumed (they do not change what the run is).
+RESUMABLE_OVERRIDES = ("max_episodes", "device", "num_envs", "torch_threads")
+
+
+def default_run_dir(task_name: str, method: str, seed: int) -> Path:
+    return Path("runs") / f"{task_name}-{method}-s{seed}"
+
+
+def _stored_config(root: Path) -> dict:
+    try:
+        return yaml.safe_load((root / "config.yaml").read_text()) or {}
+    except (OSError, yaml.YAMLError) as e:
+        raise RunDirError(f"{root / 'config.yaml'}: cannot read the run's config ({e})") from None
+
+
+def prepare_training(file: Path, method: str | None = None, seed: int | None = None, run_dir: Path | None = None,
+                     device: str | None = None, max_episodes: int | None = None, config: Path | None = None,
+                     resume: bool = False, reporter: Callable[[dict], None] | None = None):
+    """Check everything and build the Trainer (not started). Raises ConfigError, RunDirError,
+    CurriculumError with a one-line message."""
+    from coher_kit.train.envs import curriculum_task
+    from coher_kit.train.trainer import Trainer
+
+    if method is not None and method not in METHODS:
+        raise ConfigError(f"--method: unknown method '{method}' (choose {' or '.join(METHODS)})")
+    text = Path(file).read_text()
+    task = curriculum_task(file)
+    overrides = load_overrides(config) if config is not None else {}
+    cli = {"method": method, "seed": seed, "device": device, "max_episodes": max_episodes}
+    src = str(config) if config is not None else "command line"
+    if resume:
+        root = run_dir or default_run_dir(task.name, method or "coher", seed if seed is not None else 0)
+        stored = _stored_config(root) if (root / "config.yaml").exists() else {}
+        merged = build_config(overrides, src, **cli)  # validates the override file's keys
+        for k, v in {**overrides, **{k: v for k, v in cli.items() if v is not None}}.items():
+            if k not in RESUMABLE_OVERRIDES and k in stored and stored[k] != merged.model_dump(mode="json")[k]:
+                raise ConfigError(f"{src}: '{k}' differs from the run being resumed ({stored[k]!r}); "
+                                  f"only {', '.join(RESUMABLE_OVERRIDES)} may change on --resume")
+        values = {**stored, **{k: v for k, v in {**overrides, **cli}.items() if k in RESUMABLE_OVERRIDES and v is not None}}
+        cfg = build_config(values, str(root / "config.yaml"))
+    else:
+        cfg = build_config(overrides, src, **cli)
+        root = run_dir or default_run_dir(task.name, cfg.method, cfg.seed)
+    identity = RunIdentity(task.name, hashlib.sha256(text.encode()).hexdigest(), cfg.method, cfg.seed)
+    rd = RunDir.open(root, identity, resume=resume)
+    trainer = Trainer(task, cfg, rd, reporter)
+    try:
+        if resume:
+            trainer.resume()
+        else:
+            stages = [{"index": i, "name": n, "delta": d} for i, (n, d) in enumerate(zip(task.stage_names, task.stage_deltas))]
+            rd.write_setup(yaml.safe_dump(cfg.model_dump(mode="json"), sort_keys=False), stages, text)
+    except BaseException:
+        trainer.close()
+        raise
+    return trainer
+
+
+# --- evaluate -----------------------------------------------------------------------------------
+
+
+class PolicyError(RuntimeError):
+    """A run directory without a readable policy."""
+
+
+def load_policy(root: Path, which: str = "final") -> tuple[dict, Path]:
+    import torch
+
+    names = {"final": ("policy_final.pt", "policy_best.pt"), "best": ("policy_best.pt", "policy_final.pt")}[which]
+    for name in names:
+        path = Path(root) / name
+        if path.exists():
+            try:
+                return torch.load(path, map_location="cpu", weights_only=False), path
+            except Exception as e:  # noqa: BLE001 - any unpickling failure means a corrupt file
+                raise PolicyError(f"{path}: unreadable policy ({type(e).__name__}: {e})") from None
+    raise PolicyError(f"{root}: no policy_final.pt or policy_best.pt (is this a coher-kit run directory?)")
+
+
+def evaluate_run(root: Path, stage: int | None = None, episodes: int = 100, video: Path | None = None,
+                 which: str = "final", seed: int = 12345) -> dict:
+    """Success rate of a run's saved policy on one stage: deterministic rollouts, success at the last step."""
+    import torch
+
+    from coher_kit.curriculum.loader import load_curriculum
+    from coher_kit.train.envs import make_stage_env
+    from coher_kit.train.networks import Actor
+    from coher_kit.train.normalizer import RunningNormalizer
+
+    root = Path(root)
+    curriculum = root / "curriculum.yaml"
+    if not curriculum.exists():
+        raise PolicyError(f"{root}: no curriculum.yaml (is this a coher-kit run directory?)")
+    policy, policy_path = load_policy(root, which)
+    cur = load_curriculum(curriculum)
+    n_stages = len(cur.stages)
+    stage = policy["stage"] if stage is None else stage
+    if not 0 <= stage < n_stages:
+        raise PolicyError(f"--stage {stage}: the curriculum '{cur.name}' has stages 0..{n_stages - 1}")
+    o_dim, g_dim, a_dim = policy["obs_dims"]
+    actor = Actor(o_dim + g_dim, a_dim, tuple(policy["hidden_sizes"]))
+    actor.load_state_dict(policy["actor"])
+    norm = RunningNormalizer(o_dim + g_dim)
+    norm.load_state_dict(policy["normalizer"])
+    env = make_stage_env(str(curriculum), render_mode="rgb_array" if video else None)
+    env.set_stage(stage)
+    frames, successes = [], []
+    try:
+        for k in range(episodes):
+            obs, _ = env.reset(seed=seed if k == 0 else None)
+            info = {}
+            for _ in range(cur.episode_steps):
+                x = norm.normalize(np.concatenate([obs["observation"], obs["desired_goal"]]))
+                with torch.no_grad():
+                    a = actor(torch.as_tensor(x[None])).numpy()[0]
+                obs, _, _, _, info = env.step(a)
+                if video is not None:
+                    frames.append(env.render())
+            successes.append(float(info.get("is_success", 0.0)))
+    finally:
+        env.close()
+    out = {"run": str(root), "policy": policy_path.name, "stage": stage, "stage_name": cur.stages[stage].name,
+           "episodes": episodes, "success": float(np.mean(successes))}
+    if video is not None:
+        write_video(Path(video), frames, fps=int(round(1.0 / 0.04)))
+        out["video"] = str(video)
+    return out
+
+
+def write_video(path: Path, frames: list[np.ndarray], fps: int) -> None:
+    """mp4 through imageio's ffmpeg plug-in (package imageio-ffmpeg); written atomically."""
+    import os
+
+    try:
+        import imageio.v2 as imageio
+        import imageio_ffmpeg  # noqa: F401
+    except ImportError:
+        raise PolicyError("--video needs the imageio-ffmpeg package: pip install imageio-ffmpeg") from None
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(f".{path.stem}.tmp{os.getpid()}{path.suffix}")
+    with imageio.get_writer(tmp, fps=fps, macro_block_size=1) as w:
+        for f in frames:
+            w.append_data(f)
+    os.replace(tmp, path)

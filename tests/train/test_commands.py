@@ -1,0 +1,150 @@
+"""`coher-kit train` / `coher-kit evaluate` on the shipped demo curriculum, with a tiny learner."""
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+from typer.testing import CliRunner
+
+from coher_kit.cli import app
+from coher_kit.train.api import prepare_training
+
+ROOT = Path(__file__).resolve().parents[2]
+CURRICULUM = ROOT / "curricula" / "reach_wall.yaml"
+FIXTURES = Path(__file__).parent / "fixtures"
+TINY = FIXTURES / "tiny.yaml"
+
+
+def train(*args):
+    result = CliRunner().invoke(app, ["train", str(CURRICULUM), "--config", str(TINY), "--no-progress", *map(str, args)])
+    return result
+
+
+def one_line_error(result, contains):
+    assert result.exit_code == 1, result.output
+    lines = result.stderr.strip().splitlines()
+    assert len(lines) == 1 and contains in lines[0], result.stderr
+    assert "Traceback" not in result.output
+
+
+def test_train_writes_a_complete_run_directory(tmp_path):
+    run = tmp_path / "run"
+    r = train("--run-dir", run, "--max-episodes", 6, "--seed", 2)
+    assert r.exit_code == 0, r.output
+    assert "stopped at the budget on stage 1 after 6 episodes" in r.stdout
+    for name in ("run.json", "config.yaml", "curriculum.yaml", "stages.json", "versions.json", "metrics.csv",
+                 "summary.json", "policy_final.pt", "policy_best.pt", "checkpoints/latest"):
+        assert (run / name).exists(), name
+    assert list((run / "tb").glob("events.out.tfevents.*"))
+    rows = (run / "metrics.csv").read_text().splitlines()
+    assert rows[0].startswith("episodes,env_steps,stage,stage_name,success,critic_loss")
+    assert [int(x.split(",")[0]) for x in rows[1:]] == [2, 4, 6]
+    assert json.loads((run / "summary.json").read_text())["result"] == "budget"
+    assert (run / "curriculum.yaml").read_text() == CURRICULUM.read_text()
+    assert json.loads((run / "versions.json").read_text())["mujoco"] == "4.0.1"
+    r = CliRunner().invoke(app, ["evaluate", str(run), "--stage", "1", "--episodes", "3"])
+    assert r.exit_code == 0, r.output
+    out = json.loads(r.stdout)
+    assert out["stage"] == 1 and out["stage_name"] == "wall" and out["episodes"] == 3 and 0 <= out["success"] <= 1
+
+
+@pytest.mark.parametrize("args, message", [
+    (["--method", "hgg2"], "--method: unknown method 'hgg2' (choose coher or her)"),
+    (["--config", FIXTURES / "unknown_key.yaml"], "unknown_key.yaml: unknown key 'learning_rate' (known: method,"),
+    (["--config", FIXTURES / "bad_value.yaml"], "bad_value.yaml: gamma: Input should be less than 1"),
+    (["--config", FIXTURES / "not_a_mapping.yaml"], "not_a_mapping.yaml: an override file must be a mapping"),
+    (["--config", FIXTURES / "missing.yaml"], "missing.yaml: cannot read override file"),
+    (["--device", "tpu"], "--device: unknown device 'tpu' (cpu or cuda)"),
+])
+def test_bad_options_give_one_line(tmp_path, args, message):
+    r = train("--run-dir", tmp_path / "run", *args)
+    one_line_error(r, message)
+    assert not (tmp_path / "run" / "run.json").exists()
+
+
+def test_a_run_directory_holding_another_run_is_refused(tmp_path):
+    run = tmp_path / "run"
+    assert train("--run-dir", run, "--max-episodes", 2).exit_code == 0
+    before = (run / "metrics.csv").read_text()
+    one_line_error(train("--run-dir", run, "--max-episodes", 2), "already holds a run (task 'reach_wall', method coher, seed 0)")
+    one_line_error(train("--run-dir", run, "--resume", "--seed", 5), "'seed' differs from the run being resumed")
+    (tmp_path / "other").mkdir()
+    (tmp_path / "other" / "notes.txt").write_text("mine")
+    one_line_error(train("--run-dir", tmp_path / "other"), "directory is not empty and holds no coher-kit run")
+    one_line_error(train("--run-dir", tmp_path / "empty", "--resume"), "no run to resume here")
+    assert (run / "metrics.csv").read_text() == before  # nothing lost
+
+
+def test_corrupt_checkpoint_is_reported_with_the_way_out(tmp_path):
+    run = tmp_path / "run"
+    assert train("--run-dir", run, "--max-episodes", 4).exit_code == 0
+    latest = run / "checkpoints" / (run / "checkpoints" / "latest").read_text().strip()
+    data = bytearray((latest / "state.pt").read_bytes())
+    data[len(data) // 2] ^= 0xFF
+    (latest / "state.pt").write_bytes(bytes(data))
+    r = train("--run-dir", run, "--resume", "--max-episodes", 6)
+    one_line_error(r, "ckpt_000000004: corrupt checkpoint (state.pt does not match its checksum); "
+                      "delete it to resume from ckpt_000000000")
+
+
+def _spawn(run: Path, episodes: int) -> subprocess.Popen:
+    cmd = [sys.executable, "-m", "coher_kit.cli", "train", str(CURRICULUM), "--config", str(TINY),
+           "--run-dir", str(run), "--max-episodes", str(episodes), "--no-progress"]
+    return subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            env={**os.environ, "PYTHONUNBUFFERED": "1"}, start_new_session=True)
+
+
+def _wait_for_checkpoint(run: Path, name: str, proc: subprocess.Popen, timeout_s: float = 120) -> None:
+    t0 = time.time()
+    while not (run / "checkpoints" / name / "manifest.json").exists():
+        assert proc.poll() is None, proc.communicate()
+        assert time.time() - t0 < timeout_s, "no checkpoint appeared"
+        time.sleep(0.05)
+
+
+def test_resume_after_a_kill_continues_from_the_last_checkpoint(tmp_path):
+    run = tmp_path / "run"
+    proc = _spawn(run, 400)
+    _wait_for_checkpoint(run, "ckpt_000000008", proc)
+    os.killpg(proc.pid, signal.SIGKILL)  # no chance to clean up: the worst case
+    proc.wait()
+    trainer = prepare_training(CURRICULUM, run_dir=run, resume=True, max_episodes=14)
+    try:
+        ck = run / "checkpoints" / (run / "checkpoints" / "latest").read_text().strip()
+        at = int(ck.name.split("_")[1])
+        assert at >= 8 and trainer.state.episodes == at and trainer.state.stage == 0
+        assert trainer.replay.episodes_added == at and trainer.env_steps == at * 50
+        with np.load(ck / "replay.npz") as z:
+            assert np.array_equal(trainer.replay.obs[: trainer.replay.size], z["obs"])
+        assert trainer.cfg.hidden_sizes == (32, 32)  # the run's own config, not the defaults
+        assert [int(r["episodes"]) for r in trainer.run_dir.read_metrics()] == list(range(2, at + 1, 2))
+        if at < 14:
+            res = trainer.run()
+            assert res.state.episodes == 14
+    finally:
+        trainer.close()
+    eps = [int(r["episodes"]) for r in trainer.run_dir.read_metrics()]
+    assert eps == sorted(set(eps)) and eps[-1] == max(14, at)
+
+
+def test_ctrl_c_saves_a_checkpoint_and_exits_cleanly(tmp_path):
+    run = tmp_path / "run"
+    proc = _spawn(run, 400)
+    _wait_for_checkpoint(run, "ckpt_000000004", proc)
+    os.killpg(proc.pid, signal.SIGINT)  # the terminal sends it to the whole process group
+    out, err = proc.communicate(timeout=60)
+    assert proc.returncode == 130, (out, err)
+    assert "Traceback" not in err
+    last = err.strip().splitlines()[-1]
+    assert last.startswith("interrupted: saved a checkpoint at episode ") and last.endswith("continue with --resume")
+    episodes = int(last.split("episode ")[1].split(";")[0])
+    assert (run / "checkpoints" / (run / "checkpoints" / "latest").read_text().strip()).name == f"ckpt_{episodes:09d}"
+    r = train("--run-dir", run, "--resume", "--max-episodes", episodes + 2)
+    assert r.exit_code == 0, r.output
+    assert f"after {episodes + 2} episodes" in r.stdout

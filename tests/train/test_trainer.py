@@ -1,0 +1,99 @@
+"""The training loop on the 2-D toy task: determinism, checkpoints, divergence."""
+
+import numpy as np
+import pytest
+import torch
+
+from coher_kit.train.config import TrainConfig
+from coher_kit.train.envs import toy_task
+from coher_kit.train.rundir import RunDir, RunIdentity
+from coher_kit.train.trainer import Trainer, TrainingError
+
+FAST = dict(hidden_sizes=(32, 32), batch_size=64, warmup_steps=100, batches_per_episode=4,
+            buffer_episodes=200, torch_threads=1)
+
+
+def run(cfg: TrainConfig, run_dir=None) -> tuple[Trainer, object]:
+    tr = Trainer(toy_task(eval_every=4, test_rollouts=4), cfg, run_dir)
+    try:
+        return tr, tr.run()
+    finally:
+        tr.close()
+
+
+def numbers(metrics):
+    return [{k: v for k, v in m.items() if k not in ("wall_s", "episodes_per_s")} for m in metrics]
+
+
+@pytest.mark.parametrize("num_envs", [1, 2])
+def test_same_seed_gives_the_same_metrics(num_envs):
+    cfg = TrainConfig(**FAST, num_envs=num_envs, max_episodes=16, seed=3)
+    a, b = run(cfg)[1], run(cfg)[1]
+    assert len(a.metrics) == 4
+    assert numbers(a.metrics) == numbers(b.metrics)
+    c = run(cfg.model_copy(update={"seed": 4}))[1]
+    assert numbers(c.metrics) != numbers(a.metrics)
+
+
+def test_budget_counts_episodes_and_env_steps():
+    tr, res = run(TrainConfig(**FAST, num_envs=2, max_episodes=10))
+    assert res.state.finished and res.state.reason == "budget" and res.state.episodes == 10
+    assert res.env_steps == 10 * 25 and tr.replay.episodes_added == 10
+    # evaluations at 4 and 8, and a last one at the budget
+    assert [m["episodes"] for m in res.metrics] == [4, 8, 10]
+    assert tr.agent.updates == (10 - 3) * 4  # training starts with the 4th episode (100 warm-up steps)
+
+
+def identity():
+    return RunIdentity("toy-point", "0" * 64, "coher", 0)
+
+
+def test_checkpoint_round_trip_restores_everything(tmp_path):
+    cfg = TrainConfig(**FAST, num_envs=1, max_episodes=12, checkpoint_every_episodes=100)
+    rd = RunDir.open(tmp_path / "run", identity(), resume=False)
+    tr, res = run(cfg, rd)
+    state, replay, path = rd.load_checkpoint()
+    assert path.name == "ckpt_000000012"
+    other = Trainer(toy_task(eval_every=4, test_rollouts=4), cfg, None)
+    try:
+        other.load_state_dict(state, replay)
+        assert other.state == tr.state and other.env_steps == tr.env_steps
+        assert other.replay.size == tr.replay.size == 12
+        assert np.array_equal(other.replay.obs[:12], tr.replay.obs[:12])
+        for a, b in zip(tr.agent.critic.parameters(), other.agent.critic.parameters()):
+            assert torch.equal(a, b)
+        assert np.array_equal(other.agent.normalizer.mean, tr.agent.normalizer.mean)
+        # the next sampled batch and update are identical: rng, optimiser and targets restored
+        tr.rng.bit_generator.state = state["rng"]
+        ba, bb = tr.replay.sample(64, tr.rng), other.replay.sample(64, other.rng)
+        assert all(np.array_equal(ba[k], bb[k]) for k in ba)
+        assert tr.agent.update(ba) == other.agent.update(bb)
+    finally:
+        other.close()
+    # the resume point written at the start and the final checkpoint (keep_checkpoints = 2)
+    assert sorted(p.name for p in (tmp_path / "run" / "checkpoints").glob("ckpt_*")) == [
+        "ckpt_000000000", "ckpt_000000012"]
+
+
+def test_nan_losses_stop_with_a_message_and_keep_the_last_good_checkpoint(tmp_path, monkeypatch):
+    cfg = TrainConfig(**FAST, num_envs=1, max_episodes=40, checkpoint_every_episodes=8)
+    rd = RunDir.open(tmp_path / "run", identity(), resume=False)
+    tr = Trainer(toy_task(eval_every=4, test_rollouts=4), cfg, rd)
+    calls = {"n": 0}
+    real = tr.replay.reward_fn
+
+    def poisoned(a, d, info):
+        calls["n"] += 1
+        r = real(a, d, info)
+        return r * np.nan if tr.state.episodes >= 18 else r
+
+    tr.replay.reward_fn = poisoned
+    try:
+        with pytest.raises(TrainingError, match=r"critic_loss is not finite at update \d+ \(episode 18\); "
+                                                r"the last good checkpoint is .*ckpt_000000016"):
+            tr.run()
+    finally:
+        tr.close()
+    state, _, path = rd.load_checkpoint()
+    assert path.name == "ckpt_000000016" and state["scheduler"]["episodes"] == 16
+    assert all(torch.isfinite(v).all() for v in state["agent"]["critic"].values())
