@@ -12,7 +12,9 @@ is the closest to the unloaded rate and the ratios compare like with like.
 * ours: StageEnv.step (action scaling, mocap, finger blocking, 25-value observation, reward).
 * stock: gymnasium-robotics FetchPush-v4 (joint-type patch applied, see tests/sim/reference.py).
 * vector: StageVecEnv with N envs on threads vs the same N envs stepped in one thread, and
-  gymnasium's AsyncVectorEnv (worker processes) on the same N envs.
+  gymnasium's AsyncVectorEnv (worker processes) on the same N envs; raw_threads (bare physics on
+  N threads) is the machine's ceiling: on a shared machine it shows how much of the second core
+  was really free.
 """
 
 from __future__ import annotations
@@ -79,6 +81,16 @@ def rate_raw(env: StageEnv, pos: np.ndarray, quat: np.ndarray) -> float:
     return len(pos) / (time.perf_counter() - t)
 
 
+def rate_raw_parallel(envs: list[StageEnv], pos, quat) -> float:
+    """Machine ceiling: each thread replays raw physics on its own env, no Python env code."""
+    from concurrent.futures import ThreadPoolExecutor
+
+    with ThreadPoolExecutor(len(envs)) as pool:
+        t = time.perf_counter()
+        list(pool.map(lambda e: rate_raw(e, pos, quat), envs))
+        return len(envs) * len(pos) / (time.perf_counter() - t)
+
+
 def rate_vec(vec, steps: int, horizon: int) -> float:
     vec.reset(seed=0)
     acts = _actions(steps, vec.num_envs)
@@ -133,9 +145,12 @@ def main() -> None:
     vec_serial = StageVecEnv(cur, args.vec_envs, workers=0)
     pos, quat = record_mocap(ours_env, args.steps)
 
-    rounds: dict[str, list[float]] = {k: [] for k in ("raw", "ours", "stock", "vec_threads", "vec_serial", "vec_processes")}
+    raw_envs = [StageEnv(cur) for _ in range(args.vec_envs)]
+    keys = ("raw", "ours", "stock", "raw_threads", "vec_threads", "vec_serial", "vec_processes")
+    rounds: dict[str, list[float]] = {k: [] for k in keys}
     for _ in range(args.rounds):
         rounds["raw"].append(rate_raw(ours_env, pos, quat))
+        rounds["raw_threads"].append(rate_raw_parallel(raw_envs, pos[: args.steps // args.vec_envs], quat))
         rounds["ours"].append(rate_env(ours_env, args.steps, horizon))
         rounds["stock"].append(rate_env(stock, args.steps, 50))
         rounds["vec_threads"].append(rate_vec(vec_threads, args.steps // args.vec_envs, horizon))
@@ -160,6 +175,8 @@ def main() -> None:
             "vec_threads_vs_one_env": round(best["vec_threads"] / best["ours"], 3),
             "vec_processes_vs_one_env": round(best["vec_processes"] / best["ours"], 3),
             "vec_threads_vs_serial": round(best["vec_threads"] / best["vec_serial"], 3),
+            # what the machine gave two threads of bare physics: the ceiling for any vector env
+            "raw_threads_vs_raw": round(best["raw_threads"] / best["raw"], 3),
         },
         "stage_switch_ms": {"set_stage": round(sw_only, 4), "set_stage_and_reset": round(sw_reset, 4)},
         "targets": {"ours_vs_raw": 0.95, "ours_vs_stock": 1.0, "vec_threads_vs_one_env": 1.7, "stage_switch_ms": 5.0},
@@ -172,7 +189,8 @@ def main() -> None:
     print(
         f"bench_env: ours {best['ours']:.0f}/s = {r['ours_vs_raw']:.2f}x raw physics ({best['raw']:.0f}/s), "
         f"{r['ours_vs_stock']:.2f}x FetchPush-v4 ({best['stock']:.0f}/s); {args.vec_envs} envs on threads "
-        f"{r['vec_threads_vs_one_env']:.2f}x one env (processes {r['vec_processes_vs_one_env']:.2f}x); "
+        f"{r['vec_threads_vs_one_env']:.2f}x one env (processes {r['vec_processes_vs_one_env']:.2f}x, "
+        f"bare physics on {args.vec_envs} threads {r['raw_threads_vs_raw']:.2f}x); "
         f"stage switch {sw_only:.3f} ms ({sw_reset:.3f} ms with reset) -> {args.out.relative_to(REPO) if args.out.is_relative_to(REPO) else args.out}"
     )
 

@@ -211,3 +211,17 @@ def test_gymnasium_make():
     env = gymnasium.make(ENV_ID, curriculum=str(REACH), stage=1)
     obs, _ = env.reset(seed=0)
     assert obs["observation"].shape == (10,) and env.unwrapped.stage == 1
+
+
+@pytest.mark.parametrize("file", sorted((REPO / "curricula").glob("*.yaml")), ids=lambda p: p.stem)
+def test_every_shipped_stage_runs_one_second_without_warnings(file):
+    env = StageEnv(file)
+    for i in range(env.num_stages):
+        env.set_stage(i)
+        env.reset(seed=i)
+        rng = np.random.default_rng(i)
+        for _ in range(int(round(1.0 / env.dt))):
+            obs, *_ = env.step(rng.uniform(-1, 1, 4))
+        warnings = [mujoco.mjtWarning(k).name for k in range(len(env.data.warning)) if env.data.warning[k].number]
+        assert not warnings, f"{file.name} stage {i}: {warnings}"
+        assert np.all(np.isfinite(obs["observation"]))
