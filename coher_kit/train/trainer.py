@@ -141,6 +141,8 @@ class Trainer:
         self.shifts: list[Shift] = []
         self.metrics: list[dict] = []
         self._acc = _Accum()
+        self._pending: list[int] = []  # gradient batches owed, one entry per episode
+        self._share = 0
         self._last_ckpt_episodes = -1
         self._ckpt_good: str | None = None
 
@@ -167,29 +169,50 @@ class Trainer:
     # --- one round ----------------------------------------------------------------------------
 
     def _train_round(self) -> None:
-        cfg = self.cfg
+        cfg, T = self.cfg, self.task.episode_steps
         before = self.replay.steps_added
-        ep = self.rollouts.run(self._policy(explore=True, random_only=before < cfg.warmup_steps))
+        policy = self._policy(explore=True, random_only=before < cfg.warmup_steps)
+        ep = self.rollouts.run(policy, self._overlapped_updates if cfg.overlap_updates else None)
+        self._run_pending()
         self.replay.add(ep["obs"], ep["ag"], ep["g"], ep["actions"])
         n = ep["obs"].shape[0]
         for i in range(n):
             self.agent.update_normalizer(self.replay.sample(cfg.batch_size, self.rng))
-            if before + (i + 1) * self.task.episode_steps < cfg.warmup_steps:
-                continue  # as the code: train once the stored steps reach the warm-up
-            for _ in range(cfg.batches_per_episode):
-                self._acc.add(self.agent.update(self.replay.sample(cfg.batch_size, self.rng)))
-                if cfg.target_update == "batch":
-                    self.agent.update_targets()
-            if cfg.target_update == "episode":
-                self.agent.update_targets()
-        self.env_steps += n * self.task.episode_steps
+            if before + (i + 1) * T >= cfg.warmup_steps:  # as the code: train once the stored steps reach the warm-up
+                self._pending.append(cfg.batches_per_episode)
+        if not cfg.overlap_updates:
+            self._run_pending()
+        self.env_steps += n * T
         self.state = self.scheduler.add_episodes(self.state, n)
+
+    def _update(self) -> None:
+        """One gradient batch; the polyak step after each episode's batches (or each batch)."""
+        self._acc.add(self.agent.update(self.replay.sample(self.cfg.batch_size, self.rng)))
+        self._pending[0] -= 1
+        if self.cfg.target_update == "batch" or self._pending[0] == 0:
+            self.agent.update_targets()
+        if self._pending[0] == 0:
+            self._pending.pop(0)
+
+    def _run_pending(self) -> None:
+        while self._pending:
+            self._update()
+
+    def _overlapped_updates(self, t: int) -> None:
+        """During step t of the next round: an even share of the updates owed by the last round."""
+        if t == 0:
+            self._share = math.ceil(sum(self._pending) / self.task.episode_steps)
+        for _ in range(self._share):
+            if not self._pending:
+                return
+            self._update()
 
     def wall_s(self) -> float:
         """Wall time of the run so far, all sessions, seconds."""
         return self.wall_offset_s + time.perf_counter() - self._t0
 
     def _evaluate_and_schedule(self) -> None:
+        self._run_pending()
         stage = self.state.stage
         success = self.evaluate()
         self.last_eval_episodes = self.state.episodes
@@ -305,6 +328,7 @@ class Trainer:
 
     def checkpoint(self) -> None:
         assert self.run_dir is not None
+        self._run_pending()
         path = self.run_dir.save_checkpoint(self.state.episodes, self.state_dict(), self.replay.state_dict(),
                                             keep=self.cfg.keep_checkpoints)
         self._last_ckpt_episodes = self.state.episodes

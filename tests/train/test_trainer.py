@@ -25,9 +25,9 @@ def numbers(metrics):
     return [{k: v for k, v in m.items() if k not in ("wall_s", "episodes_per_s")} for m in metrics]
 
 
-@pytest.mark.parametrize("num_envs", [1, 2])
-def test_same_seed_gives_the_same_metrics(num_envs):
-    cfg = TrainConfig(**FAST, num_envs=num_envs, max_episodes=16, seed=3)
+@pytest.mark.parametrize("num_envs, overlap", [(1, False), (2, False), (2, True)])
+def test_same_seed_gives_the_same_metrics(num_envs, overlap):
+    cfg = TrainConfig(**FAST, num_envs=num_envs, overlap_updates=overlap, max_episodes=16, seed=3)
     a, b = run(cfg)[1], run(cfg)[1]
     assert len(a.metrics) == 4
     assert numbers(a.metrics) == numbers(b.metrics)
@@ -42,6 +42,14 @@ def test_budget_counts_episodes_and_env_steps():
     # evaluations at 4 and 8, and a last one at the budget
     assert [m["episodes"] for m in res.metrics] == [4, 8, 10]
     assert tr.agent.updates == (10 - 3) * 4  # training starts with the 4th episode (100 warm-up steps)
+
+
+def test_overlapped_updates_do_the_same_amount_of_work():
+    tr, res = run(TrainConfig(**FAST, num_envs=2, overlap_updates=True, max_episodes=10))
+    assert tr.agent.updates == (10 - 3) * 4 and not tr._pending
+    plain = run(TrainConfig(**FAST, num_envs=2, max_episodes=10))[1]
+    # same work, different order: the first evaluations (before any overlap) agree
+    assert numbers(res.metrics)[0] == numbers(plain.metrics)[0]
 
 
 def identity():

@@ -1,0 +1,113 @@
+"""Training throughput: coher-kit's trainer vs Stable-Baselines3 DDPG+HER at equal work.
+
+Run: python benchmarks/bench_train.py [--curriculum curricula/push.yaml] [--episodes 20]
+     [--warmup 1000] [--rounds 2] [--out benchmarks/results/bench_train.json]
+
+Both learners run the same workload on the same env (stage 0 of the curriculum, coher_kit.sim's
+StageEnv): `warmup` random-action steps, then `episodes` training episodes of T steps with
+`batches` gradient updates after each one (SB3: train_freq=(1, "episode"), gradient_steps=batches),
+3 x 256 actor and critic, batch 256, Adam 1e-3, gamma 0.98, tau 0.05, HER future k = 4, Gaussian
+noise 0.2, one torch thread each, on the CPU. Ours runs two env copies in worker processes with
+the updates overlapped with the physics (overlap_updates); its one deterministic test rollout at
+the end is included in its time. Rates: env steps/s and gradient updates/s over the whole run.
+Each learner's best round is kept (other load on a shared machine only slows rounds down).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import platform
+import sys
+import time
+from pathlib import Path
+
+REPO = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(REPO))
+
+
+def run_ours(curriculum: Path, episodes: int, warmup: int, batches: int, num_envs: int, overlap: bool) -> dict:
+    from coher_kit.train.config import TrainConfig
+    from coher_kit.train.envs import curriculum_task
+    from coher_kit.train.trainer import Trainer
+
+    task = curriculum_task(curriculum)
+    warm_eps = -(-warmup // task.episode_steps)
+    cfg = TrainConfig(max_episodes=warm_eps + episodes, warmup_steps=warmup, batches_per_episode=batches,
+                      prioritization="uniform", num_envs=num_envs, overlap_updates=overlap, torch_threads=1,
+                      eval_every_episodes=10**9, test_rollouts=1, device="cpu")
+    tr = Trainer(task, cfg)
+    try:
+        t = time.perf_counter()
+        res = tr.run()
+        wall = time.perf_counter() - t
+    finally:
+        tr.close()
+    return {"wall_s": wall, "env_steps": res.env_steps, "updates": tr.agent.updates}
+
+
+def run_sb3(curriculum: Path, episodes: int, warmup: int, batches: int) -> dict:
+    import numpy as np
+    import torch
+    from stable_baselines3 import DDPG, HerReplayBuffer
+    from stable_baselines3.common.noise import NormalActionNoise
+
+    from coher_kit.sim.env import StageEnv
+
+    torch.set_num_threads(1)
+    env = StageEnv(curriculum)
+    T = env.max_episode_steps
+    warm_eps = -(-warmup // T)
+    total = (warm_eps + episodes) * T
+
+    model = DDPG("MultiInputPolicy", env, replay_buffer_class=HerReplayBuffer,
+                 replay_buffer_kwargs=dict(n_sampled_goal=4, goal_selection_strategy="future"),
+                 learning_rate=1e-3, buffer_size=total + 1, learning_starts=warm_eps * T, batch_size=256,
+                 tau=0.05, gamma=0.98, train_freq=(1, "episode"), gradient_steps=batches,
+                 action_noise=NormalActionNoise(np.zeros(4), 0.2 * np.ones(4)),
+                 policy_kwargs=dict(net_arch=[256, 256, 256]), device="cpu", seed=0, verbose=0)
+    t = time.perf_counter()
+    model.learn(total_timesteps=total)
+    wall = time.perf_counter() - t
+    return {"wall_s": wall, "env_steps": int(model.num_timesteps), "updates": int(model._n_updates)}
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--curriculum", type=Path, default=REPO / "curricula" / "push.yaml")
+    ap.add_argument("--episodes", type=int, default=20)
+    ap.add_argument("--warmup", type=int, default=1000)
+    ap.add_argument("--batches", type=int, default=20)
+    ap.add_argument("--rounds", type=int, default=2)
+    ap.add_argument("--out", type=Path, default=REPO / "benchmarks" / "results" / "bench_train.json")
+    args = ap.parse_args()
+
+    rounds: dict[str, list[dict]] = {"ours": [], "ours_sequential": [], "sb3": []}
+    for _ in range(args.rounds):
+        rounds["ours"].append(run_ours(args.curriculum, args.episodes, args.warmup, args.batches, 2, True))
+        rounds["ours_sequential"].append(run_ours(args.curriculum, args.episodes, args.warmup, args.batches, 1, False))
+        rounds["sb3"].append(run_sb3(args.curriculum, args.episodes, args.warmup, args.batches))
+    best = {k: min(v, key=lambda r: r["wall_s"]) for k, v in rounds.items()}
+    for r in best.values():
+        r["env_steps_per_s"] = r["env_steps"] / r["wall_s"]
+        r["updates_per_s"] = r["updates"] / r["wall_s"]
+    ratio = best["sb3"]["wall_s"] / best["ours"]["wall_s"]
+    result = {
+        "benchmark": "bench_train", "curriculum": str(args.curriculum.relative_to(REPO)) if args.curriculum.is_relative_to(REPO) else str(args.curriculum),
+        "workload": {"warmup_steps": args.warmup, "episodes": args.episodes, "batches_per_episode": args.batches,
+                     "batch_size": 256, "hidden": [256, 256, 256]},
+        "best": best, "rounds": rounds, "speedup_vs_sb3": ratio,
+        "speedup_sequential_vs_sb3": best["sb3"]["wall_s"] / best["ours_sequential"]["wall_s"],
+        "target_speedup": 2.0, "machine": {"python": platform.python_version(), "processor": platform.processor(),
+                                           "cpus": __import__("os").cpu_count()},
+    }
+    args.out.parent.mkdir(parents=True, exist_ok=True)
+    args.out.write_text(json.dumps(result, indent=2) + "\n")
+    o, s = best["ours"], best["sb3"]
+    print(f"bench_train: ours {o['env_steps_per_s']:.0f} steps/s {o['updates_per_s']:.1f} updates/s | "
+          f"sb3 {s['env_steps_per_s']:.0f} steps/s {s['updates_per_s']:.1f} updates/s | speed-up {ratio:.2f}x "
+          f"(sequential, 1 env: {result['speedup_sequential_vs_sb3']:.2f}x; target 2x) -> {args.out}")
+
+
+if __name__ == "__main__":
+    main()

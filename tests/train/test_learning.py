@@ -1,0 +1,29 @@
+"""A real learning test: COHER passes every stage of the demo curriculum within a fixed budget."""
+
+import json
+from pathlib import Path
+
+import pytest
+
+from coher_kit.train.api import prepare_training
+
+ROOT = Path(__file__).resolve().parents[2]
+
+
+@pytest.mark.slow
+def test_coher_passes_every_stage_of_reach_wall(tmp_path):
+    trainer = prepare_training(ROOT / "curricula" / "reach_wall.yaml", run_dir=tmp_path / "run",
+                               config=Path(__file__).parent / "fixtures" / "learn.yaml")
+    try:
+        result = trainer.run()
+    finally:
+        trainer.close()
+    assert result.solved, result.metrics[-5:]
+    assert result.state.episodes <= 400
+    assert [(s.from_stage, s.to_stage) for s in result.shifts] == [(0, 1), (1, None)]
+    # every shift happened on a test success of at least the stage's delta (0.9, then 0.8)
+    assert [s.success >= d for s, d in zip(result.shifts, (0.9, 0.8))] == [True, True]
+    events = [json.loads(x) for x in (tmp_path / "run" / "events.jsonl").read_text().splitlines()]
+    assert [e["episodes"] for e in events] == [s.episodes for s in result.shifts]
+    summary = json.loads((tmp_path / "run" / "summary.json").read_text())
+    assert summary["result"] == "passed" and summary["episodes"] == result.state.episodes
