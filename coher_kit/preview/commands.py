@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import logging
 import signal
 import threading
 from pathlib import Path
@@ -25,6 +26,7 @@ def register(app: typer.Typer) -> None:
         from coher_kit.curriculum.loader import load_curriculum
         from coher_kit.curriculum.problems import CurriculumError
         from coher_kit.preview.policy import PolicyError
+        from coher_kit.preview.server import PreviewError
         from coher_kit.sim.compiler import CompileError, check_stage_index
 
         try:
@@ -41,7 +43,7 @@ def register(app: typer.Typer) -> None:
                         typer.echo(f"wrote {path}")
                 return
             _serve(file, host, port, stage, policy)
-        except (CurriculumError, CompileError, PolicyError) as e:
+        except (CurriculumError, CompileError, PolicyError, PreviewError) as e:
             typer.echo(f"{file}: {e}" if isinstance(e, CompileError) else str(e), err=True)
             raise typer.Exit(1) from None
         except OSError as e:
@@ -54,6 +56,9 @@ def _serve(file: Path, host: str, port: int, stage: int | None, policy_run: Path
     from coher_kit.preview.policy import load_policy
     from coher_kit.preview.server import PreviewServer
 
+    # A client that connects and hangs up without a request (a port check, a scanner) makes the
+    # websockets library log a full traceback; that is noise on the author's terminal.
+    logging.getLogger("websockets.server").setLevel(logging.CRITICAL)
     policy = load_policy(policy_run) if policy_run is not None else None
     server = PreviewServer(file, host=host, port=port, stage=stage, policy=policy)
     stop = threading.Event()

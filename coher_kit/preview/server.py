@@ -31,13 +31,27 @@ DEFAULT_HOST = "127.0.0.1"
 DEFAULT_PORT = 8080
 POLL_S = 0.5  # how often the curriculum file is checked for changes
 # Camera: from the goal side of the table, above, so obstacles (walls along x) and robot both show.
-CAMERA_POSITION = (2.25, -0.45, 1.45)
-CAMERA_LOOK_AT = (1.25, 0.75, 0.42)
+CAMERA_POSITION = (1.85, 0.05, 1.6)
+CAMERA_LOOK_AT = (1.3, 0.75, 0.4)
 PAIRS_DEFAULT, PAIRS_MAX = 50, 500
 CUBE_POINT_RGB = (1.0, 0.55, 0.0)  # orange: where cubes start
 GOAL_POINT_RGB = (0.85, 0.0, 0.0)  # red, like the target0 site
 PAIR_LINE_RGB = (0.35, 0.35, 0.35)
 POINT_SIZE_M = 0.012
+
+
+class PreviewError(ValueError):
+    """The viewer cannot start as asked (the message names the option)."""
+
+
+def check_bindable(host: str) -> None:
+    """PreviewError unless this machine can listen on `host` (viser would retry port after port)."""
+    try:
+        family, _, _, _, addr = socket.getaddrinfo(host, 0, type=socket.SOCK_STREAM, flags=socket.AI_PASSIVE)[0]
+        with socket.socket(family, socket.SOCK_STREAM) as s:
+            s.bind(addr)
+    except OSError as e:
+        raise PreviewError(f"--host {host}: cannot listen there ({e.strerror or e})") from None
 
 
 def _problems_markdown(problems) -> str:
@@ -66,6 +80,9 @@ class PreviewServer:
             raise CurriculumError(problems)
         if stage is not None:
             check_stage_index(curriculum, stage)  # before the slow part and before binding a port
+        if not 1 <= int(port) <= 65535:
+            raise PreviewError(f"--port {port}: must be between 1 and 65535")
+        check_bindable(host)
         self.curriculum = curriculum
         self.env = stages.open_env(curriculum)
         self.scenes = stages.build_all(curriculum, self.env)

@@ -43,14 +43,15 @@ def html_page(scenes: list[StageScene], title: str) -> str:
     try:
         server.scene.set_up_direction("+z")
         mid = stage_offset(len(scenes) - 1)[1] / 2.0
-        server.initial_camera.position = (3.6, TABLE_CENTRE_WORLD[1] + mid - 1.4, 2.2)
-        server.initial_camera.look_at = (TABLE_CENTRE_WORLD[0], TABLE_CENTRE_WORLD[1] + mid, 0.4)
+        # From in front of the tables (+x, facing the robots): the stages read left to right.
+        server.initial_camera.position = (TABLE_CENTRE_WORLD[0] + 1.0 + 0.3 * len(scenes), TABLE_CENTRE_WORLD[1] + mid, 2.4)
+        server.initial_camera.look_at = (TABLE_CENTRE_WORLD[0], TABLE_CENTRE_WORLD[1] + mid, 0.45)
         for scene in scenes:
             root = f"/stage_{scene.index}"
             server.scene.add_frame(root, show_axes=False, position=stage_offset(scene.index))
             SceneDrawer(server.scene, root=root).sync(scene.prims)
             top = (TABLE_CENTRE_WORLD[0], TABLE_CENTRE_WORLD[1], TABLE_CENTRE_WORLD[2] + HTML_LABEL_HEIGHT_M)
-            server.scene.add_label(f"{root}/title", f"{title} stage {scene.title} (delta {scene.delta:g})",
+            server.scene.add_label(f"{root}/title", f"stage {scene.title} (delta {scene.delta:g})",
                                    position=top, anchor="bottom-center")
         return server.scene.as_html()
     finally:

@@ -68,6 +68,13 @@ def test_stage_out_of_range_before_anything_is_written(app, tmp_path):
     assert "stage 4 is out of range" in line
 
 
+def test_unusable_host_or_port_is_one_line_not_a_hang(app):
+    line = one_error_line(run(app, REACH, "--host", "192.0.2.254"))  # TEST-NET: not this machine
+    assert line.startswith("--host 192.0.2.254: cannot listen there"), line
+    line = one_error_line(run(app, REACH, "--port", "70000"))
+    assert line == "--port 70000: must be between 1 and 65535", line
+
+
 def test_policy_without_a_loader_is_a_clear_error(app, tmp_path):
     import coher_kit.train as train
 

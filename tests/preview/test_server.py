@@ -16,16 +16,11 @@ from coher_kit.preview import convert, stages
 from coher_kit.preview.server import PreviewServer
 from coher_kit.sim.compiler import CompileError
 from coher_kit.sim.env import StageEnv
+from tests.preview.browser import free_port, port_is_free
 
 REPO = Path(__file__).resolve().parents[2]
 PUSH = REPO / "curricula" / "push.yaml"
 REACH = REPO / "curricula" / "reach_wall.yaml"
-
-
-def free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
 
 
 @pytest.fixture(scope="module")
@@ -55,9 +50,7 @@ def test_busy_port_moves_on_and_url_names_the_real_one():
                 assert r.status == 200
         finally:
             server.stop()
-    # stopped: the port is free again
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", server.port))
+    assert port_is_free(server.port)  # stopped: nothing listens there any more
 
 
 def test_stage_switch_adds_obstacles_and_keeps_robot_nodes(push_server):

@@ -13,14 +13,9 @@ from PIL import Image
 from coher_kit.curriculum.loader import load_curriculum
 from coher_kit.preview import static
 from coher_kit.preview.stages import build_all
+from tests.preview.browser import magenta_pixels
 
 REPO = Path(__file__).resolve().parents[2]
-
-
-def magenta_pixels(img: np.ndarray) -> int:
-    """Pixels of the obstacles' colour (1, 0, 1) under any shading: strong red and blue, little green."""
-    r, g, b = (img[..., i].astype(int) for i in range(3))
-    return int(((r > 120) & (b > 120) & (g < 0.45 * np.minimum(r, b))).sum())
 
 
 @pytest.fixture(scope="module")
