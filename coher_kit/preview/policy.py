@@ -2,26 +2,26 @@
 
 Any object with `act(observation) -> action` plays a rollout: the observation is the goal env's
 dict (`observation`, `achieved_goal`, `desired_goal`), the action a (4,) array in [-1, 1] (Fetch
-semantics). `RandomPolicy` is the default; `load_policy(run_dir)` asks the trainer package for a
-trained one (`coher_kit.train` must provide `load_policy(run_dir) -> object with act`).
+semantics). `RandomPolicy` is the default; `load_policy(run_dir)` reads a trained actor through the
+trainer's own reader (`coher_kit.train.api.load_policy`: policy_final.pt, else policy_best.pt).
 """
 
 from __future__ import annotations
 
-import importlib
 from pathlib import Path
 from typing import Protocol, runtime_checkable
 
 import numpy as np
 
-ERR_NO_TRAINER = (
-    "--policy {run}: loading trained policies needs coher_kit.train.load_policy, which this "
-    "installation does not have yet; run without --policy for random rollouts"
+ERR_NO_TRAINER = "--policy {run}: this installation has no trainer (coher_kit.train.api) to read policies with"
+ERR_DIMS = (
+    "--policy {run}: the policy was trained on observations of size {o} and goals of size {g}; "
+    "this curriculum's env gives {eo} and {eg} (a run of another task?)"
 )
 
 
 class PolicyError(ValueError):
-    """A policy could not be loaded (the message names the run)."""
+    """A policy could not be loaded or does not fit the env (the message names the run)."""
 
 
 @runtime_checkable
@@ -42,19 +42,53 @@ class RandomPolicy:
         return self.rng.uniform(-1.0, 1.0, self.act_dim)
 
 
-def load_policy(run: Path) -> Policy:
-    """A trained policy from a run directory, through the trainer's own loader."""
+class TrainedPolicy:
+    """The deterministic actor of a coher-kit run: pi(normalise([o, g])), as `coher-kit evaluate` plays it.
+
+    state: the dict the trainer saves (obs_dims [o, g, a], hidden_sizes, actor, normalizer, stage).
+    """
+
+    def __init__(self, state: dict, source: Path):
+        import torch
+
+        from coher_kit.train.networks import Actor
+        from coher_kit.train.normalizer import RunningNormalizer
+
+        o, g, a = (int(v) for v in state["obs_dims"])
+        self.obs_dims = (o, g, a)
+        self.stage = state.get("stage")
+        self.source = Path(source)
+        self.actor = Actor(o + g, a, tuple(state["hidden_sizes"]))
+        self.actor.load_state_dict(state["actor"])
+        self.actor.eval()
+        self.normalizer = RunningNormalizer(o + g)
+        self.normalizer.load_state_dict(state["normalizer"])
+        self._torch = torch
+
+    def act(self, observation: dict[str, np.ndarray]) -> np.ndarray:
+        x = self.normalizer.normalize(np.concatenate([observation["observation"], observation["desired_goal"]]))
+        with self._torch.no_grad():
+            return self.actor(self._torch.as_tensor(x[None])).numpy()[0].astype(float)
+
+    def check_fits(self, env, run: Path) -> None:
+        """PolicyError unless the env's observation and goal sizes are those it was trained on."""
+        eo = env.observation_space["observation"].shape[0]
+        eg = env.observation_space["desired_goal"].shape[0]
+        o, g, _ = self.obs_dims
+        if (o, g) != (eo, eg):
+            raise PolicyError(ERR_DIMS.format(run=run, o=o, g=g, eo=eo, eg=eg))
+
+
+def load_policy(run: Path) -> TrainedPolicy:
+    """The trained policy of a run directory (final, else best)."""
     try:
-        train = importlib.import_module("coher_kit.train")
-        loader = getattr(train, "load_policy", None)
+        from coher_kit.train import api
     except ImportError:
-        loader = None
-    if loader is None:
-        raise PolicyError(ERR_NO_TRAINER.format(run=run))
+        raise PolicyError(ERR_NO_TRAINER.format(run=run)) from None
     try:
-        policy = loader(Path(run))
-    except (OSError, ValueError, KeyError, RuntimeError) as e:
+        state, path = api.load_policy(Path(run))
+        return TrainedPolicy(state, path)
+    except api.PolicyError as e:
         raise PolicyError(f"--policy {run}: {e}") from None
-    if not isinstance(policy, Policy):
-        raise PolicyError(f"--policy {run}: the trainer returned {type(policy).__name__}, which has no act()")
-    return policy
+    except (KeyError, TypeError, ValueError, RuntimeError) as e:  # a dict that is not a coher-kit policy
+        raise PolicyError(f"--policy {run}: not a coher-kit policy file ({type(e).__name__}: {e})") from None

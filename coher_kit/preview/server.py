@@ -85,6 +85,8 @@ class PreviewServer:
         check_bindable(host)
         self.curriculum = curriculum
         self.env = stages.open_env(curriculum)
+        if policy is not None and hasattr(policy, "check_fits"):
+            policy.check_fits(self.env, getattr(policy, "source", "policy"))
         self.scenes = stages.build_all(curriculum, self.env)
         self.policy = policy
         self.index = 0 if stage is None else stage

@@ -75,13 +75,9 @@ def test_unusable_host_or_port_is_one_line_not_a_hang(app):
     assert line == "--port 70000: must be between 1 and 65535", line
 
 
-def test_policy_without_a_loader_is_a_clear_error(app, tmp_path):
-    import coher_kit.train as train
-
-    if hasattr(train, "load_policy"):
-        pytest.skip("coher_kit.train.load_policy exists: covered by the policy tests")
+def test_policy_of_a_missing_run_is_one_line(app, tmp_path):
     line = one_error_line(run(app, REACH, "--policy", str(tmp_path / "run")))
-    assert "--policy" in line and "coher_kit.train.load_policy" in line
+    assert line.startswith(f"--policy {tmp_path / 'run'}: ") and "policy_final.pt" in line
 
 
 def test_registered_in_the_coher_kit_cli():
