@@ -1,10 +1,10 @@
 """Env speed: our StageEnv vs raw MuJoCo physics vs gymnasium-robotics FetchPush-v4; vector env; stage switch.
 
-Run: python benchmarks/bench_env.py [--steps 2000] [--rounds 5] [--out benchmarks/results/bench_env.json]
+Run: python benchmarks/bench_env.py [--steps 400] [--rounds 20] [--out benchmarks/results/bench_env.json]
 Every rate is env steps per second (one step = 20 x 0.002 s of physics), measured in this one
-process on this machine, with random actions in [-1, 1]. The methods are measured in interleaved
-rounds and each keeps its best round: other load only ever slows a round down, so the best round
-is the closest to the unloaded rate and the ratios compare like with like.
+process on this machine, with random actions in [-1, 1]. Every round measures every method, a
+few seconds in all; a ratio is taken within each round and the median over rounds is reported
+(with the best round of each method, too), so a shared machine's changing load mostly cancels.
 
 * raw: `mujoco.mj_step(m, d, nstep=20)` on the same compiled model (push curriculum, stage 0),
   replaying the mocap targets our env produced and holding the fingers closed as push does, so
@@ -102,19 +102,20 @@ def rate_vec(vec, steps: int, horizon: int) -> float:
     return steps * vec.num_envs / (time.perf_counter() - t)
 
 
-def rate_async(n: int, steps: int) -> float:
+def make_async(n: int):
     import gymnasium
 
-    fns = [lambda: StageEnv(CURRICULUM) for _ in range(n)]
-    vec = gymnasium.vector.AsyncVectorEnv(fns, shared_memory=True, context="fork")
+    vec = gymnasium.vector.AsyncVectorEnv([lambda: StageEnv(CURRICULUM) for _ in range(n)], shared_memory=True)
     vec.reset(seed=0)
-    acts = _actions(steps, n)
+    return vec
+
+
+def rate_async(vec, steps: int) -> float:
+    acts = _actions(steps, vec.num_envs)
     t = time.perf_counter()
     for i in range(steps):
         vec.step(acts[i])  # StageEnv truncates itself; gymnasium auto-resets
-    r = steps * n / (time.perf_counter() - t)
-    vec.close()
-    return r
+    return steps * vec.num_envs / (time.perf_counter() - t)
 
 
 def switch_ms(env: StageEnv, repeats: int = 200) -> tuple[float, float]:
@@ -129,55 +130,71 @@ def switch_ms(env: StageEnv, repeats: int = 200) -> tuple[float, float]:
     return only, (time.perf_counter() - t) / repeats * 1e3
 
 
+RATIOS = {  # name: (numerator, denominator), each measured within the same round
+    "ours_vs_raw": ("ours", "raw"),
+    "ours_vs_stock": ("ours", "stock"),
+    "vec_threads_vs_one_env": ("vec_threads", "ours"),
+    "vec_processes_vs_one_env": ("vec_processes", "ours"),
+    "vec_threads_vs_serial": ("vec_threads", "vec_serial"),
+    # what the machine gave N threads of bare physics: the ceiling for any vector env
+    "raw_threads_vs_raw": ("raw_threads", "raw"),
+}
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--steps", type=int, default=2000, help="env steps per round and method")
-    ap.add_argument("--rounds", type=int, default=5)
+    ap.add_argument("--steps", type=int, default=400, help="env steps per round and method")
+    ap.add_argument("--rounds", type=int, default=20)
     ap.add_argument("--vec-envs", type=int, default=2, help="N for the vector env")
     ap.add_argument("--out", type=Path, default=REPO / "benchmarks" / "results" / "bench_env.json")
     args = ap.parse_args()
 
     cur = load_curriculum(CURRICULUM)
     horizon = cur.episode_steps
+    n = args.vec_envs
     ours_env = StageEnv(cur)
     stock = make_reference("FetchPush-v4")
-    vec_threads = StageVecEnv(cur, args.vec_envs)
-    vec_serial = StageVecEnv(cur, args.vec_envs, workers=0)
+    raw_envs = [StageEnv(cur) for _ in range(n)]
+    vec_threads = StageVecEnv(cur, n)
+    vec_serial = StageVecEnv(cur, n, workers=0)
+    vec_procs = make_async(n)
     pos, quat = record_mocap(ours_env, args.steps)
+    per_env = args.steps // n
 
-    raw_envs = [StageEnv(cur) for _ in range(args.vec_envs)]
-    keys = ("raw", "ours", "stock", "raw_threads", "vec_threads", "vec_serial", "vec_processes")
-    rounds: dict[str, list[float]] = {k: [] for k in keys}
+    methods = {
+        "raw": lambda: rate_raw(ours_env, pos, quat),
+        "ours": lambda: rate_env(ours_env, args.steps, horizon),
+        "stock": lambda: rate_env(stock, args.steps, 50),
+        "raw_threads": lambda: rate_raw_parallel(raw_envs, pos[:per_env], quat),
+        "vec_threads": lambda: rate_vec(vec_threads, per_env, horizon),
+        "vec_serial": lambda: rate_vec(vec_serial, per_env, horizon),
+        "vec_processes": lambda: rate_async(vec_procs, per_env),
+    }
+    rounds: dict[str, list[float]] = {k: [] for k in methods}
     for _ in range(args.rounds):
-        rounds["raw"].append(rate_raw(ours_env, pos, quat))
-        rounds["raw_threads"].append(rate_raw_parallel(raw_envs, pos[: args.steps // args.vec_envs], quat))
-        rounds["ours"].append(rate_env(ours_env, args.steps, horizon))
-        rounds["stock"].append(rate_env(stock, args.steps, 50))
-        rounds["vec_threads"].append(rate_vec(vec_threads, args.steps // args.vec_envs, horizon))
-        rounds["vec_serial"].append(rate_vec(vec_serial, args.steps // args.vec_envs, horizon))
-        rounds["vec_processes"].append(rate_async(args.vec_envs, args.steps // args.vec_envs))
+        for name, fn in methods.items():
+            rounds[name].append(fn())
     best = {k: max(v) for k, v in rounds.items()}
+    # Paired ratios: both rates of a ratio come from the same round (seconds apart), so slow
+    # changes in the load of a shared machine cancel; the median over rounds is reported.
+    paired = {
+        k: float(np.median(np.array(rounds[a]) / np.array(rounds[b]))) for k, (a, b) in RATIOS.items()
+    }
     sw_only, sw_reset = switch_ms(StageEnv(cur))
     vec_threads.close()
     vec_serial.close()
+    vec_procs.close()
 
     result = {
         "machine": {"cpus": os.cpu_count(), "python": platform.python_version(), "mujoco": mujoco.__version__,
-                    "platform": platform.platform()},
+                    "platform": platform.platform(), "load_average_1min_at_end": os.getloadavg()[0]},
         "steps_per_round": args.steps,
         "rounds": args.rounds,
-        "vec_envs": args.vec_envs,
+        "vec_envs": n,
         "steps_per_s_best": {k: round(v, 1) for k, v in best.items()},
         "steps_per_s_all_rounds": {k: [round(x, 1) for x in v] for k, v in rounds.items()},
-        "ratios": {
-            "ours_vs_raw": round(best["ours"] / best["raw"], 3),
-            "ours_vs_stock": round(best["ours"] / best["stock"], 3),
-            "vec_threads_vs_one_env": round(best["vec_threads"] / best["ours"], 3),
-            "vec_processes_vs_one_env": round(best["vec_processes"] / best["ours"], 3),
-            "vec_threads_vs_serial": round(best["vec_threads"] / best["vec_serial"], 3),
-            # what the machine gave two threads of bare physics: the ceiling for any vector env
-            "raw_threads_vs_raw": round(best["raw_threads"] / best["raw"], 3),
-        },
+        "ratios_median_of_rounds": {k: round(v, 3) for k, v in paired.items()},
+        "ratios_of_best": {k: round(best[a] / best[b], 3) for k, (a, b) in RATIOS.items()},
         "stage_switch_ms": {"set_stage": round(sw_only, 4), "set_stage_and_reset": round(sw_reset, 4)},
         "targets": {"ours_vs_raw": 0.95, "ours_vs_stock": 1.0, "vec_threads_vs_one_env": 1.7, "stage_switch_ms": 5.0},
     }
@@ -185,13 +202,14 @@ def main() -> None:
     tmp = args.out.with_suffix(".tmp")
     tmp.write_text(json.dumps(result, indent=2) + "\n")
     os.replace(tmp, args.out)
-    r = result["ratios"]
+    r = paired
+    shown = args.out.relative_to(REPO) if args.out.is_relative_to(REPO) else args.out
     print(
-        f"bench_env: ours {best['ours']:.0f}/s = {r['ours_vs_raw']:.2f}x raw physics ({best['raw']:.0f}/s), "
-        f"{r['ours_vs_stock']:.2f}x FetchPush-v4 ({best['stock']:.0f}/s); {args.vec_envs} envs on threads "
-        f"{r['vec_threads_vs_one_env']:.2f}x one env (processes {r['vec_processes_vs_one_env']:.2f}x, "
-        f"bare physics on {args.vec_envs} threads {r['raw_threads_vs_raw']:.2f}x); "
-        f"stage switch {sw_only:.3f} ms ({sw_reset:.3f} ms with reset) -> {args.out.relative_to(REPO) if args.out.is_relative_to(REPO) else args.out}"
+        f"bench_env (median of {args.rounds} paired rounds): ours {r['ours_vs_raw']:.2f}x raw physics, "
+        f"{r['ours_vs_stock']:.2f}x FetchPush-v4 (best {best['ours']:.0f} / {best['raw']:.0f} / {best['stock']:.0f} "
+        f"steps/s); {n} envs on threads {r['vec_threads_vs_one_env']:.2f}x one env (processes "
+        f"{r['vec_processes_vs_one_env']:.2f}x; bare physics on {n} threads {r['raw_threads_vs_raw']:.2f}x); "
+        f"stage switch {sw_only:.3f} ms ({sw_reset:.3f} ms with reset) -> {shown}"
     )
 
 

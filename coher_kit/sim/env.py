@@ -76,12 +76,12 @@ def _id(m, kind, name):
     return i
 
 
-def _as_slice(idx: list[int]):
-    """A slice when the indices are consecutive (a view, much cheaper than fancy indexing)."""
+def _as_slice(idx: list[int]) -> slice:
+    """The slice of consecutive indices (a view; Fetch's finger joints are adjacent)."""
     idx = [int(i) for i in idx]
-    if idx == list(range(idx[0], idx[0] + len(idx))):
-        return slice(idx[0], idx[0] + len(idx))
-    return np.array(idx)
+    if idx != list(range(idx[0], idx[0] + len(idx))):
+        raise ValueError(f"compiled scene: expected consecutive joint addresses, got {idx}")
+    return slice(idx[0], idx[0] + len(idx))
 
 
 def mat2euler(mat) -> tuple[float, float, float]:
@@ -231,7 +231,7 @@ class StageEnv(gymnasium.Env):
         robot = [j for j in range(m.njnt) if mujoco.mj_id2name(m, joint, j).startswith("robot")]
         s.grip_state_qadr = _as_slice([m.jnt_qposadr[j] for j in robot[-2:]])
         s.grip_state_dadr = _as_slice([m.jnt_dofadr[j] for j in robot[-2:]])
-        s.finger_qadr = _as_slice([m.jnt_qposadr[_id(m, joint, n)] for n in FINGER_JOINTS])
+        s.finger_qadr = _as_slice(sorted(m.jnt_qposadr[_id(m, joint, n)] for n in FINGER_JOINTS))
         s.ctrl_qadr = np.array([m.jnt_qposadr[m.actuator_trnid[i, 0]] for i in range(m.nu)], dtype=int)
         s.ctrl_relative = np.array([int(m.actuator_biastype[i]) != 0 for i in range(m.nu)], dtype=bool)
         if self.has_object:
@@ -242,6 +242,17 @@ class StageEnv(gymnasium.Env):
         s.jac = np.zeros((9, m.nv))
         s.jacp, s.jacp_obj, s.jacr_obj = s.jac[0:3], s.jac[3:6], s.jac[6:9]
         s.dt = SUBSTEPS * m.opt.timestep
+        # Views into MjData (its buffers never move): attribute access on MjData builds a new
+        # array object each time, a cost the ~20 us per-step budget cannot carry a dozen times.
+        d = s.data
+        s.v_qvel = d.qvel
+        s.v_grip_xpos = d.site_xpos[s.grip_site]
+        s.v_grip_qpos, s.v_grip_qvel = d.qpos[s.grip_state_qadr], d.qvel[s.grip_state_dadr]
+        s.v_fingers = d.qpos[s.finger_qadr]
+        s.v_mocap_pos, s.v_mocap_quat = d.mocap_pos[s.mocap], d.mocap_quat[s.mocap]
+        s.v_body_xpos, s.v_body_xquat = d.xpos[s.grip_body], d.xquat[s.grip_body]
+        if self.has_object:
+            s.v_obj_xpos, s.v_obj_xmat = d.site_xpos[s.obj_site], d.site_xmat[s.obj_site]
 
     # ---------------------------------------------------------------- stages
     @property
@@ -290,24 +301,34 @@ class StageEnv(gymnasium.Env):
         return False
 
     # ---------------------------------------------------------------- dynamics
+    @property
+    def goal(self) -> np.ndarray:
+        """Desired goal (3,), Fetch world frame, metres."""
+        return self._goal
+
+    @goal.setter
+    def goal(self, value) -> None:
+        self._goal = np.array(value, dtype=float)
+        self._goal_t = tuple(self._goal.tolist())
+
     def step(self, action):
         if self._needs_reset:
             raise RuntimeError(ERR_NEEDS_RESET)
         action = np.asarray(action)
         if action.shape != (4,):
             raise ValueError(f"action must have shape (4,); got {action.shape}")
-        a = np.clip(action, self._low, self._high)
+        a = action.clip(-1.0, 1.0)  # same values and dtype as Fetch's clip to the float32 box
         s = self._sim
         m, d = s.model, s.data
         if m.nu:  # Fetch's ctrl_set_action: position actuators get qpos + command
             g = 0.0 if self.block_gripper else a[3]
             d.ctrl[:] = np.where(s.ctrl_relative, d.qpos[s.ctrl_qadr], 0.0) + g
         # Fetch's mocap_set_action: the mocap jumps to the gripper body, then moves by the delta.
-        d.mocap_pos[s.mocap] = d.xpos[s.grip_body] + (a[:3] * ACTION_SCALE_M)
-        d.mocap_quat[s.mocap] = d.xquat[s.grip_body] + GRIPPER_QUAT
+        np.add(s.v_body_xpos, a[:3] * ACTION_SCALE_M, out=s.v_mocap_pos)
+        np.add(s.v_body_xquat, GRIPPER_QUAT, out=s.v_mocap_quat)
         mujoco.mj_step(m, d, nstep=SUBSTEPS)
         if self.block_gripper:
-            d.qpos[s.finger_qadr] = 0.0
+            s.v_fingers.fill(0.0)
             # Fetch calls mj_forward here; the observation needs only positions and Jacobians,
             # and mj_step recomputes everything else from qpos/qvel, so kinematics suffice.
             mujoco.mj_kinematics(m, d)
@@ -315,37 +336,34 @@ class StageEnv(gymnasium.Env):
         obs = self._get_obs()
         self._elapsed += 1
         # One distance for both (compute_reward's formula; float32 values as in Fetch).
-        dist = math.dist(obs["achieved_goal"], self.goal)
+        dist = math.dist(self._achieved_t, self._goal_t)
         info = {"is_success": np.float32(dist < self.distance_threshold)}
         reward = np.float32(-1.0 if dist > self.distance_threshold else 0.0)
         return obs, reward, False, self._elapsed >= self.max_episode_steps, info
 
     def _get_obs(self):
         s = self._sim
-        m, d = s.model, s.data
+        m, d, dt = s.model, s.data, s.dt
         mujoco.mj_jacSite(m, d, s.jacp, None, s.grip_site)
         if not self.has_object:
-            grip_velp = (s.jacp @ d.qvel) * s.dt
-            obs = np.concatenate(
-                [d.site_xpos[s.grip_site], d.qpos[s.grip_state_qadr], grip_velp, d.qvel[s.grip_state_dadr] * s.dt]
-            )
-            return {"observation": obs, "achieved_goal": obs[0:3].copy(), "desired_goal": self.goal.copy()}
+            obs = np.concatenate([s.v_grip_xpos, s.v_grip_qpos, (s.jacp @ s.v_qvel) * dt, s.v_grip_qvel * dt])
+            self._achieved_t = tuple(obs[0:3].tolist())
+            return {"observation": obs, "achieved_goal": obs[0:3].copy(), "desired_goal": self._goal.copy()}
         mujoco.mj_jacSite(m, d, s.jacp_obj, s.jacr_obj, s.obj_site)
         # Built from Python floats: two dozen tiny numpy operations would cost more than the
         # arithmetic; IEEE float64 either way, so the values are the same as Fetch's.
-        vel = ((s.jac @ d.qvel) * s.dt).tolist()  # grip velp, cube velp, cube velr (times dt)
-        gx, gy, gz = d.site_xpos[s.grip_site].tolist()
-        ox, oy, oz = d.site_xpos[s.obj_site].tolist()
-        dt = s.dt
-        fv0, fv1 = d.qvel[s.grip_state_dadr].tolist()
+        vel = ((s.jac @ s.v_qvel) * dt).tolist()  # grip velp, cube velp, cube velr (times dt)
+        gx, gy, gz = s.v_grip_xpos.tolist()
+        ox, oy, oz = self._achieved_t = tuple(s.v_obj_xpos.tolist())
+        fv0, fv1 = s.v_grip_qvel.tolist()
         obs = np.array(
             [gx, gy, gz, ox, oy, oz, ox - gx, oy - gy, oz - gz,
-             *d.qpos[s.grip_state_qadr].tolist(),
-             *mat2euler(d.site_xmat[s.obj_site].tolist()),
+             *s.v_grip_qpos.tolist(),
+             *mat2euler(s.v_obj_xmat.tolist()),
              vel[3] - vel[0], vel[4] - vel[1], vel[5] - vel[2],  # cube velocity relative to the grip
              vel[6], vel[7], vel[8], vel[0], vel[1], vel[2], fv0 * dt, fv1 * dt]
         )  # fmt: skip
-        return {"observation": obs, "achieved_goal": obs[3:6].copy(), "desired_goal": self.goal.copy()}
+        return {"observation": obs, "achieved_goal": obs[3:6].copy(), "desired_goal": self._goal.copy()}
 
     def _parse_options(self, options):
         if options is None:
