@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import shutil
 import socket
 import urllib.request
 
@@ -11,7 +12,7 @@ from coher_kit.curriculum.loader import load_curriculum
 from coher_kit.preview import static
 from tests.preview.browser import (
     REPO, VIEWPORT, PreviewProcess, chromium_missing_reason, free_port, launch, magenta_pixels,
-    non_background_pixels, non_loopback_ipv4, port_is_free, view_of, wait_for,
+    non_background_pixels, non_loopback_ipv4, port_is_free, screenshot, view_of, wait_for,
 )
 
 pytestmark = [pytest.mark.browser, pytest.mark.skipif(chromium_missing_reason() is not None,
@@ -31,8 +32,10 @@ def browser():
         b.close()
 
 
-def test_preview_in_chromium_stages_obstacles_loopback_and_clean_stop(browser):
-    preview = PreviewProcess(PUSH, free_port())
+def test_preview_in_chromium_stages_obstacles_reload_loopback_and_clean_stop(browser, tmp_path):
+    push = tmp_path / "push.yaml"  # a copy, edited below to check live reload in the page
+    shutil.copy(PUSH, push)
+    preview = PreviewProcess(push, free_port())
     try:
         assert preview.url == f"http://127.0.0.1:{preview.port}"
         page = browser.new_page(viewport=VIEWPORT)
@@ -47,6 +50,14 @@ def test_preview_in_chromium_stages_obstacles_loopback_and_clean_stop(browser):
         page.get_by_text("obstacle2: 0.200 x 0.020 x 0.100 m").wait_for(timeout=20_000)
         last = wait_for(page, lambda im: magenta_pixels(view_of(im)) > OBSTACLE_PX, 30)
         assert magenta_pixels(view_of(last)) > OBSTACLE_PX, "the last stage's obstacles did not appear"
+
+        text = push.read_text()
+        push.write_text(text.replace("delta: 0.9", "delta: 9", 1))  # invalid: shown, last scene kept
+        page.get_by_text("showing the last valid version").wait_for(timeout=20_000)
+        assert magenta_pixels(view_of(screenshot(page))) > OBSTACLE_PX
+        push.write_text(text.replace("name: obstacle2", "name: blocker"))  # valid: redrawn
+        page.get_by_text("blocker: 0.200 x 0.020 x 0.100 m").wait_for(timeout=20_000)
+        assert page.get_by_text("showing the last valid version").count() == 0
 
         ip = non_loopback_ipv4()
         if ip is not None:  # the viewer must not answer on the network

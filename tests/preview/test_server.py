@@ -141,6 +141,11 @@ def test_live_reload_keeps_last_good_scene_and_shows_problems(reach_copy):
         assert s.scene.obstacles[0].size_m == pytest.approx((0.30, 0.02, 0.20))
         assert "error" not in s.gui_problems.content
         assert s.drawer._nodes["/stage/geom/wall"][1] is not None
+        # a stage fewer: the dropdown follows and the shown stage stays in range
+        reach_copy.write_text(text[: text.index("  - name: wall")])
+        assert s.reload() is True
+        assert s.gui_stage.options == ("0: open",) and s.index == 0 and s.gui_stage.value == "0: open"
+        assert not [n for n in s.drawer.node_names() if n.endswith("/wall")]
     finally:
         s.stop()
 

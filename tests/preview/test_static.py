@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import base64
+import os
 import re
 from pathlib import Path
 
@@ -36,6 +37,12 @@ def test_write_pngs_one_file_per_stage(tmp_path):
     assert img.size == static.THUMB_SIZE and img.mode == "RGB"
     assert np.asarray(img).std() > 10  # a picture, not a blank frame
     assert [p.name for p in static.write_pngs(cur, tmp_path / "one", only=1)] == ["reach_wall_stage_1.png"]
+    old = os.umask(0o022)
+    try:  # files to share (README, reports): the usual permissions, not the temp file's 0600
+        (path,) = static.write_pngs(cur, tmp_path / "perm", only=0)
+    finally:
+        os.umask(old)
+    assert path.stat().st_mode & 0o777 == 0o644
 
 
 def test_html_page_embeds_the_scene(tmp_path):
