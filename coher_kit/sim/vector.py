@@ -18,10 +18,6 @@ from coher_kit.curriculum.models import Curriculum
 from coher_kit.sim.env import StageEnv, compile_models
 
 
-def _stack(dicts: list[dict]) -> dict[str, np.ndarray]:
-    return {k: np.stack([d[k] for d in dicts]) for k in dicts[0]}
-
-
 class StageVecEnv:
     """`num_envs` copies of one curriculum's env; batched arrays in, batched arrays out.
 
@@ -54,7 +50,14 @@ class StageVecEnv:
         n = (os.cpu_count() or 1) if workers is None else workers
         n = min(n, num_envs)
         self._chunks = [list(range(i, num_envs, n)) for i in range(n)] if n > 1 else [list(range(num_envs))]
-        self._pool = ThreadPoolExecutor(n, thread_name_prefix="coher-env") if n > 1 else None
+        # The calling thread steps the first chunk itself: one hand-off fewer per step.
+        self._pool = ThreadPoolExecutor(n - 1, thread_name_prefix="coher-env") if n > 1 else None
+        space = first.observation_space
+        self._obs = {k: np.zeros((num_envs, *space[k].shape)) for k in ("observation", "achieved_goal", "desired_goal")}
+        self._rew = np.zeros(num_envs, dtype=np.float32)
+        self._term = np.zeros(num_envs, dtype=bool)
+        self._trunc = np.zeros(num_envs, dtype=bool)
+        self._infos: list[dict] = [{} for _ in range(num_envs)]
 
     # ------------------------------------------------------------------ stages
     @property
@@ -75,18 +78,27 @@ class StageVecEnv:
         return self.envs[0].compute_reward(achieved_goal, desired_goal, info)
 
     # ------------------------------------------------------------------ stepping
-    def _map(self, fn):
-        if self._pool is None:
-            return [fn(i) for i in range(self.num_envs)]
-        out = [None] * self.num_envs
+    def _map(self, fn) -> None:
+        """Call fn(i) for every env index, chunks in parallel (fn writes its own outputs)."""
 
         def run(chunk):
             for i in chunk:
-                out[i] = fn(i)
+                fn(i)
 
-        for f in [self._pool.submit(run, c) for c in self._chunks]:
+        if self._pool is None:
+            run(range(self.num_envs))
+            return
+        futures = [self._pool.submit(run, c) for c in self._chunks[1:]]
+        run(self._chunks[0])
+        for f in futures:
             f.result()
-        return out
+
+    def _put(self, i: int, obs: dict) -> None:
+        for k, buf in self._obs.items():
+            buf[i] = obs[k]
+
+    def _batch(self) -> dict[str, np.ndarray]:
+        return {k: v.copy() for k, v in self._obs.items()}
 
     def reset(self, seed: int | list[int] | None = None, options: dict | list[dict] | None = None):
         """Reset all envs; seed s gives env i the seed s + i. Returns (obs, list of infos)."""
@@ -94,20 +106,26 @@ class StageVecEnv:
         opts = options if isinstance(options, (list, tuple)) else [options] * self.num_envs
         if len(seeds) != self.num_envs or len(opts) != self.num_envs:
             raise ValueError(f"give one seed and one options entry per env ({self.num_envs})")
-        results = self._map(lambda i: self.envs[i].reset(seed=seeds[i], options=opts[i]))
-        return _stack([r[0] for r in results]), [r[1] for r in results]
+
+        def one(i):
+            obs, self._infos[i] = self.envs[i].reset(seed=seeds[i], options=opts[i])
+            self._put(i, obs)
+
+        self._map(one)
+        return self._batch(), list(self._infos)
 
     def step(self, actions):
         """actions (num_envs, 4) -> obs, rewards (n,), terminated (n,), truncated (n,), infos list."""
         actions = np.asarray(actions)
         if actions.shape != (self.num_envs, 4):
             raise ValueError(f"actions must have shape ({self.num_envs}, 4); got {actions.shape}")
-        results = self._map(lambda i: self.envs[i].step(actions[i]))
-        obs = _stack([r[0] for r in results])
-        rewards = np.array([r[1] for r in results], dtype=np.float32)
-        terminated = np.array([r[2] for r in results], dtype=bool)
-        truncated = np.array([r[3] for r in results], dtype=bool)
-        return obs, rewards, terminated, truncated, [r[4] for r in results]
+
+        def one(i):
+            obs, self._rew[i], self._term[i], self._trunc[i], self._infos[i] = self.envs[i].step(actions[i])
+            self._put(i, obs)
+
+        self._map(one)
+        return self._batch(), self._rew.copy(), self._term.copy(), self._trunc.copy(), list(self._infos)
 
     def close(self) -> None:
         if self._pool is not None:
