@@ -8,8 +8,9 @@ StageEnv): `warmup` random-action steps, then `episodes` training episodes of T 
 `batches` gradient updates after each one (SB3: train_freq=(1, "episode"), gradient_steps=batches),
 3 x 256 actor and critic, batch 256, Adam 1e-3, gamma 0.98, tau 0.05, HER future k = 4, Gaussian
 noise 0.2, one torch thread each, on the CPU. Ours runs two env copies in worker processes with
-the updates overlapped with the physics (overlap_updates); its one deterministic test rollout at
-the end is included in its time. Rates: env steps/s and gradient updates/s over the whole run.
+the updates overlapped with the physics (overlap_updates); "ours_sequential" is the authors' order
+with one env; "ours_bf16" adds precision=bf16. Our one deterministic test round at the end is
+included in our time. Rates: env steps/s and gradient updates/s over the whole run.
 Each learner's best round is kept (other load on a shared machine only slows rounds down).
 """
 
@@ -26,14 +27,17 @@ REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 
 
-def run_ours(curriculum: Path, episodes: int, warmup: int, batches: int, num_envs: int, overlap: bool) -> dict:
+def run_ours(curriculum: Path, episodes: int, warmup: int, batches: int, num_envs: int, overlap: bool,
+             precision: str = "fp32") -> dict:
     from coher_kit.train.config import TrainConfig
     from coher_kit.train.envs import curriculum_task
     from coher_kit.train.trainer import Trainer
 
     task = curriculum_task(curriculum)
     warm_eps = -(-warmup // task.episode_steps)
-    cfg = TrainConfig(max_episodes=warm_eps + episodes, warmup_steps=warmup, batches_per_episode=batches,
+    # SB3 trains once num_timesteps > learning_starts; +1 makes ours start on the same episode
+    cfg = TrainConfig(max_episodes=warm_eps + episodes, warmup_steps=warm_eps * task.episode_steps + 1,
+                      batches_per_episode=batches, precision=precision,
                       prioritization="uniform", num_envs=num_envs, overlap_updates=overlap, torch_threads=1,
                       eval_every_episodes=10**9, test_rollouts=1, device="cpu")
     tr = Trainer(task, cfg)
@@ -82,10 +86,12 @@ def main() -> None:
     ap.add_argument("--out", type=Path, default=REPO / "benchmarks" / "results" / "bench_train.json")
     args = ap.parse_args()
 
-    rounds: dict[str, list[dict]] = {"ours": [], "ours_sequential": [], "sb3": []}
+    rounds: dict[str, list[dict]] = {"ours": [], "ours_sequential": [], "ours_bf16": [], "sb3": []}
+    work = (args.curriculum, args.episodes, args.warmup, args.batches)
     for _ in range(args.rounds):
-        rounds["ours"].append(run_ours(args.curriculum, args.episodes, args.warmup, args.batches, 2, True))
-        rounds["ours_sequential"].append(run_ours(args.curriculum, args.episodes, args.warmup, args.batches, 1, False))
+        rounds["ours"].append(run_ours(*work, 2, True))
+        rounds["ours_sequential"].append(run_ours(*work, 1, False))
+        rounds["ours_bf16"].append(run_ours(*work, 2, True, "bf16"))
         rounds["sb3"].append(run_sb3(args.curriculum, args.episodes, args.warmup, args.batches))
     best = {k: min(v, key=lambda r: r["wall_s"]) for k, v in rounds.items()}
     for r in best.values():
@@ -98,6 +104,7 @@ def main() -> None:
                      "batch_size": 256, "hidden": [256, 256, 256]},
         "best": best, "rounds": rounds, "speedup_vs_sb3": ratio,
         "speedup_sequential_vs_sb3": best["sb3"]["wall_s"] / best["ours_sequential"]["wall_s"],
+        "speedup_bf16_vs_sb3": best["sb3"]["wall_s"] / best["ours_bf16"]["wall_s"],
         "target_speedup": 2.0, "machine": {"python": platform.python_version(), "processor": platform.processor(),
                                            "cpus": __import__("os").cpu_count()},
     }
@@ -106,7 +113,8 @@ def main() -> None:
     o, s = best["ours"], best["sb3"]
     print(f"bench_train: ours {o['env_steps_per_s']:.0f} steps/s {o['updates_per_s']:.1f} updates/s | "
           f"sb3 {s['env_steps_per_s']:.0f} steps/s {s['updates_per_s']:.1f} updates/s | speed-up {ratio:.2f}x "
-          f"(sequential, 1 env: {result['speedup_sequential_vs_sb3']:.2f}x; target 2x) -> {args.out}")
+          f"(sequential, 1 env: {result['speedup_sequential_vs_sb3']:.2f}x; bf16: {result['speedup_bf16_vs_sb3']:.2f}x; "
+          f"target 2x) -> {args.out}")
 
 
 if __name__ == "__main__":

@@ -56,9 +56,9 @@ def prepare_training(file: Path, method: str | None = None, seed: int | None = N
         cfg = build_config(overrides, src, **cli)
         root = run_dir or default_run_dir(task.name, cfg.method, cfg.seed)
     identity = RunIdentity(task.name, hashlib.sha256(text.encode()).hexdigest(), cfg.method, cfg.seed)
-    rd = RunDir.open(root, identity, resume=resume)
-    trainer = Trainer(task, cfg, rd, reporter)
+    trainer = Trainer(task, cfg, None, reporter)  # fails (device, env) before anything is written
     try:
+        rd = trainer.run_dir = RunDir.open(root, identity, resume=resume)
         if resume:
             trainer.resume()
         else:

@@ -39,6 +39,9 @@ class TrainConfig(BaseModel):
     gamma: float = Field(0.98, gt=0, lt=1)
     polyak: float = Field(0.95, ge=0, le=1, description="target <- polyak * target + (1 - polyak) * main")
     action_l2: float = Field(1.0, ge=0, description="weight of mean(pi^2) in the actor loss")
+    precision: Literal["fp32", "bf16"] = Field(
+        "fp32", description="bf16: the update's matrix products in bfloat16 under autocast (about 2x "
+        "faster on CPUs with AMX and on GPUs); weights, losses and Adam stay fp32")
     clip_return: bool = Field(True, description="clip the target net's Q to [-1/(1-gamma), 0] (code)")
     batch_size: int = Field(256, gt=0)
     batches_per_episode: int = Field(20, gt=0, description="gradient batches after each training episode (code)")

@@ -10,6 +10,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+import torch
 from typer.testing import CliRunner
 
 from coher_kit.cli import app
@@ -52,6 +53,29 @@ def test_train_writes_a_complete_run_directory(tmp_path):
     assert r.exit_code == 0, r.output
     out = json.loads(r.stdout)
     assert out["stage"] == 1 and out["stage_name"] == "wall" and out["episodes"] == 3 and 0 <= out["success"] <= 1
+    evaluate_bad_input(run)
+    pytest.importorskip("imageio_ffmpeg")
+    import imageio.v2 as imageio
+
+    video = tmp_path / "out" / "rollout.mp4"
+    r = CliRunner().invoke(app, ["evaluate", str(run), "--episodes", "1", "--video", str(video)])
+    assert r.exit_code == 0, r.output
+    reader = imageio.get_reader(video)
+    assert reader.count_frames() == 50 and reader.get_data(0).shape == (480, 480, 3)
+
+
+def evaluate_bad_input(run: Path):
+    def ev(*args):
+        return CliRunner().invoke(app, ["evaluate", *map(str, args)])
+
+    one_line_error(ev(run, "--stage", 2), "--stage 2: the curriculum 'reach_wall' has stages 0..1")
+    one_line_error(ev(run.parent / "nope"), "nope: no such run directory")
+    one_line_error(ev(run, "--policy", "worst"), "--policy: unknown policy 'worst' (final or best)")
+    bad = run.parent / "bad"
+    bad.mkdir()
+    (bad / "curriculum.yaml").write_text(CURRICULUM.read_text())
+    (bad / "policy_final.pt").write_bytes(b"not a policy")
+    one_line_error(ev(bad), "policy_final.pt: unreadable policy")
 
 
 @pytest.mark.parametrize("args, message", [
@@ -61,6 +85,8 @@ def test_train_writes_a_complete_run_directory(tmp_path):
     (["--config", FIXTURES / "not_a_mapping.yaml"], "not_a_mapping.yaml: an override file must be a mapping"),
     (["--config", FIXTURES / "missing.yaml"], "missing.yaml: cannot read override file"),
     (["--device", "tpu"], "--device: unknown device 'tpu' (cpu or cuda)"),
+    pytest.param(["--device", "cuda"], "--device cuda: no CUDA device is available to torch here",
+                 marks=pytest.mark.skipif(torch.cuda.is_available(), reason="CUDA is present")),
 ])
 def test_bad_options_give_one_line(tmp_path, args, message):
     r = train("--run-dir", tmp_path / "run", *args)

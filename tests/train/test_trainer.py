@@ -105,3 +105,11 @@ def test_nan_losses_stop_with_a_message_and_keep_the_last_good_checkpoint(tmp_pa
     state, _, path = rd.load_checkpoint()
     assert path.name == "ckpt_000000016" and state["scheduler"]["episodes"] == 16
     assert all(torch.isfinite(v).all() for v in state["agent"]["critic"].values())
+
+
+@pytest.mark.skipif(not torch.cuda.is_available(), reason="no CUDA device")
+def test_the_same_code_trains_on_cuda():
+    tr, res = run(TrainConfig(**FAST, num_envs=2, max_episodes=8, device="cuda"))
+    assert next(tr.agent.critic.parameters()).is_cuda
+    assert res.state.episodes == 8 and tr.agent.updates == (8 - 3) * 4
+    assert all(np.isfinite(m["critic_loss"]) for m in res.metrics[1:])
