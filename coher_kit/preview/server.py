@@ -75,6 +75,7 @@ class PreviewServer:
     def __init__(self, path: Path, host: str = DEFAULT_HOST, port: int = DEFAULT_PORT,
                  stage: int | None = None, policy=None, poll_s: float | None = POLL_S):
         self.path = Path(path)
+        self._stamp = self._file_stamp()  # before reading: an edit during start-up is not missed
         curriculum, problems = check_file(self.path)
         if curriculum is None:
             raise CurriculumError(problems)
@@ -95,7 +96,6 @@ class PreviewServer:
         self._rollout_cancel = threading.Event()
         self._rollout_thread: threading.Thread | None = None
         self._round = 0  # sample/rollout clicks so far: each click draws new seeds, reproducibly
-        self._stamp = self._file_stamp()
 
         with quiet():  # viser prints its own banner; the command prints the one real URL
             self.server = viser.ViserServer(host=host, port=port, verbose=False)
