@@ -28,7 +28,7 @@ from coher_kit.curriculum.models import Curriculum
 from coher_kit.frames import FETCH_WORLD_FROM_TABLE_M, table_to_fetch_world
 from coher_kit.sim.compiler import check_stage_index, compile_stage
 from coher_kit.sim.export import SCENE_FILE, load_scene, model_from_root, stage_dir
-from coher_kit.sim.sampling import Boxes, PointSampler, SamplingError, describe
+from coher_kit.sim.sampling import Boxes, PointSampler, describe
 
 SUBSTEPS = 20
 ACTION_SCALE_M = 0.05  # Fetch's "limit maximum change in position"
