@@ -74,7 +74,8 @@ def plot_success(runs, out: Path) -> list[Path]:
     ax.set_ylabel("test success rate")
     ax.set_ylim(-0.02, 1.02)
     ax.set_title("success rate (bold: worst solved run of coher/her, best of the others)")
-    ax.legend(fontsize=8)
+    if ax.get_legend_handles_labels()[0]:
+        ax.legend(fontsize=8)
     paths = _save(fig, out, "fig_success")
     plt.close(fig)
     return paths
@@ -97,7 +98,8 @@ def plot_episodes(runs, out: Path) -> list[Path]:
         labels.append(f"{m}\n({len(unsolved)} unsolved)" if unsolved else m)
     ax.set_xticks(range(len(methods)), labels)
     ax.set_ylabel("episodes to pass the curriculum")
-    ax.legend(fontsize=8)
+    if ax.get_legend_handles_labels()[0]:
+        ax.legend(fontsize=8)
     paths = _save(fig, out, "fig_episodes")
     plt.close(fig)
     return paths

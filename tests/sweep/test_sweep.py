@@ -1,0 +1,110 @@
+"""Sweeps of tiny real training runs: locally (with interruption and restart) and through Ray."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from coher_kit.sweep.sweep import SweepError, parse_seeds, run_sweep, run_state
+from coher_kit.sweep.report import build_report
+
+ROOT = Path(__file__).resolve().parents[2]
+CURRICULUM = ROOT / "curricula" / "reach_wall.yaml"
+TINY = {"warmup_steps": 100, "batches_per_episode": 2, "batch_size": 32, "eval_every_episodes": 2,
+        "test_rollouts": 2, "num_envs": 1, "hidden_sizes": [16, 16], "buffer_episodes": 100,
+        "checkpoint_every_episodes": 2, "torch_threads": 1}
+
+
+@pytest.fixture()
+def tiny_config(tmp_path):
+    p = tmp_path / "tiny.yaml"
+    p.write_text(json.dumps(TINY))  # JSON is YAML
+    return p
+
+
+def test_parse_seeds():
+    assert parse_seeds("0-3,7,2") == [0, 1, 2, 3, 7]
+    with pytest.raises(SweepError, match="'x' is not a seed"):
+        parse_seeds("1,x")
+    with pytest.raises(SweepError, match="runs backwards"):
+        parse_seeds("5-2")
+
+
+def test_local_sweep_runs_every_pair_then_skips_them(tmp_path, tiny_config):
+    out = tmp_path / "sweep"
+    extra = ["--max-episodes", "4", "--config", str(tiny_config)]
+    lines = []
+    result = run_sweep(CURRICULUM, ["coher", "her"], [0, 1], out, workers=2, extra=extra, echo=lines.append)
+    assert sorted(result["done"]) == ["coher_seed_0", "coher_seed_1", "her_seed_0", "her_seed_1"]
+    assert not result["failed"]
+    for m in ("coher", "her"):
+        for s in (0, 1):
+            summary = json.loads((out / m / f"seed_{s}" / "summary.json").read_text())
+            assert (summary["method"], summary["seed"], summary["episodes"]) == (m, s, 4)
+    assert "4/4 done" in lines[-1]
+    again = run_sweep(CURRICULUM, ["coher", "her"], [0, 1], out, workers=2, extra=extra, echo=lines.append)
+    assert len(again["skipped"]) == 4 and not again["done"]
+    doc = build_report([out], tmp_path / "report")  # the report reads what the sweep wrote
+    assert {r["method"] for r in doc["table1"]} == {"coher", "her"}
+
+
+def test_interrupted_sweep_resumes_unfinished_runs(tmp_path, tiny_config):
+    out = tmp_path / "sweep"
+    cmd = [sys.executable, "-m", "coher_kit.cli", "sweep", str(CURRICULUM), "--methods", "coher", "--seeds", "0-1",
+           "--workers", "2", "--max-episodes", "60", "--config", str(tiny_config), "--out", str(out)]
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    runs = [out / "coher" / "seed_0", out / "coher" / "seed_1"]
+    deadline = time.monotonic() + 120
+    while not all(run_state(r) != "new" for r in runs):
+        assert proc.poll() is None, proc.stdout.read()
+        assert time.monotonic() < deadline, "runs never wrote a checkpoint"
+        time.sleep(0.2)
+    proc.send_signal(signal.SIGINT)
+    text, _ = proc.communicate(timeout=120)
+    assert proc.returncode == 130, text
+    assert "interrupted" in text
+    states = [run_state(r) for r in runs]
+    assert "resume" in states, states  # at least one was stopped midway, with a checkpoint
+    before = {r: json.loads((r / "run.json").read_text()) for r in runs if run_state(r) == "resume"}
+    proc = subprocess.run(cmd, capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    for r in runs:
+        assert json.loads((r / "summary.json").read_text())["episodes"] == 60
+    for r, ident in before.items():  # resumed in place, not started over
+        assert json.loads((r / "run.json").read_text()) == ident
+        assert "resuming" in (out / "logs" / f"coher_{r.name}.log").read_text()
+
+
+def test_ray_sweep_gathers_runs(tmp_path, tiny_config):
+    ray = pytest.importorskip("ray")
+    out = tmp_path / "sweep"
+    extra = ["--max-episodes", "4", "--config", str(tiny_config)]
+    try:
+        ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False,
+                 runtime_env={"env_vars": {"PYTHONPATH": str(ROOT)}})
+        result = run_sweep(CURRICULUM, ["coher"], [0, 1], out, ray_address="local", extra=extra, echo=lambda s: None)
+    finally:
+        ray.shutdown()
+    assert sorted(result["done"]) == ["coher_seed_0", "coher_seed_1"], result
+    for s in (0, 1):
+        run = out / "coher" / f"seed_{s}"
+        assert run_state(run) == "done" and (run / "metrics.csv").is_file()
+        assert "training reach_wall" in (out / "logs" / f"coher_seed_{s}.log").read_text()
+
+
+def test_sweep_command_bad_input(tmp_path):
+    from typer.testing import CliRunner
+
+    from coher_kit.cli import app
+
+    r = CliRunner().invoke(app, ["sweep", str(CURRICULUM), "--methods", "coher,ppo", "--out", str(tmp_path)])
+    assert r.exit_code == 1 and "--methods: unknown method 'ppo'" in r.output
+    r = CliRunner().invoke(app, ["sweep", str(CURRICULUM), "--seeds", "3-1", "--out", str(tmp_path)])
+    assert r.exit_code == 1 and "runs backwards" in r.output
