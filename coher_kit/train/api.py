@@ -63,11 +63,21 @@ def prepare_training(file: Path, method: str | None = None, seed: int | None = N
             trainer.resume()
         else:
             stages = [{"index": i, "name": n, "delta": d} for i, (n, d) in enumerate(zip(task.stage_names, task.stage_deltas))]
-            rd.write_setup(yaml.safe_dump(cfg.model_dump(mode="json"), sort_keys=False), stages, text)
+            resolved = curriculum_resolved(file)
+            rd.write_setup(yaml.safe_dump(cfg.model_dump(mode="json"), sort_keys=False), stages, text, resolved)
     except BaseException:
         trainer.close()
         raise
     return trainer
+
+
+def curriculum_resolved(file: Path) -> dict:
+    """The curriculum with every default filled in and each stage's complete obstacle list."""
+    from coher_kit.curriculum.loader import load_curriculum
+
+    cur = load_curriculum(file)
+    return {**cur.model_dump(mode="json", exclude={"stages"}),
+            "stages": [s.model_dump(mode="json") for s in cur.resolved_stages()]}
 
 
 # --- evaluate -----------------------------------------------------------------------------------

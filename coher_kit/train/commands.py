@@ -26,8 +26,9 @@ class _Progress:
         return "stage -" if i is None else f"stage {i + 1}/{len(self.names)} {self.names[i]}"
 
     def __call__(self, row: dict) -> None:
+        extra = {"success": f"{row['success']:.2f}"} if row["kind"] == "evaluation" else {}
         self.progress.update(self.task, completed=row["episodes"], stage=self._stage(row["stage"]),
-                             success=f"{row['success']:.2f}", rate=f"{row['episodes_per_s']:.1f}")
+                             rate=f"{row['episodes_per_s']:.1f}", **extra)
 
     def __enter__(self):
         self.progress.start()
@@ -73,6 +74,8 @@ def register(app: typer.Typer) -> None:
             _fail(str(e))
         except OSError as e:
             _fail(f"{e.filename or file}: {e.strerror or e}")
+        except KeyboardInterrupt:
+            _fail("interrupted while setting up; no training happened")
         root = trainer.run_dir.root
         typer.echo(f"{'resuming' if resume else 'training'} {trainer.task.name} with {trainer.cfg.method} "
                    f"(seed {trainer.cfg.seed}, device {trainer.device}) in {root}")

@@ -4,6 +4,7 @@ Layout (all paths relative to the run directory):
   run.json                 identity (task, its sha256, method, seed) and status
   config.yaml              the resolved TrainConfig
   curriculum.yaml          the curriculum file as given (when the task came from one)
+  curriculum.resolved.json the curriculum with defaults filled in and complete obstacle lists
   stages.json              the resolved stages (name, delta)
   versions.json            library versions and the git revision of coher-kit
   metrics.csv, tb/         one row / TensorBoard point per evaluation
@@ -131,11 +132,14 @@ class RunDir:
         atomic_write_text(root / "run.json", json.dumps({"format": FORMAT, **identity.__dict__}, indent=2) + "\n")
         return run
 
-    def write_setup(self, config_yaml: str, stages: list[dict], curriculum_text: str | None) -> None:
+    def write_setup(self, config_yaml: str, stages: list[dict], curriculum_text: str | None = None,
+                    curriculum_resolved: dict | None = None) -> None:
         atomic_write_text(self.root / "config.yaml", config_yaml)
         atomic_write_text(self.root / "stages.json", json.dumps(stages, indent=2) + "\n")
         if curriculum_text is not None:
             atomic_write_text(self.root / "curriculum.yaml", curriculum_text)
+        if curriculum_resolved is not None:
+            atomic_write_text(self.root / "curriculum.resolved.json", json.dumps(curriculum_resolved, indent=2) + "\n")
         atomic_write_text(self.root / "versions.json", json.dumps(library_versions(), indent=2) + "\n")
 
     # --- metrics and events ---------------------------------------------------------------------

@@ -106,7 +106,11 @@ class _Accum:
 
 
 class Trainer:
-    """One run of (task, config). `run_dir` None: nothing written (tests, benchmarks)."""
+    """One run of (task, config). `run_dir` None: nothing written (tests, benchmarks).
+
+    reporter, when given, gets a dict after every round ("kind": "round": episodes, stage,
+    episodes_per_s) and after every evaluation ("kind": "evaluation": the metrics row).
+    """
 
     def __init__(self, task: TrainTask, cfg: TrainConfig, run_dir: RunDir | None = None,
                  reporter: Callable[[dict], None] | None = None):
@@ -239,7 +243,7 @@ class Trainer:
             if shift.to_stage is not None:
                 self.rollouts.set_stage(shift.to_stage)
         if self.reporter is not None:
-            self.reporter({**row, "finished": self.state.finished, "max_episodes": self.cfg.max_episodes})
+            self.reporter({"kind": "evaluation", **row, "finished": self.state.finished})
         if shift is not None and self.run_dir is not None:
             self.checkpoint()
 
@@ -255,6 +259,10 @@ class Trainer:
             try:
                 while not self.state.finished:
                     self._train_round()
+                    if self.reporter is not None:
+                        wall = self.wall_s()
+                        self.reporter({"kind": "round", "episodes": self.state.episodes, "stage": self.state.stage,
+                                       "episodes_per_s": self.state.episodes / wall if wall > 0 else 0.0})
                     if self.scheduler.evaluation_due(self.state) or (
                             self.state.finished and self.last_eval_episodes != self.state.episodes):
                         self._evaluate_and_schedule()

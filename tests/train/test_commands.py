@@ -48,6 +48,9 @@ def test_train_writes_a_complete_run_directory(tmp_path):
     assert [int(x.split(",")[0]) for x in rows[1:]] == [2, 4, 6]
     assert json.loads((run / "summary.json").read_text())["result"] == "budget"
     assert (run / "curriculum.yaml").read_text() == CURRICULUM.read_text()
+    resolved = json.loads((run / "curriculum.resolved.json").read_text())
+    assert [s["name"] for s in resolved["stages"]] == ["open", "wall"]
+    assert [o["name"] for o in resolved["stages"][1]["obstacles"]] == ["wall"]
     assert json.loads((run / "versions.json").read_text())["mujoco"] == "4.0.1"
     r = CliRunner().invoke(app, ["evaluate", str(run), "--stage", "1", "--episodes", "3"])
     assert r.exit_code == 0, r.output
@@ -76,6 +79,15 @@ def evaluate_bad_input(run: Path):
     (bad / "curriculum.yaml").write_text(CURRICULUM.read_text())
     (bad / "policy_final.pt").write_bytes(b"not a policy")
     one_line_error(ev(bad), "policy_final.pt: unreadable policy")
+
+
+def test_her_trains_directly_on_the_last_stage(tmp_path):
+    r = train("--run-dir", tmp_path / "run", "--max-episodes", 4, "--method", "her")
+    assert r.exit_code == 0, r.output
+    assert "stopped at the budget on stage 2" in r.stdout
+    rows = (tmp_path / "run" / "metrics.csv").read_text().splitlines()[1:]
+    assert [row.split(",")[2:4] for row in rows] == [["1", "wall"], ["1", "wall"]]
+    assert (tmp_path / "run").name == "run" and json.loads((tmp_path / "run" / "run.json").read_text())["method"] == "her"
 
 
 @pytest.mark.parametrize("args, message", [
