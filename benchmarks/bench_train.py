@@ -7,9 +7,9 @@ Both learners run the same workload on the same env (stage 0 of the curriculum, 
 StageEnv): `warmup` random-action steps, then `episodes` training episodes of T steps with
 `batches` gradient updates after each one (SB3: train_freq=(1, "episode"), gradient_steps=batches),
 3 x 256 actor and critic, batch 256, Adam 1e-3, gamma 0.98, tau 0.05, HER future k = 4, Gaussian
-noise 0.2, one torch thread each, on the CPU. Ours runs two env copies in worker processes with
-the updates overlapped with the physics (overlap_updates); "ours_sequential" is the authors' order
-with one env; "ours_bf16" adds precision=bf16. Our one deterministic test round at the end is
+noise 0.2, one torch thread each, on the CPU, one env. "ours" overlaps the gradient batches (a
+learner thread) with the episodes (overlap_updates: one core steps, one learns); "ours_sequential"
+is the authors' order (batches after each episode); "ours_bf16" is "ours" with precision=bf16. Our one deterministic test round at the end is
 included in our time. Rates: env steps/s and gradient updates/s over the whole run.
 Each learner's best round is kept (other load on a shared machine only slows rounds down).
 """
@@ -89,9 +89,9 @@ def main() -> None:
     rounds: dict[str, list[dict]] = {"ours": [], "ours_sequential": [], "ours_bf16": [], "sb3": []}
     work = (args.curriculum, args.episodes, args.warmup, args.batches)
     for _ in range(args.rounds):
-        rounds["ours"].append(run_ours(*work, 2, True))
+        rounds["ours"].append(run_ours(*work, 1, True))
         rounds["ours_sequential"].append(run_ours(*work, 1, False))
-        rounds["ours_bf16"].append(run_ours(*work, 2, True, "bf16"))
+        rounds["ours_bf16"].append(run_ours(*work, 1, True, "bf16"))
         rounds["sb3"].append(run_sb3(args.curriculum, args.episodes, args.warmup, args.batches))
     best = {k: min(v, key=lambda r: r["wall_s"]) for k, v in rounds.items()}
     for r in best.values():

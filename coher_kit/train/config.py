@@ -77,9 +77,10 @@ class TrainConfig(BaseModel):
     # --- machinery ---
     num_envs: int = Field(2, gt=0, description="env copies stepped together (worker processes when > 1)")
     overlap_updates: bool = Field(
-        False, description="run each round's gradient batches while the env workers step the next "
-        "round (both cores busy; the policy then changes within an episode, as in SB3); False = the "
-        "code's order: all batches after the episode")
+        False, description="a learner thread runs the previous round's gradient batches while the "
+        "episodes of this round are played with a snapshot of the policy (one round of policy lag; "
+        "still deterministic). With 2 cores use num_envs 1: one core steps, one learns. False = the "
+        "code's order: the batches right after each episode")
     torch_threads: int | None = Field(None, gt=0, description="torch CPU threads; None = half the cores (max 4)")
     checkpoint_every_episodes: int = Field(1000, gt=0, description="checkpoint cadence (also at each shift and at the end)")
     keep_checkpoints: int = Field(2, gt=0, description="newest checkpoints kept on disk")

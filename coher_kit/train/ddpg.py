@@ -26,26 +26,14 @@ class DivergedError(RuntimeError):
     """A loss or Q value became NaN/inf."""
 
 
-class DDPGAgent:
-    """Goal-conditioned DDPG. obs_dim/goal_dim/act_dim: sizes of observation, goal, action."""
+class _Acting:
+    """Acting from an actor and a normaliser (shared by the learner and its snapshots)."""
 
-    def __init__(self, obs_dim: int, goal_dim: int, act_dim: int, cfg: TrainConfig, device: torch.device):
-        self.cfg, self.device, self.act_dim = cfg, device, act_dim
-        in_dim = obs_dim + goal_dim
-        self.normalizer = RunningNormalizer(in_dim, eps=cfg.norm_eps, clip=cfg.norm_clip)
-        self.actor = Actor(in_dim, act_dim, cfg.hidden_sizes).to(device)
-        self.critic = Critic(in_dim, act_dim, cfg.hidden_sizes).to(device)
-        self.actor_target = copy.deepcopy(self.actor)
-        self.critic_target = copy.deepcopy(self.critic)
-        for p in (*self.actor_target.parameters(), *self.critic_target.parameters()):
-            p.requires_grad_(False)
-        # fused: one kernel per step instead of ~10 small ops per tensor (2.4x faster on a CPU)
-        self.actor_opt = torch.optim.Adam(self.actor.parameters(), lr=cfg.actor_lr, fused=True)
-        self.critic_opt = torch.optim.Adam(self.critic.parameters(), lr=cfg.critic_lr, fused=True)
-        self._autocast = cfg.precision == "bf16"
-        self.clip_low = -1.0 / (1.0 - cfg.gamma) if cfg.clip_return else -math.inf
-        self.clip_high = 0.0 if cfg.clip_return else math.inf
-        self.updates = 0
+    actor: Actor
+    normalizer: RunningNormalizer
+    cfg: TrainConfig
+    device: torch.device
+    act_dim: int
 
     def _input(self, o: np.ndarray, g: np.ndarray) -> torch.Tensor:
         x = self.normalizer.normalize(np.concatenate([o, g], axis=-1))
@@ -68,6 +56,42 @@ class DDPGAgent:
             rand = rng.uniform(-1.0, 1.0, size=a.shape)
             a = np.where((rng.random(n) < self.cfg.random_eps)[:, None], rand, a)
         return a.astype(np.float32)
+
+
+class PolicySnapshot(_Acting):
+    """A frozen copy of the agent's actor and normaliser, for acting while the learner updates."""
+
+    def __init__(self, agent: "DDPGAgent"):
+        self.cfg, self.device, self.act_dim = agent.cfg, agent.device, agent.act_dim
+        self.actor = copy.deepcopy(agent.actor).requires_grad_(False)
+        self.normalizer = copy.deepcopy(agent.normalizer)
+
+    def sync(self, agent: "DDPGAgent") -> None:
+        """Copy the agent's current weights and statistics."""
+        self.actor.load_state_dict(agent.actor.state_dict())
+        self.normalizer.load_state_dict(agent.normalizer.state_dict())
+
+
+class DDPGAgent(_Acting):
+    """Goal-conditioned DDPG. obs_dim/goal_dim/act_dim: sizes of observation, goal, action."""
+
+    def __init__(self, obs_dim: int, goal_dim: int, act_dim: int, cfg: TrainConfig, device: torch.device):
+        self.cfg, self.device, self.act_dim = cfg, device, act_dim
+        in_dim = obs_dim + goal_dim
+        self.normalizer = RunningNormalizer(in_dim, eps=cfg.norm_eps, clip=cfg.norm_clip)
+        self.actor = Actor(in_dim, act_dim, cfg.hidden_sizes).to(device)
+        self.critic = Critic(in_dim, act_dim, cfg.hidden_sizes).to(device)
+        self.actor_target = copy.deepcopy(self.actor)
+        self.critic_target = copy.deepcopy(self.critic)
+        for p in (*self.actor_target.parameters(), *self.critic_target.parameters()):
+            p.requires_grad_(False)
+        # fused: one kernel per step instead of ~10 small ops per tensor (2.4x faster on a CPU)
+        self.actor_opt = torch.optim.Adam(self.actor.parameters(), lr=cfg.actor_lr, fused=True)
+        self.critic_opt = torch.optim.Adam(self.critic.parameters(), lr=cfg.critic_lr, fused=True)
+        self._autocast = cfg.precision == "bf16"
+        self.clip_low = -1.0 / (1.0 - cfg.gamma) if cfg.clip_return else -math.inf
+        self.clip_high = 0.0 if cfg.clip_return else math.inf
+        self.updates = 0
 
     def update_normalizer(self, batch: dict[str, np.ndarray]) -> None:
         """The code updates the statistics with a replay batch: [o, g] and [o2, g]."""

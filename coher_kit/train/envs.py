@@ -92,11 +92,9 @@ class Rollouts:
         self._seed = seed
         self._seeded = False
 
-    def run(self, policy: Callable[[dict], np.ndarray], between: Callable[[int], None] | None = None) -> dict[str, np.ndarray]:
+    def run(self, policy: Callable[[dict], np.ndarray]) -> dict[str, np.ndarray]:
         """One episode in every copy. policy maps a batched dict observation to actions [n, a].
 
-        between(t), when given, runs while the worker processes compute step t (learner updates
-        overlapping the physics); in-process copies call it before the step.
         Returns obs [n, T+1, o], ag [n, T+1, g], g [n, T, g], actions [n, T, a] (float32) and
         success [n] (info["is_success"] after the last step).
         """
@@ -110,14 +108,7 @@ class Rollouts:
             a = policy(obs)
             g.append(obs["desired_goal"])
             acts.append(a)
-            if between is not None and self.num_envs > 1:
-                self.vec.step_async(a)
-                between(t)
-                obs, _, terminated, truncated, info = self.vec.step_wait()
-            else:
-                if between is not None:
-                    between(t)
-                obs, _, terminated, truncated, info = self.vec.step(a)
+            obs, _, terminated, truncated, info = self.vec.step(a)
             o.append(obs["observation"])
             ag.append(obs["achieved_goal"])
             if t < T - 1 and np.any(terminated | truncated):

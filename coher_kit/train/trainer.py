@@ -7,6 +7,10 @@ learner/normal.py). When the scheduler says so, `test_rollouts` deterministic ep
 current stage measure success (info["is_success"] after the last step) and the scheduler may
 shift the stage; networks, normaliser and replay carry over. An "episode" is one training
 episode of T steps; test rollouts are not counted.
+
+With `overlap_updates` a learner thread runs a round's batches while the next round is played
+with a snapshot of the policy (torch and MuJoCo release the GIL in their kernels, so one core
+steps while the other learns). Both orders are deterministic for a seed.
 """
 
 from __future__ import annotations
@@ -24,7 +28,7 @@ import numpy as np
 import torch
 
 from coher_kit.train.config import TrainConfig
-from coher_kit.train.ddpg import DDPGAgent, DivergedError
+from coher_kit.train.ddpg import DDPGAgent, DivergedError, PolicySnapshot
 from coher_kit.train.envs import Rollouts, TrainTask
 from coher_kit.train.replay import EpisodeReplay
 from coher_kit.train.rundir import RunDir
@@ -116,7 +120,8 @@ class Trainer:
                  reporter: Callable[[dict], None] | None = None):
         self.task, self.cfg, self.run_dir, self.reporter = task, cfg, run_dir, reporter
         self.device = resolve_device(cfg.device)
-        self.rng = set_seeds(cfg.seed, cfg.torch_threads)
+        self.rng = set_seeds(cfg.seed, cfg.torch_threads)  # replay sampling (the learner)
+        self.act_rng = np.random.default_rng([cfg.seed, 1])  # exploration (the actor)
         self.scheduler = StageScheduler(
             deltas=task.stage_deltas,
             eval_every=cfg.eval_every_episodes or task.eval_every_episodes,
@@ -146,15 +151,21 @@ class Trainer:
         self.metrics: list[dict] = []
         self._acc = _Accum()
         self._pending: list[int] = []  # gradient batches owed, one entry per episode
-        self._share = 0
+        if cfg.overlap_updates:
+            from concurrent.futures import ThreadPoolExecutor
+
+            self._snapshot = PolicySnapshot(self.agent)
+            self._learner = ThreadPoolExecutor(1, thread_name_prefix="coher-learner")
         self._last_ckpt_episodes = -1
         self._ckpt_good: str | None = None
 
     # --- acting -------------------------------------------------------------------------------
 
-    def _policy(self, explore: bool, random_only: bool = False) -> Callable[[dict], np.ndarray]:
+    def _policy(self, explore: bool, random_only: bool = False, actor=None) -> Callable[[dict], np.ndarray]:
+        actor = actor or self.agent
+
         def policy(obs: dict) -> np.ndarray:
-            return self.agent.act(obs["observation"], obs["desired_goal"], self.rng, explore=explore, random_only=random_only)
+            return actor.act(obs["observation"], obs["desired_goal"], self.act_rng, explore=explore, random_only=random_only)
         return policy
 
     def evaluate(self, stage: int | None = None, episodes: int | None = None) -> float:
@@ -175,9 +186,21 @@ class Trainer:
     def _train_round(self) -> None:
         cfg, T = self.cfg, self.task.episode_steps
         before = self.replay.steps_added
-        policy = self._policy(explore=True, random_only=before < cfg.warmup_steps)
-        ep = self.rollouts.run(policy, self._overlapped_updates if cfg.overlap_updates else None)
-        self._run_pending()
+        random_only = before < cfg.warmup_steps
+        if cfg.overlap_updates:
+            # The learner thread works off the previous round's batches while this thread plays
+            # the episodes with a snapshot of the policy taken now: one round of policy lag, and
+            # the same result whatever the timing (separate generators, the replay is only
+            # written after both finished).
+            self._snapshot.sync(self.agent)
+            job = self._learner.submit(self._run_pending) if self._pending else None
+            try:
+                ep = self.rollouts.run(self._policy(explore=True, random_only=random_only, actor=self._snapshot))
+            finally:
+                if job is not None:
+                    job.result()  # re-raises a DivergedError of the learner thread
+        else:
+            ep = self.rollouts.run(self._policy(explore=True, random_only=random_only))
         self.replay.add(ep["obs"], ep["ag"], ep["g"], ep["actions"])
         n = ep["obs"].shape[0]
         for i in range(n):
@@ -189,27 +212,16 @@ class Trainer:
         self.env_steps += n * T
         self.state = self.scheduler.add_episodes(self.state, n)
 
-    def _update(self) -> None:
-        """One gradient batch; the polyak step after each episode's batches (or each batch)."""
-        self._acc.add(self.agent.update(self.replay.sample(self.cfg.batch_size, self.rng)))
-        self._pending[0] -= 1
-        if self.cfg.target_update == "batch" or self._pending[0] == 0:
-            self.agent.update_targets()
-        if self._pending[0] == 0:
-            self._pending.pop(0)
-
     def _run_pending(self) -> None:
-        while self._pending:
-            self._update()
-
-    def _overlapped_updates(self, t: int) -> None:
-        """During step t of the next round: an even share of the updates owed by the last round."""
-        if t == 0:
-            self._share = math.ceil(sum(self._pending) / self.task.episode_steps)
-        for _ in range(self._share):
-            if not self._pending:
-                return
-            self._update()
+        """The owed gradient batches; the polyak step after each episode's batches (or each batch)."""
+        for batches in self._pending:
+            for _ in range(batches):
+                self._acc.add(self.agent.update(self.replay.sample(self.cfg.batch_size, self.rng)))
+                if self.cfg.target_update == "batch":
+                    self.agent.update_targets()
+            if self.cfg.target_update == "episode":
+                self.agent.update_targets()
+        self._pending = []
 
     def wall_s(self) -> float:
         """Wall time of the run so far, all sessions, seconds."""
@@ -291,6 +303,8 @@ class Trainer:
                 "episode_counting": "training episodes of T steps, all stages; test rollouts not counted"}
 
     def close(self) -> None:
+        if self.cfg.overlap_updates:
+            self._learner.shutdown(wait=True)
         self.rollouts.close()
         close = getattr(self._reward_env, "close", None)
         if close is not None:
@@ -314,7 +328,8 @@ class Trainer:
         return {"agent": self.agent.state_dict(), "scheduler": dataclasses.asdict(self.state),
                 "env_steps": self.env_steps, "wall_s": self.wall_s(), "last_eval_episodes": self.last_eval_episodes,
                 "best": list(self.best), "shifts": [dataclasses.asdict(s) for s in self.shifts],
-                "metrics": self.metrics, "rng": self.rng.bit_generator.state, "torch_rng": torch.get_rng_state(),
+                "metrics": self.metrics, "rng": self.rng.bit_generator.state, "act_rng": self.act_rng.bit_generator.state,
+                "torch_rng": torch.get_rng_state(),
                 "config": self.cfg.model_dump(mode="json")}
 
     def load_state_dict(self, state: dict, replay: dict[str, np.ndarray]) -> None:
@@ -328,6 +343,7 @@ class Trainer:
         self.shifts = [Shift(**s) for s in state["shifts"]]
         self.metrics = list(state["metrics"])
         self.rng.bit_generator.state = state["rng"]
+        self.act_rng.bit_generator.state = state["act_rng"]
         torch.set_rng_state(state["torch_rng"])
         self._last_ckpt_episodes = self.state.episodes
         if self.state.finished and self.cfg.max_episodes and self.state.reason == "budget" \

@@ -25,7 +25,7 @@ def numbers(metrics):
     return [{k: v for k, v in m.items() if k not in ("wall_s", "episodes_per_s")} for m in metrics]
 
 
-@pytest.mark.parametrize("num_envs, overlap", [(1, False), (2, False), (2, True)])
+@pytest.mark.parametrize("num_envs, overlap", [(1, False), (2, False), (1, True), (2, True)])
 def test_same_seed_gives_the_same_metrics(num_envs, overlap):
     cfg = TrainConfig(**FAST, num_envs=num_envs, overlap_updates=overlap, max_episodes=16, seed=3)
     a, b = run(cfg)[1], run(cfg)[1]
