@@ -1,6 +1,6 @@
 """Training throughput: coher-kit's trainer vs Stable-Baselines3 DDPG+HER at equal work.
 
-Run: python benchmarks/bench_train.py [--curriculum curricula/push.yaml] [--episodes 20]
+Run: python benchmarks/bench_train.py [--curriculum curricula/push.yaml] [--episodes 40]
      [--warmup 1000] [--rounds 2] [--out benchmarks/results/bench_train.json]
 
 Both learners run the same workload on the same env (stage 0 of the curriculum, coher_kit.sim's
@@ -79,7 +79,7 @@ def run_sb3(curriculum: Path, episodes: int, warmup: int, batches: int) -> dict:
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--curriculum", type=Path, default=REPO / "curricula" / "push.yaml")
-    ap.add_argument("--episodes", type=int, default=20)
+    ap.add_argument("--episodes", type=int, default=40)
     ap.add_argument("--warmup", type=int, default=1000)
     ap.add_argument("--batches", type=int, default=20)
     ap.add_argument("--rounds", type=int, default=2)
