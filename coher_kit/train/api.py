@@ -45,12 +45,13 @@ def prepare_training(file: Path, method: str | None = None, seed: int | None = N
     if resume:
         root = run_dir or default_run_dir(task.name, method or "coher", seed if seed is not None else 0)
         stored = _stored_config(root) if (root / "config.yaml").exists() else {}
-        merged = build_config(overrides, src, **cli)  # validates the override file's keys
-        for k, v in {**overrides, **{k: v for k, v in cli.items() if v is not None}}.items():
-            if k not in RESUMABLE_OVERRIDES and k in stored and stored[k] != merged.model_dump(mode="json")[k]:
+        requested = {**overrides, **{k: v for k, v in cli.items() if v is not None}}
+        wanted = build_config(requested, src).model_dump(mode="json")  # checks keys and values
+        for k in requested:
+            if k not in RESUMABLE_OVERRIDES and k in stored and stored[k] != wanted[k]:
                 raise ConfigError(f"{src}: '{k}' differs from the run being resumed ({stored[k]!r}); "
                                   f"only {', '.join(RESUMABLE_OVERRIDES)} may change on --resume")
-        values = {**stored, **{k: v for k, v in {**overrides, **cli}.items() if k in RESUMABLE_OVERRIDES and v is not None}}
+        values = {**stored, **{k: v for k, v in requested.items() if k in RESUMABLE_OVERRIDES}}
         cfg = build_config(values, str(root / "config.yaml"))
     else:
         cfg = build_config(overrides, src, **cli)

@@ -120,6 +120,9 @@ class RunDir:
             if existing is None:
                 raise RunDirError(f"{root}: no run to resume here (no run.json); drop --resume to start one")
             if existing != identity:
+                if existing.describe() == identity.describe():
+                    raise RunDirError(f"{root}: the curriculum file differs from the one this run was started "
+                                      f"with ({root / 'curriculum.yaml'}); resume with that file")
                 raise RunDirError(f"{root}: holds another run ({existing.describe()}), not {identity.describe()}")
             return cls(root, identity)
         if existing is not None:

@@ -112,6 +112,10 @@ def test_a_run_directory_holding_another_run_is_refused(tmp_path):
     before = (run / "metrics.csv").read_text()
     one_line_error(train("--run-dir", run, "--max-episodes", 2), "already holds a run (task 'reach_wall', method coher, seed 0)")
     one_line_error(train("--run-dir", run, "--resume", "--seed", 5), "'seed' differs from the run being resumed")
+    changed = tmp_path / "reach_wall.yaml"
+    changed.write_text(CURRICULUM.read_text().replace("delta: 0.8", "delta: 0.7"))
+    r = CliRunner().invoke(app, ["train", str(changed), "--run-dir", str(run), "--resume", "--no-progress"])
+    one_line_error(r, "the curriculum file differs from the one this run was started with")
     (tmp_path / "other").mkdir()
     (tmp_path / "other" / "notes.txt").write_text("mine")
     one_line_error(train("--run-dir", tmp_path / "other"), "directory is not empty and holds no coher-kit run")
