@@ -1,6 +1,8 @@
 """DDPG + HER training with the COHER stage scheduler (paper Algorithm 1).
 
 Parts, each tested on its own: `replay` (episodic buffer, HER "future" relabelling, energy-based
-prioritisation), `normalizer`, `networks`, `ddpg` (the update), `scheduler` (pure COHER state
-machine), `trainer` (the loop), `rundir` (run directory, checkpoints, resume).
+prioritisation), `normalizer`, `networks`, `ddpg` (the update, exploration), `scheduler` (pure
+COHER state machine), `trainer` (the loop), `rundir` (run directory, checkpoints, resume),
+`config` (every knob, Table 2 defaults), `envs` (the env interface, vectorised rollouts, tasks
+from a curriculum file / FetchReach / the 2-D `toy` env), `api` and `commands` (the CLI).
 """
