@@ -113,3 +113,34 @@ def test_the_same_code_trains_on_cuda():
     assert next(tr.agent.critic.parameters()).is_cuda
     assert res.state.episodes == 8 and tr.agent.updates == (8 - 3) * 4
     assert all(np.isfinite(m["critic_loss"]) for m in res.metrics[1:])
+
+
+def test_gymnasium_robotics_fetch_reach_runs_through_the_same_trainer():
+    from coher_kit.train.envs import fetch_reach_task
+
+    tr = Trainer(fetch_reach_task(), TrainConfig(**FAST, num_envs=2, max_episodes=4, eval_every_episodes=2,
+                                                 test_rollouts=2))
+    try:
+        res = tr.run()
+    finally:
+        tr.close()
+    assert res.env_steps == 4 * 50 and tr.replay.obs.shape[1:] == (51, 10)
+    assert tr.agent.updates == (4 - 1) * 4  # warm-up of 100 steps = 2 episodes of 50
+
+
+def test_toy_wall_blocks_the_straight_path():
+    from coher_kit.train.toy import PointGoalEnv
+
+    env = PointGoalEnv()
+    env.reset(seed=0)
+    env._pos[:] = (-0.05, 0.0)
+    env.step(np.array([1.0, 0.0]))
+    assert env._pos[0] > 0  # stage 0: open
+    env.set_stage(1)
+    env.reset(seed=0)
+    env._pos[:] = (-0.05, 0.0)
+    env.step(np.array([1.0, 0.0]))
+    assert env._pos[0] == -0.05  # the wall stops it
+    env._pos[:] = (-0.05, 0.5)
+    env.step(np.array([1.0, 0.0]))
+    assert env._pos[0] > 0  # around the wall's end
