@@ -82,6 +82,7 @@ class Rollouts:
             self.vec = gym.vector.AsyncVectorEnv(fns, context=context)
         else:
             self.vec = gym.vector.SyncVectorEnv([make_env])
+        self._seed: int | None = None
         self._seeded = False
 
     def set_stage(self, index: int) -> None:

@@ -346,9 +346,8 @@ class Trainer:
         self.act_rng.bit_generator.state = state["act_rng"]
         torch.set_rng_state(state["torch_rng"])
         self._last_ckpt_episodes = self.state.episodes
-        if self.state.finished and self.cfg.max_episodes and self.state.reason == "budget" \
-                and self.state.episodes < self.cfg.max_episodes:
-            self.state = dataclasses.replace(self.state, finished=False, reason="")  # a larger budget
+        if self.state.reason == "budget" and (self.cfg.max_episodes is None or self.state.episodes < self.cfg.max_episodes):
+            self.state = dataclasses.replace(self.state, finished=False, reason="")  # a larger budget, or none
 
     def checkpoint(self) -> None:
         assert self.run_dir is not None

@@ -190,3 +190,6 @@ def test_ctrl_c_saves_a_checkpoint_and_exits_cleanly(tmp_path):
     r = train("--run-dir", run, "--resume", "--max-episodes", episodes + 2)
     assert r.exit_code == 0, r.output
     assert f"after {episodes + 2} episodes" in r.stdout
+    # a finished run (budget) goes on with a larger budget
+    r = train("--run-dir", run, "--resume", "--max-episodes", episodes + 4)
+    assert r.exit_code == 0 and f"after {episodes + 4} episodes" in r.stdout, r.output
