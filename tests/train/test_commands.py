@@ -193,3 +193,13 @@ def test_ctrl_c_saves_a_checkpoint_and_exits_cleanly(tmp_path):
     # a finished run (budget) goes on with a larger budget
     r = train("--run-dir", run, "--resume", "--max-episodes", episodes + 4)
     assert r.exit_code == 0 and f"after {episodes + 4} episodes" in r.stdout, r.output
+
+
+def test_missing_or_invalid_curriculum_gives_one_line(tmp_path):
+    r = CliRunner().invoke(app, ["train", str(tmp_path / "nope.yaml"), "--run-dir", str(tmp_path / "run")])
+    one_line_error(r, "nope.yaml: No such file or directory")
+    bad = tmp_path / "bad.yaml"
+    bad.write_text("name: x\ntask: reach\n")
+    r = CliRunner().invoke(app, ["train", str(bad), "--run-dir", str(tmp_path / "run")])
+    one_line_error(r, "bad.yaml:1: <root>: missing required key 'episode_steps'")
+    assert not (tmp_path / "run").exists()
