@@ -36,7 +36,7 @@ def prepare_training(file: Path, method: str | None = None, seed: int | None = N
     from coher_kit.train.trainer import Trainer
 
     if method is not None and method not in METHODS:
-        raise ConfigError(f"--method: unknown method '{method}' (choose {' or '.join(METHODS)})")
+        raise ConfigError(f"--method: unknown method '{method}' (choose {', '.join(METHODS[:-1])} or {METHODS[-1]})")
     text = Path(file).read_text()
     task = curriculum_task(file)
     overrides = load_overrides(config) if config is not None else {}

@@ -47,7 +47,7 @@ def register(app: typer.Typer) -> None:
     @app.command("train")
     def train(
         file: Annotated[Path, typer.Argument(help="curriculum YAML file", show_default=False)],
-        method: Annotated[Optional[str], typer.Option("--method", help="coher (default) or her (the last stage only)")] = None,
+        method: Annotated[Optional[str], typer.Option("--method", help="coher (default), or a baseline on the last stage: her, hgg, cher")] = None,
         seed: Annotated[Optional[int], typer.Option("--seed", help="random seed (default 0)")] = None,
         run_dir: Annotated[Optional[Path], typer.Option("--run-dir", help="run directory (default runs/<curriculum>-<method>-s<seed>)")] = None,
         device: Annotated[Optional[str], typer.Option("--device", help="cpu or cuda (default: cuda when present)")] = None,

@@ -13,7 +13,7 @@ from typing import Literal
 
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
-METHODS = ("coher", "her")
+METHODS = ("coher", "her", "hgg", "cher")
 
 
 class ConfigError(ValueError):
@@ -25,9 +25,13 @@ class TrainConfig(BaseModel):
 
     model_config = ConfigDict(frozen=True, extra="forbid", allow_inf_nan=False)
 
-    method: Literal["coher", "her"] = Field(
+    method: Literal["coher", "her", "hgg", "cher"] = Field(
         "coher", description="coher: start on stage 1 and shift at success >= delta; her: the paper's "
-        "baseline, the same learner trained directly on the last stage")
+        "baseline, the same learner trained directly on the last stage; hgg / cher: the paper's other "
+        "baselines (goal-selection plug-ins of this learner, coher_kit/methods), on the last stage")
+    stage_shifts: bool | None = Field(
+        None, description="train through the stages with COHER's shifts; None = only for method coher. "
+        "True with hgg or cher combines them with the curriculum")
     seed: int = Field(0, description="seeds torch, numpy and the envs")
     device: Literal["auto", "cpu", "cuda"] = Field("auto", description="learner device; auto = cuda when present")
     max_episodes: int | None = Field(None, gt=0, description="episode budget; None = until the last stage is passed")
@@ -74,6 +78,18 @@ class TrainConfig(BaseModel):
     promotion: Literal[">=", ">"] = Field(
         ">=", description="shift when success >= delta (paper Algorithm 1) or > delta (code)")
 
+    # --- HGG (Ren et al. 2019; their code's defaults) ---
+    hgg_c: float = Field(3.0, ge=0, description="HGG: weight of the initial-state distance in the matching cost")
+    hgg_L: float = Field(5.0, gt=0, description="HGG: Lipschitz constant of the value term")
+    hgg_pool_size: int = Field(1000, gt=0, description="HGG: achieved trajectories kept for matching")
+    hgg_goals_per_cycle: int = Field(50, gt=0, description="HGG: K goals matched at once (one per episode)")
+
+    # --- CHER (Fang et al. 2019; their code's defaults) ---
+    cher_candidates: int = Field(128, gt=1, description="CHER: relabelled candidate transitions per batch")
+    cher_selected: int = Field(64, gt=0, description="CHER: transitions selected from them (CHER's batch size; "
+                               "batch_size still sizes the normaliser batches)")
+    cher_lambda_rate: float = Field(1e-4, ge=0, description="CHER: lambda = (1 + rate)^batches")
+
     # --- machinery ---
     num_envs: int = Field(2, gt=0, description="env copies stepped together (worker processes when > 1)")
     overlap_updates: bool = Field(
@@ -112,3 +128,8 @@ def build_config(overrides: dict | None = None, source: str = "config", **cli: o
             known = ", ".join(TrainConfig.model_fields)
             raise ConfigError(f"{source}: unknown key '{key}' (known: {known})") from None
         raise ConfigError(f"{source}: {key}: {err['msg']}") from None
+
+
+def shifts_stages(cfg: TrainConfig) -> bool:
+    """Whether a run moves through the stages (COHER) or trains on the last stage only."""
+    return cfg.method == "coher" if cfg.stage_shifts is None else cfg.stage_shifts

@@ -130,6 +130,13 @@ class DDPGAgent(_Acting):
         return stats
 
     @torch.no_grad()
+    def value(self, o: np.ndarray, g: np.ndarray) -> np.ndarray:
+        """V(o, g) = Q(o, g, pi(o, g)) of the main networks, [n], clipped to the return range."""
+        x = self._input(o, g)
+        q = self.critic(x, self.actor(x)).float().clamp(self.clip_low, self.clip_high)
+        return q.squeeze(-1).cpu().numpy()
+
+    @torch.no_grad()
     def update_targets(self) -> None:
         tau = self.cfg.polyak
         for net, tgt in ((self.actor, self.actor_target), (self.critic, self.critic_target)):

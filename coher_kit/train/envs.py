@@ -57,11 +57,17 @@ class TrainTask:
         return len(self.stage_deltas)
 
 
+def _with_task_options(make_env: Callable[[], StagedGoalEnv]):
+    from coher_kit.methods.plugins import TaskOptions  # per-copy reset options (HGG)
+
+    return TaskOptions(make_env())
+
+
 def _worker_env(make_env: Callable[[], StagedGoalEnv]) -> StagedGoalEnv:
     # Ctrl-C goes to the whole process group; the trainer (parent) decides when to stop and
     # closes the workers itself, so they must not die halfway through a step.
     signal.signal(signal.SIGINT, signal.SIG_IGN)
-    return make_env()
+    return _with_task_options(make_env)
 
 
 class Rollouts:
@@ -81,7 +87,7 @@ class Rollouts:
             context = "fork" if "fork" in mp.get_all_start_methods() else "spawn"
             self.vec = gym.vector.AsyncVectorEnv(fns, context=context)
         else:
-            self.vec = gym.vector.SyncVectorEnv([make_env])
+            self.vec = gym.vector.SyncVectorEnv([functools.partial(_with_task_options, make_env)])
         self._seed: int | None = None
         self._seeded = False
 
@@ -93,14 +99,18 @@ class Rollouts:
         self._seed = seed
         self._seeded = False
 
-    def run(self, policy: Callable[[dict], np.ndarray]) -> dict[str, np.ndarray]:
+    def run(self, policy: Callable[[dict], np.ndarray], options: list[dict] | None = None) -> dict[str, np.ndarray]:
         """One episode in every copy. policy maps a batched dict observation to actions [n, a].
+
+        options: one reset-options dict per copy (HGG's goals), used for this episode only.
 
         Returns obs [n, T+1, o], ag [n, T+1, g], g [n, T, g], actions [n, T, a] (float32) and
         success [n] (info["is_success"] after the last step).
         """
         T = self.episode_steps
         seed = None if self._seeded else self._seed
+        if options is not None:
+            self.vec.set_attr("pending_options", list(options))
         obs, _ = self.vec.reset(seed=seed)
         self._seeded = True
         o, ag, g, acts = [obs["observation"]], [obs["achieved_goal"]], [], []

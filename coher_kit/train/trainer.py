@@ -27,7 +27,7 @@ from typing import Callable
 import numpy as np
 import torch
 
-from coher_kit.train.config import TrainConfig
+from coher_kit.train.config import TrainConfig, shifts_stages
 from coher_kit.train.ddpg import DDPGAgent, DivergedError, PolicySnapshot
 from coher_kit.train.envs import Rollouts, TrainTask
 from coher_kit.train.replay import EpisodeReplay
@@ -125,7 +125,7 @@ class Trainer:
         self.scheduler = StageScheduler(
             deltas=task.stage_deltas,
             eval_every=cfg.eval_every_episodes or task.eval_every_episodes,
-            max_episodes=cfg.max_episodes, method=cfg.method, promotion=cfg.promotion)
+            max_episodes=cfg.max_episodes, method="coher" if shifts_stages(cfg) else "her", promotion=cfg.promotion)
         self.test_rollouts = cfg.test_rollouts or task.test_rollouts
         self.rollouts = Rollouts(task.make_env, cfg.num_envs, task.episode_steps)
         try:
@@ -138,6 +138,7 @@ class Trainer:
                 cfg.buffer_episodes, task.episode_steps, o, g, a, self._reward_env.compute_reward,
                 her_ratio=cfg.her_ratio, prioritization=cfg.prioritization,
                 energy_clip=cfg.energy_clip, energy_dt_s=task.energy_dt_s)
+            self.goals, self.batches = self._plugins()
         except BaseException:
             self.rollouts.close()
             raise
@@ -158,6 +159,29 @@ class Trainer:
             self._learner = ThreadPoolExecutor(1, thread_name_prefix="coher-learner")
         self._last_ckpt_episodes = -1
         self._ckpt_good: str | None = None
+
+    def _plugins(self):
+        """HGG's goal generation or CHER's batch selection, when the method asks for them."""
+        from coher_kit.methods import plugins
+
+        cfg, goals, batches = self.cfg, None, None
+        if cfg.method == "hgg":
+            vec = self.rollouts.vec
+            if not vec.call("accepts_task_options")[0]:
+                raise ValueError(plugins.ERR_NO_OPTIONS.format(env=self.task.name))
+            hcfg = plugins.hgg_lib.HGGConfig(c=cfg.hgg_c, L=cfg.hgg_L, pool_size=cfg.hgg_pool_size,
+                                             goals_per_cycle=cfg.hgg_goals_per_cycle)
+            goals = plugins.HGGGoals(hcfg, cfg.gamma, lambda n: vec.call("sample_tasks", n)[0], self.agent.value,
+                                     vec.call("task_facts")[0], np.random.default_rng([cfg.seed, 2]))
+        elif cfg.method == "cher":
+            batches = plugins.CHERBatches(plugins.cher_lib.CHERConfig(
+                candidates=cfg.cher_candidates, selected=cfg.cher_selected, lambda_rate=cfg.cher_lambda_rate))
+        return goals, batches
+
+    def _batch(self) -> dict[str, np.ndarray]:
+        if self.batches is not None:
+            return self.batches.sample(self.replay, self.rng)
+        return self.replay.sample(self.cfg.batch_size, self.rng)
 
     # --- acting -------------------------------------------------------------------------------
 
@@ -187,6 +211,8 @@ class Trainer:
         cfg, T = self.cfg, self.task.episode_steps
         before = self.replay.steps_added
         random_only = before < cfg.warmup_steps
+        # HGG's goals before the learner thread may start (its values read the networks)
+        options = self.goals.options(self.rollouts.num_envs) if self.goals is not None else None
         if cfg.overlap_updates:
             # The learner thread works off the previous round's batches while this thread plays
             # the episodes with a snapshot of the policy taken now: one round of policy lag, and
@@ -195,13 +221,15 @@ class Trainer:
             self._snapshot.sync(self.agent)
             job = self._learner.submit(self._run_pending) if self._pending else None
             try:
-                ep = self.rollouts.run(self._policy(explore=True, random_only=random_only, actor=self._snapshot))
+                ep = self.rollouts.run(self._policy(explore=True, random_only=random_only, actor=self._snapshot), options)
             finally:
                 if job is not None:
                     job.result()  # re-raises a DivergedError of the learner thread
         else:
-            ep = self.rollouts.run(self._policy(explore=True, random_only=random_only))
+            ep = self.rollouts.run(self._policy(explore=True, random_only=random_only), options)
         self.replay.add(ep["obs"], ep["ag"], ep["g"], ep["actions"])
+        if self.goals is not None:
+            self.goals.observe(ep)
         n = ep["obs"].shape[0]
         for i in range(n):
             self.agent.update_normalizer(self.replay.sample(cfg.batch_size, self.rng))
@@ -216,7 +244,7 @@ class Trainer:
         """The owed gradient batches; the polyak step after each episode's batches (or each batch)."""
         for batches in self._pending:
             for _ in range(batches):
-                self._acc.add(self.agent.update(self.replay.sample(self.cfg.batch_size, self.rng)))
+                self._acc.add(self.agent.update(self._batch()))
                 if self.cfg.target_update == "batch":
                     self.agent.update_targets()
             if self.cfg.target_update == "episode":
@@ -330,7 +358,9 @@ class Trainer:
                 "best": list(self.best), "shifts": [dataclasses.asdict(s) for s in self.shifts],
                 "metrics": self.metrics, "rng": self.rng.bit_generator.state, "act_rng": self.act_rng.bit_generator.state,
                 "torch_rng": torch.get_rng_state(),
-                "config": self.cfg.model_dump(mode="json")}
+                "config": self.cfg.model_dump(mode="json"),
+                "plugins": {name: p.state_dict() for name, p in (("goals", self.goals), ("batches", self.batches))
+                            if p is not None}}
 
     def load_state_dict(self, state: dict, replay: dict[str, np.ndarray]) -> None:
         self.agent.load_state_dict(state["agent"])
@@ -345,6 +375,9 @@ class Trainer:
         self.rng.bit_generator.state = state["rng"]
         self.act_rng.bit_generator.state = state["act_rng"]
         torch.set_rng_state(state["torch_rng"])
+        for name, plugin in (("goals", self.goals), ("batches", self.batches)):
+            if plugin is not None and name in state.get("plugins", {}):
+                plugin.load_state_dict(state["plugins"][name])
         self._last_ckpt_episodes = self.state.episodes
         if self.state.reason == "budget" and (self.cfg.max_episodes is None or self.state.episodes < self.cfg.max_episodes):
             self.state = dataclasses.replace(self.state, finished=False, reason="")  # a larger budget, or none

@@ -91,7 +91,7 @@ def test_her_trains_directly_on_the_last_stage(tmp_path):
 
 
 @pytest.mark.parametrize("args, message", [
-    (["--method", "hgg2"], "--method: unknown method 'hgg2' (choose coher or her)"),
+    (["--method", "hgg2"], "--method: unknown method 'hgg2' (choose coher, her, hgg or cher)"),
     (["--config", FIXTURES / "unknown_key.yaml"], "unknown_key.yaml: unknown key 'learning_rate' (known: method,"),
     (["--config", FIXTURES / "bad_value.yaml"], "bad_value.yaml: gamma: Input should be less than 1"),
     (["--config", FIXTURES / "not_a_mapping.yaml"], "not_a_mapping.yaml: an override file must be a mapping"),
