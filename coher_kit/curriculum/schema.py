@@ -6,6 +6,7 @@ import json
 import os
 from pathlib import Path
 
+from coher_kit._fs import write_atomic
 from coher_kit.curriculum.models import Curriculum
 
 SCHEMA_FILE = Path("schemas") / "curriculum.schema.json"
@@ -21,12 +22,7 @@ def schema_text() -> str:
 
 
 def write_schema(path: str | os.PathLike = SCHEMA_FILE) -> Path:
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_suffix(path.suffix + ".tmp")
-    tmp.write_text(schema_text(), encoding="utf-8")
-    os.replace(tmp, path)
-    return path
+    return write_atomic(path, schema_text())
 
 
 def schema_is_current(path: str | os.PathLike = SCHEMA_FILE) -> bool:

@@ -4,9 +4,9 @@ from __future__ import annotations
 
 import hashlib
 import os
-import tempfile
 from pathlib import Path
 
+from coher_kit._fs import write_atomic  # noqa: F401 - re-exported for the franka modules
 from coher_kit.curriculum.models import Curriculum, ResolvedStage
 
 ERR_STAGE_RANGE = "--stage {spec}: curriculum '{name}' has stages 0..{last} (or give a stage name: {names})"
@@ -14,27 +14,6 @@ ERR_STAGE_RANGE = "--stage {spec}: curriculum '{name}' has stages 0..{last} (or 
 
 class StageError(ValueError):
     """A --stage value that names no stage of the curriculum."""
-
-
-def write_atomic(path: str | os.PathLike, data: bytes | str) -> Path:
-    """Write data to path through a temporary file in the same folder and os.replace; returns path.
-
-    A reader never sees a half-written file, and an interrupted export leaves the old file intact.
-    """
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    if isinstance(data, str):
-        data = data.encode("utf-8")
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "wb") as f:
-            f.write(data)
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
-    return path
 
 
 def sha256_of(path: str | os.PathLike) -> str:

@@ -20,9 +20,9 @@ import viser
 
 from coher_kit.curriculum.loader import check_file
 from coher_kit.curriculum.problems import CurriculumError
-from coher_kit.preview import convert
+from coher_kit.frames import FETCH_WORLD_FROM_TABLE_M
+from coher_kit.preview import convert, stages
 from coher_kit.preview.draw import SceneDrawer
-from coher_kit.preview import stages
 from coher_kit.preview.policy import RandomPolicy
 from coher_kit.preview.stages import StageScene
 from coher_kit.sim.compiler import CompileError, check_stage_index
@@ -32,7 +32,7 @@ DEFAULT_PORT = 8080
 POLL_S = 0.5  # how often the curriculum file is checked for changes
 # Camera: from the goal side of the table, above, so obstacles (walls along x) and robot both show.
 CAMERA_POSITION = (1.85, 0.05, 1.6)
-CAMERA_LOOK_AT = (1.3, 0.75, 0.4)
+CAMERA_LOOK_AT = FETCH_WORLD_FROM_TABLE_M
 PAIRS_DEFAULT, PAIRS_MAX = 50, 500
 CUBE_POINT_RGB = (1.0, 0.55, 0.0)  # orange: where cubes start
 GOAL_POINT_RGB = (0.85, 0.0, 0.0)  # red, like the target0 site

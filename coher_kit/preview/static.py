@@ -9,34 +9,25 @@ side along +y, each under a label. Thumbnails are rendered offscreen by MuJoCo i
 from __future__ import annotations
 
 import io
-import os
 from pathlib import Path
 
 import mujoco
 import numpy as np
 
+from coher_kit._fs import write_atomic
 from coher_kit.curriculum.models import Curriculum
+from coher_kit.frames import FETCH_WORLD_FROM_TABLE_M
 from coher_kit.preview.draw import SceneDrawer
 from coher_kit.preview.server import quiet
 from coher_kit.preview.stages import StageScene, build_all
 from coher_kit.sim.compiler import check_stage_index
-from coher_kit.sim.export import write_atomic
 
 HTML_STAGE_SPACING_M = 1.6  # along +y between neighbouring stages (the table is 0.7 m deep)
 HTML_LABEL_HEIGHT_M = 0.75  # stage titles float this far above the table top
-TABLE_CENTRE_WORLD = (1.30, 0.75, 0.40)  # Fetch world position of the table-top centre
+TABLE_CENTRE_WORLD = FETCH_WORLD_FROM_TABLE_M  # Fetch world position of the table-top centre
 THUMB_SIZE = (480, 360)  # width, height in pixels
 # Free camera of the thumbnails: same side as the browser's initial view (goal side, above).
 THUMB_CAMERA = dict(lookat=(1.15, 0.75, 0.55), distance=2.1, azimuth=130.0, elevation=-30.0)
-
-
-def _write_shared(path: Path, data: bytes) -> Path:
-    """Atomic write, then the permissions a plain open() would give (the temp file is 0600)."""
-    write_atomic(path, data)
-    mask = os.umask(0)
-    os.umask(mask)
-    os.chmod(path, 0o666 & ~mask)
-    return path
 
 
 def stage_offset(index: int) -> tuple[float, float, float]:
@@ -77,7 +68,7 @@ def _selected(curriculum: Curriculum, only: int | None) -> list[StageScene]:
 def write_html(curriculum: Curriculum, out: Path, only: int | None = None) -> Path:
     """Write the static page of every stage (or only one) to `out` (atomically)."""
     page = html_page(_selected(curriculum, only), curriculum.name)
-    return _write_shared(Path(out), page.encode())
+    return write_atomic(Path(out), page.encode())
 
 
 def render_thumbnail(scene: StageScene, size=THUMB_SIZE) -> np.ndarray:
@@ -111,5 +102,5 @@ def write_pngs(curriculum: Curriculum, out_dir: Path, only: int | None = None) -
     paths = []
     for scene in _selected(curriculum, only):
         path = Path(out_dir) / f"{curriculum.name}_stage_{scene.index}.png"
-        paths.append(_write_shared(path, png_bytes(render_thumbnail(scene))))
+        paths.append(write_atomic(path, png_bytes(render_thumbnail(scene))))
     return paths

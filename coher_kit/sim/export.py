@@ -9,17 +9,21 @@ so the same curriculum always gives the same bytes (golden-tested in tests/sim/t
 
 from __future__ import annotations
 
-import os
 import re
-import tempfile
 from pathlib import Path
 
 import mujoco
 from dm_control import mjcf
 from lxml import etree
 
+from coher_kit._fs import write_atomic
 from coher_kit.curriculum.models import Curriculum, slug
-from coher_kit.sim.compiler import HASH_TEXT_NAME, CompileError, compile_stage, curriculum_digest
+from coher_kit.sim.compiler import (
+    HASH_TEXT_NAME,
+    CompileError,
+    compile_stage,
+    curriculum_digest,
+)
 
 FLOAT_PRECISION = 8  # significant digits; Fetch's own XML uses at most 5
 ZERO_THRESHOLD = 1e-12  # |x| below this is written as 0 (no "-1.2e-17" from frame arithmetic)
@@ -68,19 +72,6 @@ def asset_files(root: mjcf.RootElement) -> dict[str, bytes]:
         if asset is not None:
             out[asset.prefix + asset.extension] = asset.contents
     return out
-
-
-def write_atomic(path: Path, data: bytes) -> None:
-    """Write bytes to path via a temporary file in the same directory and os.replace."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.")
-    try:
-        with os.fdopen(fd, "wb") as f:
-            f.write(data)
-        os.replace(tmp, path)
-    except BaseException:
-        os.unlink(tmp)
-        raise
 
 
 def render_scenes(curriculum: Curriculum, stages: list[int] | None = None) -> dict[str, bytes]:

@@ -8,10 +8,11 @@ median lines), fig_stages.{png,svg} (Fig. 3c/4c: episodes per stage), report.md 
 from __future__ import annotations
 
 import dataclasses
+import io
 import json
-import os
 from pathlib import Path
 
+from coher_kit._fs import write_atomic
 from coher_kit.sweep.runs import RunRecord, find_runs
 from coher_kit.sweep.stats import PAPER_TABLE1, method_stats, rank_sum, stage_means
 
@@ -24,20 +25,12 @@ def _methods(runs: list[RunRecord]) -> list[str]:
     return [m for m in METHOD_ORDER if m in present] + sorted(present - set(METHOD_ORDER))
 
 
-def _atomic_text(path: Path, text: str) -> None:
-    tmp = path.with_name(f".{path.name}.tmp")
-    tmp.write_text(text, encoding="utf-8")
-    os.replace(tmp, path)
-
-
 def _save(fig, out: Path, stem: str) -> list[Path]:
     paths = []
     for ext in ("png", "svg"):
-        p = out / f"{stem}.{ext}"
-        tmp = out / f".{stem}.tmp.{ext}"
-        fig.savefig(tmp, dpi=120, bbox_inches="tight", metadata={"Date": None} if ext == "svg" else None)
-        os.replace(tmp, p)
-        paths.append(p)
+        buf = io.BytesIO()
+        fig.savefig(buf, format=ext, dpi=120, bbox_inches="tight", metadata={"Date": None} if ext == "svg" else None)
+        paths.append(write_atomic(out / f"{stem}.{ext}", buf.getvalue()))
     return paths
 
 
@@ -151,16 +144,16 @@ def build_report(paths, out: str | Path) -> dict:
         "episodes_per_stage_mean": {m: stage_means(runs, m) for m in methods if m == "coher"},
         "paper": {t: PAPER_TABLE1[t] for t in tasks if t in PAPER_TABLE1},
     }
-    _atomic_text(out / "stats.json", json.dumps(doc, indent=2) + "\n")
+    write_atomic(out / "stats.json", json.dumps(doc, indent=2) + "\n")
     csv_lines = ["method,runs,solved,mean,median,std,min,max,unsolved_seeds"]
     csv_lines += [f"{s.method},{s.runs},{s.solved},{_fmt(s.mean, 2).replace(',', '')},{_fmt(s.median, 1).replace(',', '')},"
                   f"{_fmt(s.std, 2).replace(',', '')},{s.min if s.min is not None else '-'},{s.max if s.max is not None else '-'},"
                   f"{' '.join(map(str, s.unsolved_seeds))}" for s in table]
-    _atomic_text(out / "table1.csv", "\n".join(csv_lines) + "\n")
+    write_atomic(out / "table1.csv", "\n".join(csv_lines) + "\n")
     figs = plot_success(runs, out) + plot_episodes(runs, out) + plot_stages(runs, out)
     md = _markdown(doc, table, tests, tasks)
-    _atomic_text(out / "report.md", md)
-    _atomic_text(out / "report.html", _html(md))
+    write_atomic(out / "report.md", md)
+    write_atomic(out / "report.html", _html(md))
     doc["files"] = [str(p) for p in [out / "stats.json", out / "table1.csv", *figs, out / "report.md", out / "report.html"]]
     return doc
 

@@ -96,7 +96,7 @@ class Progress:
                 f"{self.running} running, {self.failed} failed, ETA {eta}")
 
 
-def _local_run(curriculum: Path, spec: RunSpec, out: Path, extra: list[str], procs: dict, lock) -> int:
+def _local_run(curriculum: Path, spec: RunSpec, out: Path, extra: list[str], procs: dict, lock, stop) -> int:
     run_dir = spec.run_dir(out)
     resume = _prepare(run_dir)
     log = out / "logs" / f"{spec.name}.log"
@@ -105,6 +105,8 @@ def _local_run(curriculum: Path, spec: RunSpec, out: Path, extra: list[str], pro
                              start_new_session=True)  # our Ctrl-C handler forwards SIGINT itself
         with lock:
             procs[spec] = p
+            if stop.is_set():  # Ctrl-C came while this run was starting
+                p.send_signal(signal.SIGINT)
         rc = p.wait()
     with lock:
         procs.pop(spec, None)
@@ -183,35 +185,42 @@ def _finish(spec: RunSpec, rc: int, out: Path, prog: Progress, result: dict, ech
 
 
 def _sweep_local(curriculum, todo, out, workers, extra, prog, result, echo) -> None:
+    """One `coher-kit train` process per run, `workers` at a time. Ctrl-C stops starting runs
+    and forwards SIGINT to the running ones (each saves a checkpoint), then raises KeyboardInterrupt."""
     from concurrent.futures import FIRST_COMPLETED, ThreadPoolExecutor, wait
 
     procs: dict = {}
     lock = threading.Lock()
-    pool = ThreadPoolExecutor(max_workers=workers)
-    pending = {}
-    queue = list(todo)
-    try:
-        while queue or pending:
-            while queue and len(pending) < workers:
-                spec = queue.pop(0)
-                pending[pool.submit(_local_run, curriculum, spec, out, extra, procs, lock)] = spec
-                prog.running += 1
-            finished, _ = wait(pending, return_when=FIRST_COMPLETED)
-            for fut in finished:
-                _finish(pending.pop(fut), fut.result(), out, prog, result, echo)
-    except KeyboardInterrupt:
-        echo("sweep: interrupted; stopping runs (each saves a checkpoint); run the same command again to continue")
+    stop = threading.Event()
+
+    def on_sigint(signum, frame):
+        stop.set()
         with lock:
             for p in procs.values():
                 p.send_signal(signal.SIGINT)
-        for p in list(procs.values()):
-            try:
-                p.wait(timeout=120)
-            except subprocess.TimeoutExpired:
-                p.kill()
-        pool.shutdown(wait=True, cancel_futures=True)
-        raise
-    pool.shutdown(wait=True)
+
+    old = signal.signal(signal.SIGINT, on_sigint)
+    pending: dict = {}
+    queue = list(todo)
+    try:
+        with ThreadPoolExecutor(max_workers=workers) as pool:
+            while pending or (queue and not stop.is_set()):
+                while queue and not stop.is_set() and len(pending) < workers:
+                    spec = queue.pop(0)
+                    pending[pool.submit(_local_run, curriculum, spec, out, extra, procs, lock, stop)] = spec
+                    prog.running += 1
+                finished, _ = wait(pending, timeout=0.5, return_when=FIRST_COMPLETED)
+                for fut in finished:
+                    spec = pending.pop(fut)
+                    if stop.is_set() and run_state(spec.run_dir(out)) != "done":
+                        prog.running -= 1  # interrupted, resumes next time: not a failure
+                        continue
+                    _finish(spec, fut.result(), out, prog, result, echo)
+    finally:
+        signal.signal(signal.SIGINT, old)
+    if stop.is_set():
+        echo("sweep: interrupted; running runs saved a checkpoint; run the same command again to continue")
+        raise KeyboardInterrupt
 
 
 def _sweep_ray(curriculum, todo, out, address, extra, prog, result, echo) -> None:

@@ -9,7 +9,7 @@ from typing import Callable
 import numpy as np
 import yaml
 
-from coher_kit.train.config import METHODS, ConfigError, TrainConfig, build_config, load_overrides
+from coher_kit.train.config import METHODS, ConfigError, build_config, load_overrides
 from coher_kit.train.rundir import RunDir, RunDirError, RunIdentity
 
 # Settings that may change when a run is resumed (they do not change what the run is).

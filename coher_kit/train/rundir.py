@@ -29,6 +29,8 @@ from pathlib import Path
 
 import numpy as np
 
+from coher_kit._fs import write_atomic
+
 FORMAT = 1
 METRIC_FIELDS = ("episodes", "env_steps", "stage", "stage_name", "success", "critic_loss", "actor_loss",
                  "q_mean", "updates", "wall_s", "episodes_per_s")
@@ -36,20 +38,6 @@ METRIC_FIELDS = ("episodes", "env_steps", "stage", "stage_name", "success", "cri
 
 class RunDirError(RuntimeError):
     """A run directory that cannot be used: holds another run, nothing to resume, corrupt checkpoint."""
-
-
-def atomic_write_bytes(path: Path, data: bytes) -> None:
-    path = Path(path)
-    tmp = path.with_name(f".{path.name}.tmp{os.getpid()}")
-    with open(tmp, "wb") as f:
-        f.write(data)
-        f.flush()
-        os.fsync(f.fileno())
-    os.replace(tmp, path)
-
-
-def atomic_write_text(path: Path, text: str) -> None:
-    atomic_write_bytes(path, text.encode())
 
 
 def sha256_bytes(data: bytes) -> str:
@@ -132,18 +120,18 @@ class RunDir:
             raise RunDirError(f"{root}: directory is not empty and holds no coher-kit run; choose another --run-dir")
         root.mkdir(parents=True, exist_ok=True)
         run = cls(root, identity)
-        atomic_write_text(root / "run.json", json.dumps({"format": FORMAT, **identity.__dict__}, indent=2) + "\n")
+        write_atomic(root / "run.json", json.dumps({"format": FORMAT, **identity.__dict__}, indent=2) + "\n")
         return run
 
     def write_setup(self, config_yaml: str, stages: list[dict], curriculum_text: str | None = None,
                     curriculum_resolved: dict | None = None) -> None:
-        atomic_write_text(self.root / "config.yaml", config_yaml)
-        atomic_write_text(self.root / "stages.json", json.dumps(stages, indent=2) + "\n")
+        write_atomic(self.root / "config.yaml", config_yaml)
+        write_atomic(self.root / "stages.json", json.dumps(stages, indent=2) + "\n")
         if curriculum_text is not None:
-            atomic_write_text(self.root / "curriculum.yaml", curriculum_text)
+            write_atomic(self.root / "curriculum.yaml", curriculum_text)
         if curriculum_resolved is not None:
-            atomic_write_text(self.root / "curriculum.resolved.json", json.dumps(curriculum_resolved, indent=2) + "\n")
-        atomic_write_text(self.root / "versions.json", json.dumps(library_versions(), indent=2) + "\n")
+            write_atomic(self.root / "curriculum.resolved.json", json.dumps(curriculum_resolved, indent=2) + "\n")
+        write_atomic(self.root / "versions.json", json.dumps(library_versions(), indent=2) + "\n")
 
     # --- metrics and events ---------------------------------------------------------------------
 
@@ -194,10 +182,10 @@ class RunDir:
             w = csv.DictWriter(buf, fieldnames=METRIC_FIELDS, lineterminator="\r\n")
             w.writeheader()
             w.writerows(rows)
-            atomic_write_text(self.root / "metrics.csv", buf.getvalue())
+            write_atomic(self.root / "metrics.csv", buf.getvalue())
         if (self.root / "events.jsonl").exists():
             events = [e for e in self.read_events() if int(e["episodes"]) <= episodes]
-            atomic_write_text(self.root / "events.jsonl", "".join(json.dumps(e) + "\n" for e in events))
+            write_atomic(self.root / "events.jsonl", "".join(json.dumps(e) + "\n" for e in events))
 
     # --- checkpoints ----------------------------------------------------------------------------
 
@@ -220,13 +208,13 @@ class RunDir:
         np.savez(buf, **replay)
         files["replay.npz"] = buf.getvalue()
         for fname, data in files.items():
-            atomic_write_bytes(tmp / fname, data)
+            write_atomic(tmp / fname, data)
         manifest = {"format": FORMAT, "episodes": episodes, "sha256": {k: sha256_bytes(v) for k, v in files.items()}}
-        atomic_write_text(tmp / "manifest.json", json.dumps(manifest, indent=2) + "\n")
+        write_atomic(tmp / "manifest.json", json.dumps(manifest, indent=2) + "\n")
         if final.exists():
             shutil.rmtree(final)
         os.replace(tmp, final)
-        atomic_write_text(self.ckpt_root / "latest", name + "\n")
+        write_atomic(self.ckpt_root / "latest", name + "\n")
         for old in sorted(p for p in self.ckpt_root.glob("ckpt_*") if p.is_dir())[:-keep]:
             shutil.rmtree(old)
         return final
@@ -267,11 +255,11 @@ class RunDir:
         buf = io.BytesIO()
         torch.save(policy, buf)
         path = self.root / name
-        atomic_write_bytes(path, buf.getvalue())
+        write_atomic(path, buf.getvalue())
         return path
 
     def write_summary(self, summary: dict) -> None:
-        atomic_write_text(self.root / "summary.json", json.dumps(summary, indent=2) + "\n")
+        write_atomic(self.root / "summary.json", json.dumps(summary, indent=2) + "\n")
 
     def close(self) -> None:
         if self._tb is not None:
