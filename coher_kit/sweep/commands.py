@@ -19,6 +19,7 @@ def register(app: typer.Typer) -> None:
         ray_address: Annotated[str, typer.Option("--ray-address", help="Ray cluster address, 'auto', or 'local'")] = None,
         max_episodes: Annotated[int, typer.Option("--max-episodes", min=1, help="episode budget per run")] = None,
         config: Annotated[Path, typer.Option("--config", help="train override YAML passed to every run")] = None,
+        report: Annotated[bool, typer.Option("--report", help="also write the report into OUT/report")] = False,
     ) -> None:
         """Run every (method, seed); finished runs are skipped, unfinished ones resume."""
         from coher_kit.curriculum.loader import load_curriculum
@@ -47,7 +48,11 @@ def register(app: typer.Typer) -> None:
             raise typer.Exit(1) from None
         except KeyboardInterrupt:
             raise typer.Exit(130) from None
-        typer.echo(f"sweep: results in {out} (report: coher-kit report {out} --out {out / 'report'})")
+        typer.echo(f"sweep: results in {out}")
+        if report:
+            _report([out], out / "report")
+        else:
+            typer.echo(f"sweep: report with: coher-kit report {out} --out {out / 'report'}")
         raise typer.Exit(1 if result["failed"] else 0)
 
     @app.command()
@@ -56,16 +61,20 @@ def register(app: typer.Typer) -> None:
         out: Annotated[Path, typer.Option("--out", help="report directory")] = Path("report"),
     ) -> None:
         """Table 1 statistics (with a Wilcoxon rank-sum test) and Fig. 3/4-style plots over runs."""
-        from coher_kit.sweep.report import build_report
-        from coher_kit.sweep.runs import RunReadError
+        _report(run_dirs, out)
 
-        try:
-            doc = build_report(run_dirs, out)
-        except RunReadError as e:
-            typer.echo(str(e), err=True)
-            raise typer.Exit(1) from None
-        for row in doc["table1"]:
-            med = "-" if row["median"] is None else f"{row['median']:.0f}"
-            typer.echo(f"{row['method']}: {row['solved']}/{row['runs']} solved, median episodes {med}")
-        for f in doc["files"]:
-            typer.echo(f"wrote {f}")
+
+def _report(run_dirs: list[Path], out: Path) -> None:
+    from coher_kit.sweep.report import build_report
+    from coher_kit.sweep.runs import RunReadError
+
+    try:
+        doc = build_report(run_dirs, out)
+    except RunReadError as e:
+        typer.echo(str(e), err=True)
+        raise typer.Exit(1) from None
+    for row in doc["table1"]:
+        med = "-" if row["median"] is None else f"{row['median']:.0f}"
+        typer.echo(f"{row['method']}: {row['solved']}/{row['runs']} solved, median episodes {med}")
+    for f in doc["files"]:
+        typer.echo(f"wrote {f}")

@@ -107,3 +107,28 @@ def test_sweep_command_bad_input(tmp_path):
     assert r.exit_code == 1 and "--methods: unknown method 'ppo'" in r.output
     r = CliRunner().invoke(app, ["sweep", str(CURRICULUM), "--seeds", "3-1", "--out", str(tmp_path)])
     assert r.exit_code == 1 and "runs backwards" in r.output
+
+
+@pytest.mark.slow
+def test_one_command_sweeps_the_demo_curriculum_and_writes_the_report(tmp_path):
+    """`coher-kit sweep ... --report`: real (short) training runs of COHER and HER on the demo
+    curriculum, then the paper-style report of them."""
+    import yaml
+
+    settings = yaml.safe_load((ROOT / "tests" / "train" / "fixtures" / "learn.yaml").read_text())
+    settings.update({"num_envs": 1, "torch_threads": 1})  # one run per core
+    cfg = tmp_path / "demo.yaml"
+    cfg.write_text(yaml.safe_dump(settings))
+    out = tmp_path / "demo_sweep"
+    proc = subprocess.run(
+        [sys.executable, "-m", "coher_kit.cli", "sweep", str(CURRICULUM), "--methods", "coher,her", "--seeds", "0-1",
+         "--workers", "2", "--config", str(cfg), "--out", str(out), "--report"],
+        capture_output=True, text=True, timeout=900)
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    stats = json.loads((out / "report" / "stats.json").read_text())
+    assert sorted((r["method"], r["seed"]) for r in stats["runs"]) == [("coher", 0), ("coher", 1), ("her", 0), ("her", 1)]
+    coher = next(row for row in stats["table1"] if row["method"] == "coher")
+    assert coher["solved"] >= 1, stats["runs"]  # the demo curriculum is learnt within the budget
+    for name in ("report.md", "report.html", "table1.csv", "fig_success.png", "fig_episodes.svg", "fig_stages.png"):
+        assert (out / "report" / name).stat().st_size > 0
+    assert "coher:" in proc.stdout and "wrote" in proc.stdout
