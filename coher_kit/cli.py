@@ -21,10 +21,10 @@ app = typer.Typer(
 _COMMAND_MODULES = (
     "coher_kit.curriculum.commands",
     "coher_kit.sim.commands",
-    "coher_kit.train.commands",
-    "coher_kit.franka.commands",
-    "coher_kit.sweep.commands",
     "coher_kit.preview.commands",
+    "coher_kit.train.commands",
+    "coher_kit.sweep.commands",
+    "coher_kit.franka.commands",
 )
 
 
@@ -32,13 +32,7 @@ def _register_all() -> None:
     import importlib
 
     for mod in _COMMAND_MODULES:
-        try:
-            module = importlib.import_module(mod)
-        except ModuleNotFoundError as e:  # a part not written yet must not break the others
-            if not (e.name and mod.startswith(e.name)):
-                raise
-            continue
-        module.register(app)
+        importlib.import_module(mod).register(app)
 
 
 _register_all()
