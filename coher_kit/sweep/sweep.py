@@ -54,10 +54,20 @@ class RunSpec:
         return out / self.method / f"seed_{self.seed}"
 
 
-def run_state(run_dir: Path) -> str:
-    """'done' (summary written), 'resume' (a checkpoint to continue from) or 'new'."""
-    if (run_dir / "summary.json").is_file():
-        return "done"
+def run_state(run_dir: Path, max_episodes: int | None = None) -> str:
+    """'done' (summary written), 'resume' (a checkpoint to continue from) or 'new'.
+
+    A run that stopped at a smaller budget than max_episodes resumes (the budget grew)."""
+    summary = run_dir / "summary.json"
+    if summary.is_file():
+        import json
+
+        try:
+            s = json.loads(summary.read_text())
+            grown = s.get("result") == "budget" and max_episodes is not None and int(s["episodes"]) < max_episodes
+        except (OSError, ValueError, KeyError, TypeError):
+            grown = False
+        return "resume" if grown else "done"
     if (run_dir / "run.json").is_file() and (run_dir / "checkpoints" / "latest").is_file():
         return "resume"
     return "new"
@@ -69,10 +79,14 @@ def train_command(curriculum: Path, spec: RunSpec, run_dir: Path, resume: bool, 
     return cmd + (["--resume"] if resume else [])
 
 
-def _prepare(run_dir: Path) -> bool:
+def _budget(extra: list[str]) -> int | None:
+    return int(extra[extra.index("--max-episodes") + 1]) if "--max-episodes" in extra else None
+
+
+def _prepare(run_dir: Path, extra: list[str]) -> bool:
     """Make run_dir ready; returns True when the run resumes. A run killed before its first
     checkpoint holds nothing worth keeping and starts again."""
-    state = run_state(run_dir)
+    state = run_state(run_dir, _budget(extra))
     if state == "new" and run_dir.exists():
         shutil.rmtree(run_dir)
     return state == "resume"
@@ -98,7 +112,7 @@ class Progress:
 
 def _local_run(curriculum: Path, spec: RunSpec, out: Path, extra: list[str], procs: dict, lock, stop) -> int:
     run_dir = spec.run_dir(out)
-    resume = _prepare(run_dir)
+    resume = _prepare(run_dir, extra)
     log = out / "logs" / f"{spec.name}.log"
     with open(log, "ab") as f:
         p = subprocess.Popen(train_command(curriculum, spec, run_dir, resume, extra), stdout=f, stderr=subprocess.STDOUT,
@@ -147,7 +161,7 @@ def ray_train(curriculum_name: str, curriculum_text: str, spec: RunSpec, run_blo
         if run_blob is not None:
             with tarfile.open(fileobj=io.BytesIO(run_blob), mode="r:gz") as tar:
                 tar.extractall(scratch, filter="data")
-        resume = _prepare(run_dir)
+        resume = _prepare(run_dir, extra)
         p = subprocess.run(train_command(cur, spec, run_dir, resume, extra), capture_output=True, text=True)
         return p.returncode, _tar_dir(run_dir), p.stdout + p.stderr
 
@@ -158,7 +172,7 @@ def run_sweep(curriculum: Path, methods: list[str], seeds: list[int], out: Path,
     curriculum, out, extra = Path(curriculum), Path(out), list(extra or [])
     (out / "logs").mkdir(parents=True, exist_ok=True)
     specs = [RunSpec(m, s) for m in methods for s in seeds]
-    todo = [s for s in specs if run_state(s.run_dir(out)) != "done"]
+    todo = [s for s in specs if run_state(s.run_dir(out), _budget(extra)) != "done"]
     prog = Progress(total=len(specs), skipped=len(specs) - len(todo))
     result = {"done": [], "failed": [], "skipped": [s.name for s in specs if s not in todo]}
     echo(prog.line())
@@ -171,8 +185,8 @@ def run_sweep(curriculum: Path, methods: list[str], seeds: list[int], out: Path,
     return result
 
 
-def _finish(spec: RunSpec, rc: int, out: Path, prog: Progress, result: dict, echo) -> None:
-    ok = rc == 0 and run_state(spec.run_dir(out)) == "done"
+def _finish(spec: RunSpec, rc: int, out: Path, prog: Progress, result: dict, echo, budget: int | None) -> None:
+    ok = rc == 0 and run_state(spec.run_dir(out), budget) == "done"
     prog.running -= 1
     if ok:
         prog.done += 1
@@ -212,10 +226,10 @@ def _sweep_local(curriculum, todo, out, workers, extra, prog, result, echo) -> N
                 finished, _ = wait(pending, timeout=0.5, return_when=FIRST_COMPLETED)
                 for fut in finished:
                     spec = pending.pop(fut)
-                    if stop.is_set() and run_state(spec.run_dir(out)) != "done":
+                    if stop.is_set() and run_state(spec.run_dir(out), _budget(extra)) != "done":
                         prog.running -= 1  # interrupted, resumes next time: not a failure
                         continue
-                    _finish(spec, fut.result(), out, prog, result, echo)
+                    _finish(spec, fut.result(), out, prog, result, echo, _budget(extra))
     finally:
         signal.signal(signal.SIGINT, old)
     if stop.is_set():
@@ -237,7 +251,7 @@ def _sweep_ray(curriculum, todo, out, address, extra, prog, result, echo) -> Non
     text = curriculum.read_text()
     refs = {}
     for spec in todo:
-        blob = _tar_dir(spec.run_dir(out)) if run_state(spec.run_dir(out)) == "resume" else None
+        blob = _tar_dir(spec.run_dir(out)) if run_state(spec.run_dir(out), _budget(extra)) == "resume" else None
         refs[task.remote(curriculum.name, text, spec, blob, extra)] = spec
         prog.running += 1
     while refs:
@@ -251,4 +265,4 @@ def _sweep_ray(curriculum, todo, out, address, extra, prog, result, echo) -> Non
         if blob is not None:
             spec.run_dir(out).parent.mkdir(parents=True, exist_ok=True)
             _untar_into(blob, spec.run_dir(out))
-        _finish(spec, rc, out, prog, result, echo)
+        _finish(spec, rc, out, prog, result, echo, _budget(extra))

@@ -50,6 +50,14 @@ def test_local_sweep_runs_every_pair_then_skips_them(tmp_path, tiny_config):
     assert "4/4 done" in lines[-1]
     again = run_sweep(CURRICULUM, ["coher", "her"], [0, 1], out, workers=2, extra=extra, echo=lines.append)
     assert len(again["skipped"]) == 4 and not again["done"]
+    # a larger budget continues the runs that stopped at the old one
+    ident = (out / "her" / "seed_1" / "run.json").read_text()
+    more = ["--max-episodes", "6", "--config", str(tiny_config)]
+    grown = run_sweep(CURRICULUM, ["her"], [1], out, workers=1, extra=more, echo=lines.append)
+    assert grown["done"] == ["her_seed_1"], lines[-3:]
+    assert json.loads((out / "her" / "seed_1" / "summary.json").read_text())["episodes"] == 6
+    assert (out / "her" / "seed_1" / "run.json").read_text() == ident
+    assert "resuming" in (out / "logs" / "her_seed_1.log").read_text()
     doc = build_report([out], tmp_path / "report")  # the report reads what the sweep wrote
     assert {r["method"] for r in doc["table1"]} == {"coher", "her"}
 
