@@ -142,9 +142,18 @@ def _spawn(run: Path, episodes: int) -> subprocess.Popen:
                             env={**os.environ, "PYTHONUNBUFFERED": "1"}, start_new_session=True)
 
 
+def _latest(run: Path) -> str:
+    try:
+        return (run / "checkpoints" / "latest").read_text().strip()
+    except OSError:
+        return ""
+
+
 def _wait_for_checkpoint(run: Path, name: str, proc: subprocess.Popen, timeout_s: float = 120) -> None:
+    """Until the `latest` pointer names `name` or a later checkpoint (the directory alone may
+    exist a moment before the pointer moves: a kill then resumes from the previous one)."""
     t0 = time.time()
-    while not (run / "checkpoints" / name / "manifest.json").exists():
+    while _latest(run) < name:
         assert proc.poll() is None, proc.communicate()
         assert time.time() - t0 < timeout_s, "no checkpoint appeared"
         time.sleep(0.05)
