@@ -34,13 +34,17 @@ class TaskOptions(gym.Wrapper):
         if options is None and self.pending_options is not None:
             options, self.pending_options = dict(self.pending_options), None
             fallback = options.pop("fallback_goal", None)
-            try:
-                return self.env.reset(seed=seed, options=options)
-            except ValueError:
-                if fallback is None:
-                    raise
-                # the exploration noise moved the goal into an obstacle: use the achieved point itself
-                return self.env.reset(seed=seed, options={**options, "goal": fallback})
+            # A goal that touches an obstacle is refused by the env: the exploration noise can
+            # move it there, and a cube pushed against a wall is within the env's 1 mm margin.
+            # Then the achieved point itself, then the env's own goal for the same start.
+            tries = [options, None if fallback is None else {**options, "goal": fallback},
+                     {k: v for k, v in options.items() if k != "goal"}]
+            for attempt in (t for t in tries if t is not None):
+                try:
+                    return self.env.reset(seed=seed, options=attempt)
+                except ValueError:
+                    if attempt is tries[-1]:
+                        raise
         return self.env.reset(seed=seed, options=options)
 
     def sample_tasks(self, n: int) -> dict[str, np.ndarray]:

@@ -78,3 +78,21 @@ def test_hgg_pool_survives_a_resume(open_stage, tmp_path):
         assert again.goals.pool.count == pool and list(again.goals.queue) == queue
     finally:
         again.close()
+
+
+def test_task_options_fall_back_when_the_goal_touches_an_obstacle():
+    from coher_kit.frames import table_to_fetch_world
+    from coher_kit.methods.plugins import TaskOptions
+    from coher_kit.sim.env import StageEnv
+
+    env = TaskOptions(StageEnv(ROOT / "curricula" / "push.yaml", stage=3))
+    inside = table_to_fetch_world((0.0, -0.10, 0.05)).tolist()  # centre of obstacle2
+    start = table_to_fetch_world((0.0, 0.25, 0.0))[:2].tolist()
+    free = table_to_fetch_world((0.1, -0.25, 0.025)).tolist()
+    env.pending_options = {"object_pos": start, "goal": inside, "fallback_goal": free}
+    obs, _ = env.reset(seed=0)
+    assert np.allclose(obs["desired_goal"], free) and np.allclose(obs["achieved_goal"][:2], start)
+    env.pending_options = {"object_pos": start, "goal": inside, "fallback_goal": inside}
+    obs, _ = env.reset(seed=0)  # both refused: the env's own goal for the same start
+    assert not np.allclose(obs["desired_goal"], inside) and np.allclose(obs["achieved_goal"][:2], start)
+    assert env.pending_options is None  # used once
