@@ -103,8 +103,8 @@ def _outside_table(region: Region, half: np.ndarray) -> tuple[float, float]:
 
 def check_curriculum(cur: Curriculum) -> list[Check]:
     """Every consistency and geometry problem of a schema-valid curriculum."""
-    out: list[Check] = [(p, m, "error") for p, m in resolve_stage_problems(cur.stages)[1]]
-    resolved, _ = resolve_stage_problems(cur.stages)
+    resolved, name_problems = resolve_stage_problems(cur.stages)
+    out: list[Check] = [(p, m, "error") for p, m in name_problems]
     half = np.asarray(cur.table.size_m[:2]) / 2
     cube_h = cur.object.half_size_m if cur.object else 0.0
     goal_rest_z = cube_h  # a resting goal sits at the cube centre height

@@ -26,12 +26,27 @@ def _methods(runs: list[RunRecord]) -> list[str]:
 
 
 def _save(fig, out: Path, stem: str) -> list[Path]:
+    """Write the figure as PNG and SVG (atomically) and close it."""
+    import matplotlib.pyplot as plt
+
     paths = []
     for ext in ("png", "svg"):
         buf = io.BytesIO()
         fig.savefig(buf, format=ext, dpi=120, bbox_inches="tight", metadata={"Date": None} if ext == "svg" else None)
         paths.append(write_atomic(out / f"{stem}.{ext}", buf.getvalue()))
+    plt.close(fig)
     return paths
+
+
+def _strip(ax, x: int, vals: list, colour: str, label_lines: bool) -> None:
+    """Values as jittered dots at x with their mean (dashed) and median (solid) lines."""
+    import numpy as np
+
+    if not vals:
+        return
+    ax.scatter(x + np.linspace(-0.15, 0.15, len(vals)), vals, color=colour, s=18, zorder=3)
+    ax.hlines(np.mean(vals), x - 0.3, x + 0.3, colors="black", linestyles="dashed", label="mean" if label_lines else None)
+    ax.hlines(np.median(vals), x - 0.3, x + 0.3, colors="black", label="median" if label_lines else None)
 
 
 def _showcase(runs: list[RunRecord], method: str) -> RunRecord | None:
@@ -69,52 +84,39 @@ def plot_success(runs, out: Path) -> list[Path]:
     ax.set_title("success rate (bold: worst solved run of coher/her, best of the others)")
     if ax.get_legend_handles_labels()[0]:
         ax.legend(fontsize=8)
-    paths = _save(fig, out, "fig_success")
-    plt.close(fig)
-    return paths
+    return _save(fig, out, "fig_success")
 
 
 def plot_episodes(runs, out: Path) -> list[Path]:
     import matplotlib.pyplot as plt
-    import numpy as np
 
     methods, labels = _methods(runs), []
     fig, ax = plt.subplots(figsize=(6, 4))
+    labelled = False
     for k, m in enumerate(methods):
         vals = [r.episodes_to_solve for r in runs if r.method == m and r.solved]
-        unsolved = [r for r in runs if r.method == m and not r.solved]
-        jitter = np.linspace(-0.15, 0.15, max(len(vals), 1))[: len(vals)]
-        ax.scatter(k + jitter, vals, color=f"C{k}", s=18, zorder=3)
-        if vals:
-            ax.hlines(np.mean(vals), k - 0.3, k + 0.3, colors="black", linestyles="dashed", label="mean" if k == 0 else None)
-            ax.hlines(np.median(vals), k - 0.3, k + 0.3, colors="black", label="median" if k == 0 else None)
-        labels.append(f"{m}\n({len(unsolved)} unsolved)" if unsolved else m)
+        _strip(ax, k, vals, f"C{k}", label_lines=bool(vals) and not labelled)
+        labelled = labelled or bool(vals)
+        unsolved = sum(r.method == m and not r.solved for r in runs)
+        labels.append(f"{m}\n({unsolved} unsolved)" if unsolved else m)
     ax.set_xticks(range(len(methods)), labels)
     ax.set_ylabel("episodes to pass the curriculum")
-    if ax.get_legend_handles_labels()[0]:
+    if labelled:
         ax.legend(fontsize=8)
-    paths = _save(fig, out, "fig_episodes")
-    plt.close(fig)
-    return paths
+    return _save(fig, out, "fig_episodes")
 
 
 def plot_stages(runs, out: Path, method: str = "coher") -> list[Path]:
     import matplotlib.pyplot as plt
-    import numpy as np
 
     per = [r.episodes_per_stage() for r in runs if r.method == method]
     n = max((len(p) for p in per), default=0)
     fig, ax = plt.subplots(figsize=(6, 4))
     for i in range(n):
-        vals = [p[i] for p in per if len(p) > i]
-        ax.scatter(i + np.linspace(-0.15, 0.15, len(vals)), vals, color=f"C{i}", s=18)
-        ax.hlines(np.mean(vals), i - 0.3, i + 0.3, colors="black", linestyles="dashed")
-        ax.hlines(np.median(vals), i - 0.3, i + 0.3, colors="black")
+        _strip(ax, i, [p[i] for p in per if len(p) > i], f"C{i}", label_lines=False)
     ax.set_xticks(range(n), [f"stage {i + 1}" for i in range(n)])
     ax.set_ylabel(f"episodes in the stage ({method})")
-    paths = _save(fig, out, "fig_stages")
-    plt.close(fig)
-    return paths
+    return _save(fig, out, "fig_stages")
 
 
 def _fmt(x, digits=0):
