@@ -188,6 +188,7 @@ def main() -> None:
     result = {
         "machine": {"cpus": os.cpu_count(), "python": platform.python_version(), "mujoco": mujoco.__version__,
                     "platform": platform.platform(), "load_average_1min_at_end": os.getloadavg()[0]},
+        "versions": __import__("coher_kit.train.rundir", fromlist=["library_versions"]).library_versions(),
         "steps_per_round": args.steps,
         "rounds": args.rounds,
         "vec_envs": n,

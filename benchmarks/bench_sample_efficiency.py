@@ -28,6 +28,7 @@ def main() -> None:
     from coher_kit.sweep.runs import find_runs
     from coher_kit.sweep.stats import PAPER_TABLE1, method_stats
     from coher_kit.sweep.sweep import parse_seeds, run_sweep
+    from coher_kit.train.rundir import library_versions
 
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--curriculum", type=Path, default=REPO / "curricula" / "push.yaml")
@@ -52,6 +53,7 @@ def main() -> None:
                   "shift_episodes": list(r.shift_episodes)} for r in runs],
         "paper": PAPER_TABLE1.get(args.curriculum.stem),
         "episode_counting": "training episodes of T steps, all stages; test rollouts not counted",
+        "versions": library_versions(),
     }
     write_atomic(args.out, json.dumps(result, indent=2) + "\n")
     line = "; ".join(f"{m} median {s['median']} episodes (solved {s['solved']}/{s['runs']})"

@@ -7,9 +7,12 @@ Both learners run the same workload on the same env (stage 0 of the curriculum, 
 StageEnv): `warmup` random-action steps, then `episodes` training episodes of T steps with
 `batches` gradient updates after each one (SB3: train_freq=(1, "episode"), gradient_steps=batches),
 3 x 256 actor and critic, batch 256, Adam 1e-3, gamma 0.98, tau 0.05, HER future k = 4, Gaussian
-noise 0.2, one torch thread each, on the CPU, one env. "ours" overlaps the gradient batches (a
-learner thread) with the episodes (overlap_updates: one core steps, one learns); "ours_sequential"
-is the authors' order (batches after each episode); "ours_bf16" is "ours" with precision=bf16. Our one deterministic test round at the end is
+noise 0.2, one torch thread per Python thread, on the CPU, one env. "ours" uses the defaults for
+two cores: the gradient batches overlap the episodes (overlap_updates, a learner thread) and the
+actor's and critic's gradients are computed on two threads (parallel_grads); "ours_sequential" is
+one thread in the authors' order (batches after each episode, gradients one after the other);
+"ours_bf16" is "ours" with precision=bf16. SB3 runs with 1 and with 2 torch threads and the
+speed-up is taken against the faster of the two. Our one deterministic test round at the end is
 included in our time. Rates: env steps/s and gradient updates/s over the whole run.
 Each learner's best round is kept (other load on a shared machine only slows rounds down).
 """
@@ -28,7 +31,7 @@ sys.path.insert(0, str(REPO))
 
 
 def run_ours(curriculum: Path, episodes: int, warmup: int, batches: int, num_envs: int, overlap: bool,
-             precision: str = "fp32") -> dict:
+             precision: str = "fp32", parallel_grads: bool = True) -> dict:
     from coher_kit.train.config import TrainConfig
     from coher_kit.train.envs import curriculum_task
     from coher_kit.train.trainer import Trainer
@@ -39,6 +42,7 @@ def run_ours(curriculum: Path, episodes: int, warmup: int, batches: int, num_env
     cfg = TrainConfig(max_episodes=warm_eps + episodes, warmup_steps=warm_eps * task.episode_steps + 1,
                       batches_per_episode=batches, precision=precision,
                       prioritization="uniform", num_envs=num_envs, overlap_updates=overlap, torch_threads=1,
+                      parallel_grads=parallel_grads,
                       eval_every_episodes=10**9, test_rollouts=1, device="cpu")
     tr = Trainer(task, cfg)
     try:
@@ -50,7 +54,7 @@ def run_ours(curriculum: Path, episodes: int, warmup: int, batches: int, num_env
     return {"wall_s": wall, "env_steps": res.env_steps, "updates": tr.agent.updates}
 
 
-def run_sb3(curriculum: Path, episodes: int, warmup: int, batches: int) -> dict:
+def run_sb3(curriculum: Path, episodes: int, warmup: int, batches: int, threads: int = 1) -> dict:
     import numpy as np
     import torch
     from stable_baselines3 import DDPG, HerReplayBuffer
@@ -58,7 +62,7 @@ def run_sb3(curriculum: Path, episodes: int, warmup: int, batches: int) -> dict:
 
     from coher_kit.sim.env import StageEnv
 
-    torch.set_num_threads(1)
+    torch.set_num_threads(threads)
     env = StageEnv(curriculum)
     T = env.max_episode_steps
     warm_eps = -(-warmup // T)
@@ -77,6 +81,9 @@ def run_sb3(curriculum: Path, episodes: int, warmup: int, batches: int) -> dict:
 
 
 def main() -> None:
+    from coher_kit._fs import write_atomic
+    from coher_kit.train.rundir import library_versions
+
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--curriculum", type=Path, default=REPO / "curricula" / "push.yaml")
     ap.add_argument("--episodes", type=int, default=40)
@@ -86,33 +93,36 @@ def main() -> None:
     ap.add_argument("--out", type=Path, default=REPO / "benchmarks" / "results" / "bench_train.json")
     args = ap.parse_args()
 
-    rounds: dict[str, list[dict]] = {"ours": [], "ours_sequential": [], "ours_bf16": [], "sb3": []}
+    rounds: dict[str, list[dict]] = {"ours": [], "ours_sequential": [], "ours_bf16": [], "sb3": [], "sb3_2threads": []}
     work = (args.curriculum, args.episodes, args.warmup, args.batches)
     for _ in range(args.rounds):
         rounds["ours"].append(run_ours(*work, 1, True))
-        rounds["ours_sequential"].append(run_ours(*work, 1, False))
+        rounds["ours_sequential"].append(run_ours(*work, 1, False, parallel_grads=False))
         rounds["ours_bf16"].append(run_ours(*work, 1, True, "bf16"))
-        rounds["sb3"].append(run_sb3(args.curriculum, args.episodes, args.warmup, args.batches))
+        rounds["sb3"].append(run_sb3(*work))
+        rounds["sb3_2threads"].append(run_sb3(*work, threads=2))
     best = {k: min(v, key=lambda r: r["wall_s"]) for k, v in rounds.items()}
     for r in best.values():
         r["env_steps_per_s"] = r["env_steps"] / r["wall_s"]
         r["updates_per_s"] = r["updates"] / r["wall_s"]
-    ratio = best["sb3"]["wall_s"] / best["ours"]["wall_s"]
+    sb3_key = min(("sb3", "sb3_2threads"), key=lambda k: best[k]["wall_s"])
+    sb3_wall = best[sb3_key]["wall_s"]
+    ratio = sb3_wall / best["ours"]["wall_s"]
     result = {
         "benchmark": "bench_train", "curriculum": str(args.curriculum.relative_to(REPO)) if args.curriculum.is_relative_to(REPO) else str(args.curriculum),
         "workload": {"warmup_steps": args.warmup, "episodes": args.episodes, "batches_per_episode": args.batches,
                      "batch_size": 256, "hidden": [256, 256, 256]},
-        "best": best, "rounds": rounds, "speedup_vs_sb3": ratio,
-        "speedup_sequential_vs_sb3": best["sb3"]["wall_s"] / best["ours_sequential"]["wall_s"],
-        "speedup_bf16_vs_sb3": best["sb3"]["wall_s"] / best["ours_bf16"]["wall_s"],
+        "best": best, "rounds": rounds, "sb3_reference": sb3_key, "speedup_vs_sb3": ratio,
+        "speedup_sequential_vs_sb3": sb3_wall / best["ours_sequential"]["wall_s"],
+        "speedup_bf16_vs_sb3": sb3_wall / best["ours_bf16"]["wall_s"],
         "target_speedup": 2.0, "machine": {"python": platform.python_version(), "processor": platform.processor(),
                                            "cpus": __import__("os").cpu_count()},
+        "versions": library_versions(),
     }
-    args.out.parent.mkdir(parents=True, exist_ok=True)
-    args.out.write_text(json.dumps(result, indent=2) + "\n")
-    o, s = best["ours"], best["sb3"]
+    write_atomic(args.out, json.dumps(result, indent=2) + "\n")
+    o, s = best["ours"], best[sb3_key]
     print(f"bench_train: ours {o['env_steps_per_s']:.0f} steps/s {o['updates_per_s']:.1f} updates/s | "
-          f"sb3 {s['env_steps_per_s']:.0f} steps/s {s['updates_per_s']:.1f} updates/s | speed-up {ratio:.2f}x "
+          f"{sb3_key} {s['env_steps_per_s']:.0f} steps/s {s['updates_per_s']:.1f} updates/s | speed-up {ratio:.2f}x "
           f"(sequential, 1 env: {result['speedup_sequential_vs_sb3']:.2f}x; bf16: {result['speedup_bf16_vs_sb3']:.2f}x; "
           f"target 2x) -> {args.out}")
 

@@ -1,4 +1,6 @@
 # Settings for sweeps that run one training per core (coher-kit sweep --workers = cores):
-# one env copy and one torch thread per run, so parallel runs do not oversubscribe the CPU.
+# one env copy, one torch thread and one gradient thread per run, so parallel runs do not
+# oversubscribe the CPU.
 num_envs: 1
 torch_threads: 1
+parallel_grads: false

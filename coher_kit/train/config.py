@@ -44,8 +44,12 @@ class TrainConfig(BaseModel):
     polyak: float = Field(0.95, ge=0, le=1, description="target <- polyak * target + (1 - polyak) * main")
     action_l2: float = Field(1.0, ge=0, description="weight of mean(pi^2) in the actor loss")
     precision: Literal["fp32", "bf16"] = Field(
-        "fp32", description="bf16: the update's matrix products in bfloat16 under autocast (about 2x "
-        "faster on CPUs with AMX and on GPUs); weights, losses and Adam stay fp32")
+        "fp32", description="bf16: matrix products in bfloat16 (on a CPU through oneDNN for the whole "
+        "process, acting included; on a GPU under autocast in the update); weights, losses and Adam stay fp32")
+    parallel_grads: bool = Field(
+        True, description="compute the actor's and the critic's gradients of an update on two threads "
+        "(both come from the pre-update networks, so the numbers are the same as one after the other). "
+        "False for one core per run (sweeps with --workers = cores)")
     clip_return: bool = Field(True, description="clip the target net's Q to [-1/(1-gamma), 0] (code)")
     batch_size: int = Field(256, gt=0)
     batches_per_episode: int = Field(20, gt=0, description="gradient batches after each training episode (code)")

@@ -141,6 +141,8 @@ class Trainer:
             self.goals, self.batches = self._plugins()
         except BaseException:
             self.rollouts.close()
+            if hasattr(self, "agent"):
+                self.agent.close()
             raise
         self.state = self.scheduler.start()
         self.env_steps = 0
@@ -333,6 +335,7 @@ class Trainer:
     def close(self) -> None:
         if self.cfg.overlap_updates:
             self._learner.shutdown(wait=True)
+        self.agent.close()
         self.rollouts.close()
         close = getattr(self._reward_env, "close", None)
         if close is not None:

@@ -110,3 +110,35 @@ def test_nan_loss_stops_with_a_clear_error():
     b["r"][:] = math.nan
     with pytest.raises(DivergedError, match="critic_loss is not finite at update 1"):
         agent.update(b)
+
+
+def _trained(cfg, steps=5):
+    torch.manual_seed(0)
+    agent = DDPGAgent(3, 2, 2, cfg, torch.device("cpu"))
+    rng = np.random.default_rng(2)
+    try:
+        stats = [agent.update(batch(rng, n=64)) for _ in range(steps)]
+    finally:
+        agent.close()
+    return agent, stats
+
+
+def test_parallel_gradients_give_the_same_update_as_sequential_ones():
+    par, s_par = _trained(TrainConfig(hidden_sizes=(64, 64), parallel_grads=True))
+    seq, s_seq = _trained(TrainConfig(hidden_sizes=(64, 64), parallel_grads=False))
+    assert s_par == s_seq
+    for net in ("actor", "critic"):
+        for p, q in zip(getattr(par, net).parameters(), getattr(seq, net).parameters()):
+            assert torch.equal(p, q)
+    assert par._grad_pool is None  # closed
+
+
+def test_bf16_update_stays_close_to_fp32_and_restores_the_matmul_setting():
+    before = torch.backends.mkldnn.matmul.fp32_precision
+    lo, s_lo = _trained(TrainConfig(hidden_sizes=(64, 64), precision="bf16"), steps=1)
+    hi, s_hi = _trained(TrainConfig(hidden_sizes=(64, 64)), steps=1)
+    assert torch.backends.mkldnn.matmul.fp32_precision == before
+    for k in ("critic_loss", "actor_loss", "q_mean"):
+        assert s_lo[0][k] == pytest.approx(s_hi[0][k], rel=0.05, abs=1e-3)
+    if torch.ops.mkldnn._is_mkldnn_bf16_supported():  # else oneDNN keeps fp32 products
+        assert s_lo != s_hi  # the products really ran in bfloat16
