@@ -79,6 +79,10 @@ class TrainConfig(BaseModel):
     test_rollouts: int | None = Field(
         None, gt=0, description="deterministic test rollouts per evaluation; None = the curriculum's "
         "value (100, as the code; the paper's Algorithm 1 says 99)")
+    test_envs: int | None = Field(
+        None, gt=0, description="env copies in the learner's process that play the test rollouts together "
+        "(one batched policy call per step; about 25% less time per evaluation than one copy). None = "
+        "the training copies (num_envs worker processes when > 1)")
     promotion: Literal[">=", ">"] = Field(
         ">=", description="shift when success >= delta (paper Algorithm 1) or > delta (code)")
 

@@ -73,12 +73,15 @@ def _worker_env(make_env: Callable[[], StagedGoalEnv]) -> StagedGoalEnv:
 class Rollouts:
     """`num_envs` copies of the env, stepped together. Episodes have exactly `episode_steps` steps."""
 
-    def __init__(self, make_env: Callable[[], StagedGoalEnv], num_envs: int, episode_steps: int):
+    def __init__(self, make_env: Callable[[], StagedGoalEnv], num_envs: int, episode_steps: int,
+                 processes: bool | None = None):
+        """processes: one worker process per copy (default when num_envs > 1) or all copies in
+        this process, stepped one after the other (cheap for batched test rollouts)."""
         import gymnasium as gym
 
         self.num_envs = num_envs
         self.episode_steps = episode_steps
-        if num_envs > 1:
+        if num_envs > 1 if processes is None else processes:
             fns = [functools.partial(_worker_env, make_env) for _ in range(num_envs)]
             # fork: workers start in milliseconds and need no importable __main__; they are made
             # before the learner touches torch threads or CUDA, and never use torch themselves.
@@ -87,7 +90,7 @@ class Rollouts:
             context = "fork" if "fork" in mp.get_all_start_methods() else "spawn"
             self.vec = gym.vector.AsyncVectorEnv(fns, context=context)
         else:
-            self.vec = gym.vector.SyncVectorEnv([functools.partial(_with_task_options, make_env)])
+            self.vec = gym.vector.SyncVectorEnv([functools.partial(_with_task_options, make_env)] * num_envs)
         self._seed: int | None = None
         self._seeded = False
 

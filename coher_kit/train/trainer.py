@@ -128,7 +128,10 @@ class Trainer:
             max_episodes=cfg.max_episodes, method="coher" if shifts_stages(cfg) else "her", promotion=cfg.promotion)
         self.test_rollouts = cfg.test_rollouts or task.test_rollouts
         self.rollouts = Rollouts(task.make_env, cfg.num_envs, task.episode_steps)
+        self._test: Rollouts | None = None
         try:
+            if cfg.test_envs is not None:
+                self._test = Rollouts(task.make_env, cfg.test_envs, task.episode_steps, processes=False)
             vec = self.rollouts.vec
             obs_space, act_space = vec.single_observation_space, vec.single_action_space
             self._reward_env = task.make_env()  # HER recomputes rewards with the env's own function
@@ -141,6 +144,8 @@ class Trainer:
             self.goals, self.batches = self._plugins()
         except BaseException:
             self.rollouts.close()
+            if self._test is not None:
+                self._test.close()
             if hasattr(self, "agent"):
                 self.agent.close()
             raise
@@ -198,9 +203,15 @@ class Trainer:
         """Success rate of the deterministic policy over `episodes` test rollouts on `stage`."""
         stage = self.state.stage if stage is None else stage
         n = episodes or self.test_rollouts
+        if self._test is not None:
+            self._test.set_stage(stage)
+            successes: list[float] = []
+            while len(successes) < n:
+                successes.extend(self._test.run(self._policy(explore=False))["success"].tolist())
+            return float(np.mean(successes[:n]))
         if stage != self.state.stage:
             self.rollouts.set_stage(stage)
-        successes: list[float] = []
+        successes = []
         while len(successes) < n:
             successes.extend(self.rollouts.run(self._policy(explore=False))["success"].tolist())
         if stage != self.state.stage:
@@ -295,6 +306,8 @@ class Trainer:
         interrupted = False
         self.rollouts.seed(self.cfg.seed + 7919 * self.state.episodes)
         self.rollouts.set_stage(self.state.stage)
+        if self._test is not None:  # its own stream of test tasks (copy i gets seed + i)
+            self._test.seed(self.cfg.seed + 7919 * self.state.episodes + 104_729)
         if self.run_dir is not None and self.state.episodes == 0:
             self.checkpoint()  # a resume point from the very start
         with _StopFlag() as stop:
@@ -337,6 +350,8 @@ class Trainer:
             self._learner.shutdown(wait=True)
         self.agent.close()
         self.rollouts.close()
+        if self._test is not None:
+            self._test.close()
         close = getattr(self._reward_env, "close", None)
         if close is not None:
             close()

@@ -35,6 +35,22 @@ def test_same_seed_gives_the_same_metrics(num_envs, overlap):
     assert numbers(c.metrics) != numbers(a.metrics)
 
 
+def test_batched_test_envs_are_deterministic_and_play_different_tasks():
+    cfg = TrainConfig(**FAST, num_envs=1, test_envs=3, max_episodes=12, seed=5)
+    a, b = run(cfg)[1], run(cfg)[1]
+    assert numbers(a.metrics) == numbers(b.metrics) and len(a.metrics) == 3
+    tr = Trainer(toy_task(eval_every=4, test_rollouts=4), cfg)
+    try:
+        tr._test.seed(0)
+        ep = tr._test.run(tr._policy(explore=False))
+        goals = ep["g"][:, 0]
+        assert goals.shape[0] == 3 and len({tuple(g) for g in goals.round(6)}) == 3  # seed + i per copy
+        tr.rollouts.set_stage(0)
+        assert 0.0 <= tr.evaluate(episodes=4) <= 1.0  # 4 of 2 x 3 played
+    finally:
+        tr.close()
+
+
 def test_budget_counts_episodes_and_env_steps():
     tr, res = run(TrainConfig(**FAST, num_envs=2, max_episodes=10))
     assert res.state.finished and res.state.reason == "budget" and res.state.episodes == 10
