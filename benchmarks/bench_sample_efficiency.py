@@ -39,18 +39,29 @@ def main() -> None:
     ap.add_argument("--config", type=Path, default=None, help="config overrides for every run")
     ap.add_argument("--runs-root", type=Path, default=REPO / "runs" / "bench_sample_efficiency")
     ap.add_argument("--out", type=Path, default=REPO / "benchmarks" / "results" / "bench_sample_efficiency.json")
+    ap.add_argument("--collect", action="store_true", help="only write the results of the runs as they are now")
     args = ap.parse_args()
 
     methods = args.methods.split(",")
     out = args.runs_root / args.curriculum.stem
     extra = ["--max-episodes", str(args.max_episodes)] + (["--config", str(args.config.resolve())] if args.config else [])
-    run_sweep(args.curriculum.resolve(), methods, parse_seeds(args.seeds), out, args.workers, extra=extra)
-    runs = find_runs([out])
+    interrupted = False
+    if not args.collect:
+        try:
+            run_sweep(args.curriculum.resolve(), methods, parse_seeds(args.seeds), out, args.workers, extra=extra)
+        except KeyboardInterrupt:
+            interrupted = True
+    seeds = set(parse_seeds(args.seeds))
+    runs = [r for r in find_runs([out]) if r.method in methods and r.seed in seeds] if out.is_dir() else []
+    unfinished = [r for r in runs if r.status == "running"]
     result = {
         "benchmark": "bench_sample_efficiency", "curriculum": args.curriculum.name, "max_episodes": args.max_episodes,
+        "complete": len(runs) == len(methods) * len(seeds) and not unfinished,
         "methods": {m: dataclasses.asdict(method_stats(runs, m)) for m in methods},
         "runs": [{"method": r.method, "seed": r.seed, "status": r.status, "episodes": r.episodes,
-                  "shift_episodes": list(r.shift_episodes)} for r in runs],
+                  "shift_episodes": list(r.shift_episodes),
+                  "stage": r.curve[-1][2] if r.curve else 0, "last_success": r.curve[-1][1] if r.curve else None}
+                 for r in runs],
         "paper": PAPER_TABLE1.get(args.curriculum.stem),
         "episode_counting": "training episodes of T steps, all stages; test rollouts not counted",
         "versions": library_versions(),
@@ -58,7 +69,11 @@ def main() -> None:
     write_atomic(args.out, json.dumps(result, indent=2) + "\n")
     line = "; ".join(f"{m} median {s['median']} episodes (solved {s['solved']}/{s['runs']})"
                      for m, s in result["methods"].items())
+    if unfinished:
+        line += "; unfinished: " + ", ".join(f"{r.method} seed {r.seed} at {r.episodes} episodes (stage {r.curve[-1][2] + 1 if r.curve else 1}, shifts {list(r.shift_episodes)})" for r in unfinished)
     print(f"bench_sample_efficiency {args.curriculum.name}: {line} -> {args.out}")
+    if interrupted:
+        sys.exit("bench_sample_efficiency: interrupted; every run saved a checkpoint, the same command continues")
 
 
 if __name__ == "__main__":

@@ -60,8 +60,8 @@ def read_run(path: str | Path) -> RunRecord:
                     curve.append((int(row["episodes"]), float(row["success"]), int(row["stage"])))
                 except (KeyError, ValueError):
                     raise RunReadError(f"{path / 'metrics.csv'}: malformed row {row}") from None
-    if summary is None:
-        status, episodes, shifts = "running", (curve[-1][0] if curve else 0), []
+    if summary is None:  # unfinished (running or stopped): the shifts it made so far
+        status, episodes, shifts = "running", (curve[-1][0] if curve else 0), _event_shifts(path)
     else:
         status, episodes = str(summary["result"]), int(summary["episodes"])
         shifts = [int(s["episodes"]) for s in summary.get("shifts", [])]
@@ -71,6 +71,23 @@ def read_run(path: str | Path) -> RunRecord:
         status=status, episodes=episodes, episodes_to_solve=(shifts[-1] if shifts else episodes) if solved else None,
         shift_episodes=tuple(shifts), curve=tuple(curve),
     )
+
+
+def _event_shifts(path: Path) -> list[int]:
+    events = path / "events.jsonl"
+    if not events.is_file():
+        return []
+    shifts = []
+    for n, line in enumerate(events.read_text().splitlines(), 1):
+        if not line.strip():
+            continue
+        try:
+            ev = json.loads(line)
+        except json.JSONDecodeError:
+            raise RunReadError(f"{events}:{n}: not a JSON line") from None
+        if ev.get("event") == "shift":
+            shifts.append(int(ev["episodes"]))
+    return shifts
 
 
 def find_runs(paths) -> list[RunRecord]:

@@ -76,3 +76,16 @@ def test_report_command_and_bad_input(runs_root, tmp_path):
     assert result.exit_code == 1 and f"{empty}: holds no coher-kit run" in result.output
     with pytest.raises(RunReadError, match="no such directory"):
         find_runs([tmp_path / "missing"])
+
+
+def test_an_unfinished_run_reports_the_shifts_it_made_so_far(tmp_path):
+    d = make_run(tmp_path, "coher", 7, [400, 900, 1500, 2600])
+    (d / "summary.json").unlink()  # still training (or killed): no summary yet
+    (d / "events.jsonl").write_text('{"event": "shift", "episodes": 400, "from_stage": 0, "to_stage": 1}\n'
+                                    '{"event": "shift", "episodes": 900, "from_stage": 1, "to_stage": 2}\n')
+    (r,) = find_runs([tmp_path])
+    assert r.status == "running" and not r.solved
+    assert r.shift_episodes == (400, 900) and r.episodes_per_stage() == [400, 500]
+    (d / "events.jsonl").write_text("{not json\n")
+    with pytest.raises(RunReadError, match=r"events.jsonl:1: not a JSON line"):
+        find_runs([tmp_path])
