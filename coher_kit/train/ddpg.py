@@ -146,7 +146,7 @@ class DDPGAgent(_Acting):
 
     def _critic_grads(self, x, x2, a, r) -> tuple[torch.Tensor, tuple[torch.Tensor, ...]]:
         # bf16 on a GPU: matrix products under autocast (thread-local, so entered here);
-        # on a CPU the process-wide oneDNN setting of `matmul_precision` does it
+        # on a CPU the process-wide oneDNN setting made by _set_cpu_matmul does it
         with torch.autocast(self.device.type, dtype=torch.bfloat16, enabled=self._autocast):
             with torch.no_grad():
                 q_next = self.critic_target(x2, self.actor_target(x2)).float().clamp(self.clip_low, self.clip_high)
