@@ -42,21 +42,20 @@ def main() -> None:
     ap.add_argument("--collect", action="store_true", help="only write the results of the runs as they are now")
     args = ap.parse_args()
 
-    methods = args.methods.split(",")
+    methods, seeds = args.methods.split(","), parse_seeds(args.seeds)
     out = args.runs_root / args.curriculum.stem
     extra = ["--max-episodes", str(args.max_episodes)] + (["--config", str(args.config.resolve())] if args.config else [])
     interrupted = False
     if not args.collect:
         try:
-            run_sweep(args.curriculum.resolve(), methods, parse_seeds(args.seeds), out, args.workers, extra=extra)
+            run_sweep(args.curriculum.resolve(), methods, seeds, out, args.workers, extra=extra)
         except KeyboardInterrupt:
             interrupted = True
-    seeds = set(parse_seeds(args.seeds))
     runs = [r for r in find_runs([out]) if r.method in methods and r.seed in seeds] if out.is_dir() else []
     unfinished = [r for r in runs if r.status == "running"]
     result = {
         "benchmark": "bench_sample_efficiency", "curriculum": args.curriculum.name, "max_episodes": args.max_episodes,
-        "complete": len(runs) == len(methods) * len(seeds) and not unfinished,
+        "complete": len(runs) == len(methods) * len(set(seeds)) and not unfinished,
         "methods": {m: dataclasses.asdict(method_stats(runs, m)) for m in methods},
         "runs": [{"method": r.method, "seed": r.seed, "status": r.status, "episodes": r.episodes,
                   "shift_episodes": list(r.shift_episodes),
@@ -70,7 +69,9 @@ def main() -> None:
     line = "; ".join(f"{m} median {s['median']} episodes (solved {s['solved']}/{s['runs']})"
                      for m, s in result["methods"].items())
     if unfinished:
-        line += "; unfinished: " + ", ".join(f"{r.method} seed {r.seed} at {r.episodes} episodes (stage {r.curve[-1][2] + 1 if r.curve else 1}, shifts {list(r.shift_episodes)})" for r in unfinished)
+        line += "; unfinished: " + ", ".join(
+            f"{r['method']} seed {r['seed']} at {r['episodes']} episodes (stage {r['stage'] + 1}, shifts {r['shift_episodes']})"
+            for r in result["runs"] if r["status"] == "running")
     print(f"bench_sample_efficiency {args.curriculum.name}: {line} -> {args.out}")
     if interrupted:
         sys.exit("bench_sample_efficiency: interrupted; every run saved a checkpoint, the same command continues")

@@ -203,19 +203,15 @@ class Trainer:
         """Success rate of the deterministic policy over `episodes` test rollouts on `stage`."""
         stage = self.state.stage if stage is None else stage
         n = episodes or self.test_rollouts
-        if self._test is not None:
-            self._test.set_stage(stage)
-            successes: list[float] = []
-            while len(successes) < n:
-                successes.extend(self._test.run(self._policy(explore=False))["success"].tolist())
-            return float(np.mean(successes[:n]))
-        if stage != self.state.stage:
-            self.rollouts.set_stage(stage)
-        successes = []
+        roll = self._test if self._test is not None else self.rollouts
+        borrowed = roll is self.rollouts  # the training copies go back to the training stage
+        if not borrowed or stage != self.state.stage:
+            roll.set_stage(stage)
+        successes: list[float] = []
         while len(successes) < n:
-            successes.extend(self.rollouts.run(self._policy(explore=False))["success"].tolist())
-        if stage != self.state.stage:
-            self.rollouts.set_stage(self.state.stage)
+            successes.extend(roll.run(self._policy(explore=False))["success"].tolist())
+        if borrowed and stage != self.state.stage:
+            roll.set_stage(self.state.stage)
         return float(np.mean(successes[:n]))
 
     # --- one round ----------------------------------------------------------------------------

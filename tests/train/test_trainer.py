@@ -45,7 +45,6 @@ def test_batched_test_envs_are_deterministic_and_play_different_tasks():
         ep = tr._test.run(tr._policy(explore=False))
         goals = ep["g"][:, 0]
         assert goals.shape[0] == 3 and len({tuple(g) for g in goals.round(6)}) == 3  # seed + i per copy
-        tr.rollouts.set_stage(0)
         assert 0.0 <= tr.evaluate(episodes=4) <= 1.0  # 4 of 2 x 3 played
     finally:
         tr.close()
