@@ -80,7 +80,15 @@ def train_command(curriculum: Path, spec: RunSpec, run_dir: Path, resume: bool, 
 
 
 def _budget(extra: list[str]) -> int | None:
-    return int(extra[extra.index("--max-episodes") + 1]) if "--max-episodes" in extra else None
+    """The per-run episode budget among the `train` arguments (`--max-episodes N` or `=N`)."""
+    for i, arg in enumerate(extra):
+        if arg == "--max-episodes" or arg.startswith("--max-episodes="):
+            value = arg.partition("=")[2] if "=" in arg else (extra[i + 1] if i + 1 < len(extra) else "")
+            try:
+                return int(value)
+            except ValueError:
+                raise SweepError(f"--max-episodes: expected a whole number of episodes, got '{value}'") from None
+    return None
 
 
 def _prepare(run_dir: Path, extra: list[str]) -> bool:
@@ -172,16 +180,17 @@ def run_sweep(curriculum: Path, methods: list[str], seeds: list[int], out: Path,
     curriculum, out, extra = Path(curriculum), Path(out), list(extra or [])
     (out / "logs").mkdir(parents=True, exist_ok=True)
     specs = [RunSpec(m, s) for m in methods for s in seeds]
-    todo = [s for s in specs if run_state(s.run_dir(out), _budget(extra)) != "done"]
+    budget = _budget(extra)
+    todo = [s for s in specs if run_state(s.run_dir(out), budget) != "done"]
     prog = Progress(total=len(specs), skipped=len(specs) - len(todo))
     result = {"done": [], "failed": [], "skipped": [s.name for s in specs if s not in todo]}
     echo(prog.line())
     if not todo:
         return result
     if ray_address is not None:
-        _sweep_ray(curriculum, todo, out, ray_address, extra, prog, result, echo)
+        _sweep_ray(curriculum, todo, out, ray_address, extra, budget, prog, result, echo)
     else:
-        _sweep_local(curriculum, todo, out, workers or os.cpu_count() or 1, extra, prog, result, echo)
+        _sweep_local(curriculum, todo, out, workers or os.cpu_count() or 1, extra, budget, prog, result, echo)
     return result
 
 
@@ -198,7 +207,7 @@ def _finish(spec: RunSpec, rc: int, out: Path, prog: Progress, result: dict, ech
     echo(prog.line())
 
 
-def _sweep_local(curriculum, todo, out, workers, extra, prog, result, echo) -> None:
+def _sweep_local(curriculum, todo, out, workers, extra, budget, prog, result, echo) -> None:
     """One `coher-kit train` process per run, `workers` at a time. Ctrl-C stops starting runs
     and forwards SIGINT to the running ones (each saves a checkpoint), then raises KeyboardInterrupt."""
     from concurrent.futures import FIRST_COMPLETED, ThreadPoolExecutor, wait
@@ -226,10 +235,10 @@ def _sweep_local(curriculum, todo, out, workers, extra, prog, result, echo) -> N
                 finished, _ = wait(pending, timeout=0.5, return_when=FIRST_COMPLETED)
                 for fut in finished:
                     spec = pending.pop(fut)
-                    if stop.is_set() and run_state(spec.run_dir(out), _budget(extra)) != "done":
+                    if stop.is_set() and run_state(spec.run_dir(out), budget) != "done":
                         prog.running -= 1  # interrupted, resumes next time: not a failure
                         continue
-                    _finish(spec, fut.result(), out, prog, result, echo, _budget(extra))
+                    _finish(spec, fut.result(), out, prog, result, echo, budget)
     finally:
         signal.signal(signal.SIGINT, old)
     if stop.is_set():
@@ -237,7 +246,7 @@ def _sweep_local(curriculum, todo, out, workers, extra, prog, result, echo) -> N
         raise KeyboardInterrupt
 
 
-def _sweep_ray(curriculum, todo, out, address, extra, prog, result, echo) -> None:
+def _sweep_ray(curriculum, todo, out, address, extra, budget, prog, result, echo) -> None:
     try:
         import ray
     except ImportError:
@@ -251,7 +260,7 @@ def _sweep_ray(curriculum, todo, out, address, extra, prog, result, echo) -> Non
     text = curriculum.read_text()
     refs = {}
     for spec in todo:
-        blob = _tar_dir(spec.run_dir(out)) if run_state(spec.run_dir(out), _budget(extra)) == "resume" else None
+        blob = _tar_dir(spec.run_dir(out)) if run_state(spec.run_dir(out), budget) == "resume" else None
         refs[task.remote(curriculum.name, text, spec, blob, extra)] = spec
         prog.running += 1
     while refs:
@@ -265,4 +274,4 @@ def _sweep_ray(curriculum, todo, out, address, extra, prog, result, echo) -> Non
         if blob is not None:
             spec.run_dir(out).parent.mkdir(parents=True, exist_ok=True)
             _untar_into(blob, spec.run_dir(out))
-        _finish(spec, rc, out, prog, result, echo, _budget(extra))
+        _finish(spec, rc, out, prog, result, echo, budget)

@@ -11,7 +11,7 @@ from pathlib import Path
 
 import pytest
 
-from coher_kit.sweep.sweep import SweepError, parse_seeds, run_sweep, run_state
+from coher_kit.sweep.sweep import SweepError, _budget, parse_seeds, run_sweep, run_state
 from coher_kit.sweep.report import build_report
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -34,6 +34,16 @@ def test_parse_seeds():
         parse_seeds("1,x")
     with pytest.raises(SweepError, match="runs backwards"):
         parse_seeds("5-2")
+
+
+def test_the_episode_budget_is_read_from_the_train_arguments_in_either_spelling():
+    assert _budget(["--config", "c.yaml", "--max-episodes", "40"]) == 40
+    assert _budget(["--max-episodes=40", "--config", "c.yaml"]) == 40
+    assert _budget(["--config", "c.yaml"]) is None
+    with pytest.raises(SweepError, match="--max-episodes: expected a whole number of episodes, got 'x'"):
+        _budget(["--max-episodes", "x"])
+    with pytest.raises(SweepError, match="got ''"):
+        _budget(["--max-episodes"])
 
 
 def test_local_sweep_runs_every_pair_then_skips_them(tmp_path, tiny_config):
