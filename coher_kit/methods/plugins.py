@@ -57,6 +57,10 @@ class TaskOptions(gym.Wrapper):
             g.append(obs["desired_goal"])
         return {"obs": np.array(o), "ag": np.array(ag), "g": np.array(g)}
 
+    def seed_tasks(self, seed: int) -> None:
+        """Seed the resets that `sample_tasks` makes (HGG samples before the first training episode)."""
+        self.env.reset(seed=seed)
+
     def accepts_task_options(self) -> bool:
         from coher_kit.sim.env import StageEnv  # the one env with forced object/goal resets
 

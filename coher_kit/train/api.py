@@ -13,7 +13,7 @@ from coher_kit.train.config import METHODS, ConfigError, build_config, load_over
 from coher_kit.train.rundir import RunDir, RunDirError, RunIdentity
 
 # Settings that may change when a run is resumed (they do not change what the run is).
-RESUMABLE_OVERRIDES = ("max_episodes", "device", "num_envs", "torch_threads", "parallel_grads", "test_envs")
+RESUMABLE_OVERRIDES = ("max_episodes", "device", "num_envs", "torch_threads", "parallel_grads", "test_envs", "collector")
 
 
 def default_run_dir(task_name: str, method: str, seed: int) -> Path:

@@ -10,7 +10,9 @@ episode of T steps; test rollouts are not counted.
 
 With `overlap_updates` a learner thread runs a round's batches while the next round is played
 with a snapshot of the policy (torch and MuJoCo release the GIL in their kernels, so one core
-steps while the other learns). Both orders are deterministic for a seed.
+steps while the other learns). With `collector: process` the episodes are played in a worker
+process instead (coher_kit.train.collector), which takes the acting and the physics out of this
+interpreter; the numbers are the same. Every order is deterministic for a seed.
 """
 
 from __future__ import annotations
@@ -28,6 +30,7 @@ import numpy as np
 import torch
 
 from coher_kit.train.config import TrainConfig, shifts_stages
+from coher_kit.train.collector import EpisodePolicy, ProcessRollouts
 from coher_kit.train.ddpg import DDPGAgent, DivergedError, PolicySnapshot
 from coher_kit.train.envs import Rollouts, TrainTask
 from coher_kit.train.replay import EpisodeReplay
@@ -127,7 +130,10 @@ class Trainer:
             eval_every=cfg.eval_every_episodes or task.eval_every_episodes,
             max_episodes=cfg.max_episodes, method="coher" if shifts_stages(cfg) else "her", promotion=cfg.promotion)
         self.test_rollouts = cfg.test_rollouts or task.test_rollouts
-        self.rollouts = Rollouts(task.make_env, cfg.num_envs, task.episode_steps)
+        if cfg.collector == "process":
+            self.rollouts = ProcessRollouts(task.make_env, cfg.num_envs, task.episode_steps)
+        else:
+            self.rollouts = Rollouts(task.make_env, cfg.num_envs, task.episode_steps)
         self._test: Rollouts | None = None
         try:
             if cfg.test_envs is not None:
@@ -159,7 +165,7 @@ class Trainer:
         self.metrics: list[dict] = []
         self._acc = _Accum()
         self._pending: list[int] = []  # gradient batches owed, one entry per episode
-        if cfg.overlap_updates:
+        if cfg.overlap_updates and cfg.collector == "thread":
             from concurrent.futures import ThreadPoolExecutor
 
             self._snapshot = PolicySnapshot(self.agent)
@@ -176,6 +182,9 @@ class Trainer:
             vec = self.rollouts.vec
             if not vec.call("accepts_task_options")[0]:
                 raise ValueError(plugins.ERR_NO_OPTIONS.format(env=self.task.name))
+            # HGG samples tasks from the copies before any seeded reset: seed them, or the first
+            # goals (and the distance scale) would differ from run to run
+            vec.call("seed_tasks", cfg.seed + 3_000_017)
             hcfg = plugins.hgg_lib.HGGConfig(c=cfg.hgg_c, L=cfg.hgg_L, pool_size=cfg.hgg_pool_size,
                                              goals_per_cycle=cfg.hgg_goals_per_cycle)
             goals = plugins.HGGGoals(hcfg, cfg.gamma, lambda n: vec.call("sample_tasks", n)[0], self.agent.value,
@@ -192,12 +201,8 @@ class Trainer:
 
     # --- acting -------------------------------------------------------------------------------
 
-    def _policy(self, explore: bool, random_only: bool = False, actor=None) -> Callable[[dict], np.ndarray]:
-        actor = actor or self.agent
-
-        def policy(obs: dict) -> np.ndarray:
-            return actor.act(obs["observation"], obs["desired_goal"], self.act_rng, explore=explore, random_only=random_only)
-        return policy
+    def _policy(self, explore: bool, random_only: bool = False, actor=None) -> EpisodePolicy:
+        return EpisodePolicy(actor or self.agent, self.act_rng, explore, random_only)
 
     def evaluate(self, stage: int | None = None, episodes: int | None = None) -> float:
         """Success rate of the deterministic policy over `episodes` test rollouts on `stage`."""
@@ -222,7 +227,13 @@ class Trainer:
         random_only = before < cfg.warmup_steps
         # HGG's goals before the learner thread may start (its values read the networks)
         options = self.goals.options(self.rollouts.num_envs) if self.goals is not None else None
-        if cfg.overlap_updates:
+        if cfg.overlap_updates and cfg.collector == "process":
+            # The worker process plays the episodes with the weights sent now while this thread
+            # runs the previous round's batches: the same numbers as the thread collector below.
+            self.rollouts.submit(self._policy(explore=True, random_only=random_only), options)
+            self._run_pending()  # on an error, close() collects the episode in flight
+            ep = self.rollouts.result()
+        elif cfg.overlap_updates:
             # The learner thread works off the previous round's batches while this thread plays
             # the episodes with a snapshot of the policy taken now: one round of policy lag, and
             # the same result whatever the timing (separate generators, the replay is only
@@ -342,7 +353,7 @@ class Trainer:
                 "episode_counting": "training episodes of T steps, all stages; test rollouts not counted"}
 
     def close(self) -> None:
-        if self.cfg.overlap_updates:
+        if self.cfg.overlap_updates and self.cfg.collector == "thread":
             self._learner.shutdown(wait=True)
         self.agent.close()
         self.rollouts.close()

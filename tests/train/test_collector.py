@@ -1,0 +1,82 @@
+"""The process collector: the same numbers as playing in this process, and clear failures."""
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from coher_kit.train.collector import CollectorError, ProcessRollouts
+from coher_kit.train.config import TrainConfig
+from coher_kit.train.envs import curriculum_task, toy_task
+from coher_kit.train.trainer import Trainer
+
+FAST = dict(hidden_sizes=(32, 32), batch_size=64, warmup_steps=100, batches_per_episode=4,
+            buffer_episodes=200, torch_threads=1, max_episodes=16, seed=3)
+REACH_WALL = Path(__file__).resolve().parents[2] / "curricula" / "reach_wall.yaml"
+
+
+def numbers(task, cfg: TrainConfig) -> list[dict]:
+    tr = Trainer(task, cfg)
+    try:
+        res = tr.run()
+        rng_after = tr.act_rng.bit_generator.state
+    finally:
+        tr.close()
+    assert len(res.metrics) >= 2 and res.metrics[-1]["updates"] > 0
+    return [{k: v for k, v in m.items() if k not in ("wall_s", "episodes_per_s")} for m in res.metrics] + [rng_after]
+
+
+@pytest.mark.parametrize("num_envs, overlap", [(1, True), (2, True), (1, False)])
+def test_the_process_collector_gives_the_numbers_of_the_thread_collector(num_envs, overlap):
+    task = toy_task(eval_every=4, test_rollouts=4)
+    cfg = TrainConfig(**FAST, num_envs=num_envs, overlap_updates=overlap)
+    here = numbers(task, cfg)
+    there = numbers(task, cfg.model_copy(update={"collector": "process"}))
+    assert there == here
+    other_seed = numbers(task, cfg.model_copy(update={"collector": "process", "seed": 4}))
+    assert other_seed != here
+
+
+def test_hgg_runs_are_deterministic_and_the_same_with_either_collector():
+    # HGG asks the env copies for tasks (`call`) and resets them with its goals (reset options);
+    # its first tasks are sampled before any training episode, from seeded copies
+    task = curriculum_task(REACH_WALL)
+    cfg = TrainConfig(**{**FAST, "max_episodes": 8, "warmup_steps": 50}, method="hgg", num_envs=1,
+                      eval_every_episodes=4, test_rollouts=2, hgg_goals_per_cycle=4, hgg_pool_size=20,
+                      overlap_updates=True)
+    assert numbers(task, cfg.model_copy(update={"collector": "process"})) == numbers(task, cfg)
+
+
+def test_a_failure_in_the_worker_is_raised_here_with_its_traceback():
+    roll = ProcessRollouts(toy_task().make_env, 1, 25)
+    try:
+        with pytest.raises(CollectorError, match=r"the collector process failed:(.|\n)*stage 7"):
+            roll.set_stage(7)
+        roll.set_stage(1)  # still serving after an error
+        assert roll.vec.single_action_space.shape == (2,)
+        assert list(roll.vec.call("accepts_task_options")) == [False]
+    finally:
+        roll.close()
+
+
+def test_a_dead_worker_gives_a_clear_error_and_close_does_not_hang():
+    roll = ProcessRollouts(toy_task().make_env, 1, 25)
+    roll._proc.kill()
+    roll._proc.join()
+    with pytest.raises(CollectorError, match=r"the collector process died \(exit code -9\)"):
+        roll.seed(0)
+    roll.close()
+
+
+def test_closing_with_an_episode_in_flight_collects_it_first():
+    cfg = TrainConfig(**FAST, num_envs=1, collector="process")
+    tr = Trainer(toy_task(), cfg)
+    try:
+        tr.rollouts.submit(tr._policy(explore=True, random_only=True))
+        with pytest.raises(RuntimeError, match="still playing an episode"):
+            tr.rollouts.seed(1)
+    finally:
+        tr.close()
+    assert not tr.rollouts._proc.is_alive() and tr.rollouts._proc.exitcode == 0
+    ep_rng = np.random.default_rng([3, 1]).bit_generator.state
+    assert tr.act_rng.bit_generator.state == ep_rng  # an episode never collected does not move it
