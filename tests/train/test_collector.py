@@ -80,3 +80,33 @@ def test_closing_with_an_episode_in_flight_collects_it_first():
     assert not tr.rollouts._proc.is_alive() and tr.rollouts._proc.exitcode == 0
     ep_rng = np.random.default_rng([3, 1]).bit_generator.state
     assert tr.act_rng.bit_generator.state == ep_rng  # an episode never collected does not move it
+
+
+def test_a_run_may_resume_with_the_other_collector_and_gets_the_same_numbers(tmp_path):
+    import shutil
+
+    from coher_kit.train.api import prepare_training
+
+    first = tmp_path / "thread"
+    settings = tmp_path / "settings.yaml"
+    settings.write_text("hidden_sizes: [16, 16]\nbatch_size: 32\nwarmup_steps: 100\nbatches_per_episode: 2\n"
+                        "eval_every_episodes: 2\ntest_rollouts: 2\nnum_envs: 1\noverlap_updates: true\n"
+                        "torch_threads: 1\ncheckpoint_every_episodes: 2\n")
+    tr = prepare_training(REACH_WALL, run_dir=first, config=settings, max_episodes=4)
+    try:
+        tr.run()
+    finally:
+        tr.close()
+    second = tmp_path / "process"
+    shutil.copytree(first, second)
+    (tmp_path / "process.yaml").write_text(settings.read_text() + "collector: process\n")
+    rows = {}
+    for root, cfg in ((first, settings), (second, tmp_path / "process.yaml")):
+        tr = prepare_training(REACH_WALL, run_dir=root, config=cfg, resume=True, max_episodes=8)
+        try:
+            assert tr.cfg.collector == ("process" if root == second else "thread")
+            rows[root] = [{k: v for k, v in m.items() if k not in ("wall_s", "episodes_per_s")} for m in tr.run().metrics]
+        finally:
+            tr.close()
+    assert [r["episodes"] for r in rows[first]] == [2, 4, 6, 8]
+    assert rows[second] == rows[first]
