@@ -59,9 +59,15 @@ def main() -> None:
         "methods": {m: dataclasses.asdict(method_stats(runs, m)) for m in methods},
         "runs": [{"method": r.method, "seed": r.seed, "status": r.status, "episodes": r.episodes,
                   "shift_episodes": list(r.shift_episodes),
+                  # episodes spent on each stage passed so far (the paper's Fig. 3c/4c)
+                  "episodes_per_stage": [b - a for a, b in zip([0, *r.shift_episodes], r.shift_episodes)],
                   "stage": r.curve[-1][2] if r.curve else 0, "last_success": r.curve[-1][1] if r.curve else None}
                  for r in runs],
         "paper": PAPER_TABLE1.get(args.curriculum.stem),
+        # the targets: first the paper's median, then half of it
+        "targets": {m: {"match_paper_median": PAPER_TABLE1[args.curriculum.stem][m]["median"],
+                        "goal_half_of_it": PAPER_TABLE1[args.curriculum.stem][m]["median"] / 2}
+                    for m in methods if m in PAPER_TABLE1.get(args.curriculum.stem, {})},
         "episode_counting": "training episodes of T steps, all stages; test rollouts not counted",
         "versions": library_versions(),
     }
