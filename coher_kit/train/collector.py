@@ -10,7 +10,9 @@ The numbers are the same as with the thread collector: the same weights at the s
 same generator stream, the same env seeds (tested).
 
 The worker is started with `spawn` (the learner has already started torch's threads, which a
-forked child must not inherit) and uses one torch thread.
+forked child must not inherit) and uses one torch thread. Its env copies step one after the other
+(a daemonic process may not start processes of its own): with many cores and many copies, the
+thread collector's worker processes (num_envs > 1) step them side by side instead.
 """
 
 from __future__ import annotations

@@ -109,7 +109,8 @@ class TrainConfig(BaseModel):
         "thread", description="where the training episodes are played: in this process (with "
         "overlap_updates on a thread beside the learner's) or in a worker process that holds the env "
         "copies and a copy of the actor, sent with each episode (no interpreter lock shared with the "
-        "learner; about 3 s to start). Same numbers either way. Worth it with overlap_updates")
+        "learner; about 3 s to start; its copies step one after the other). Same numbers either way. "
+        "Worth it with overlap_updates and few copies")
     torch_threads: int | None = Field(None, gt=0, description="torch CPU threads; None = half the cores (max 4)")
     checkpoint_every_episodes: int = Field(1000, gt=0, description="checkpoint cadence (also at each shift and at the end)")
     keep_checkpoints: int = Field(2, gt=0, description="newest checkpoints kept on disk")
