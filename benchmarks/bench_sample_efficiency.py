@@ -53,6 +53,7 @@ def main() -> None:
             interrupted = True
     runs = [r for r in find_runs([out]) if r.method in methods and r.seed in seeds] if out.is_dir() else []
     unfinished = [r for r in runs if r.status == "running"]
+    paper = PAPER_TABLE1.get(args.curriculum.stem)
     result = {
         "benchmark": "bench_sample_efficiency", "curriculum": args.curriculum.name, "max_episodes": args.max_episodes,
         "complete": len(runs) == len(methods) * len(set(seeds)) and not unfinished,
@@ -63,11 +64,10 @@ def main() -> None:
                   "episodes_per_stage": [b - a for a, b in zip([0, *r.shift_episodes], r.shift_episodes)],
                   "stage": r.curve[-1][2] if r.curve else 0, "last_success": r.curve[-1][1] if r.curve else None}
                  for r in runs],
-        "paper": PAPER_TABLE1.get(args.curriculum.stem),
+        "paper": paper,
         # the targets: first the paper's median, then half of it
-        "targets": {m: {"match_paper_median": PAPER_TABLE1[args.curriculum.stem][m]["median"],
-                        "goal_half_of_it": PAPER_TABLE1[args.curriculum.stem][m]["median"] / 2}
-                    for m in methods if m in PAPER_TABLE1.get(args.curriculum.stem, {})},
+        "targets": {m: {"match_paper_median": paper[m]["median"], "goal_half_of_it": paper[m]["median"] / 2}
+                    for m in methods if m in (paper or {})},
         "episode_counting": "training episodes of T steps, all stages; test rollouts not counted",
         "versions": library_versions(),
     }

@@ -31,34 +31,15 @@ class CollectorError(RuntimeError):
     """The collector process failed or died; the message carries its traceback."""
 
 
-class _Policy:
-    """The acting that a request describes, rebuilt in the worker from weights and statistics."""
-
-    def __init__(self, in_dim: int, act_dim: int, cfg) -> None:
-        import torch
-
-        from coher_kit.train.ddpg import _Acting
-        from coher_kit.train.networks import Actor
-        from coher_kit.train.normalizer import RunningNormalizer
-
-        acting = _Acting()
-        acting.cfg, acting.device, acting.act_dim = cfg, torch.device("cpu"), act_dim
-        acting.actor = Actor(in_dim, act_dim, cfg.hidden_sizes).requires_grad_(False)
-        acting.normalizer = RunningNormalizer(in_dim, eps=cfg.norm_eps, clip=cfg.norm_clip)
-        self.acting, self._torch = acting, torch
-
-    def load(self, actor: dict[str, np.ndarray], normalizer: dict) -> None:
-        self.acting.actor.load_state_dict({k: self._torch.from_numpy(v) for k, v in actor.items()})
-        self.acting.normalizer.load_state_dict(normalizer)
-
-
 def _serve(conn, make_env: Callable[[], StagedGoalEnv], num_envs: int, episode_steps: int) -> None:
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # the trainer decides when to stop, and closes us
     import torch
 
+    from coher_kit.train.ddpg import PolicySnapshot
+
     torch.set_num_threads(1)
     rollouts = Rollouts(make_env, num_envs, episode_steps, processes=False)
-    policy: _Policy | None = None
+    policy: PolicySnapshot | None = None
     try:
         while True:
             msg = conn.recv()
@@ -79,12 +60,12 @@ def _serve(conn, make_env: Callable[[], StagedGoalEnv], num_envs: int, episode_s
                 elif kind == "run":
                     _, spec, options = msg
                     if policy is None:
-                        policy = _Policy(spec["in_dim"], spec["act_dim"], spec["cfg"])
+                        policy = PolicySnapshot.blank(spec["in_dim"], spec["act_dim"], spec["cfg"])
                     if spec["actor"] is not None:
                         policy.load(spec["actor"], spec["normalizer"])
                     rng = np.random.Generator(getattr(np.random, spec["rng"]["bit_generator"])())
                     rng.bit_generator.state = spec["rng"]
-                    act = policy.acting.act
+                    act = policy.act
 
                     def play(obs: dict) -> np.ndarray:
                         return act(obs["observation"], obs["desired_goal"], rng, explore=spec["explore"],

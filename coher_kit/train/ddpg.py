@@ -77,10 +77,23 @@ class PolicySnapshot(_Acting):
         self.actor = copy.deepcopy(agent.actor).requires_grad_(False)
         self.normalizer = copy.deepcopy(agent.normalizer)
 
+    @classmethod
+    def blank(cls, in_dim: int, act_dim: int, cfg: TrainConfig) -> "PolicySnapshot":
+        """A snapshot on the CPU without an agent (the collector process), to `load` weights into."""
+        snap = cls.__new__(cls)
+        snap.cfg, snap.device, snap.act_dim = cfg, torch.device("cpu"), act_dim
+        snap.actor = Actor(in_dim, act_dim, cfg.hidden_sizes).requires_grad_(False)
+        snap.normalizer = RunningNormalizer(in_dim, eps=cfg.norm_eps, clip=cfg.norm_clip)
+        return snap
+
+    def load(self, actor: dict, normalizer: dict) -> None:
+        """Take an actor state dict (tensors or numpy arrays) and normaliser statistics."""
+        self.actor.load_state_dict({k: torch.as_tensor(v) for k, v in actor.items()})
+        self.normalizer.load_state_dict(normalizer)
+
     def sync(self, agent: "DDPGAgent") -> None:
         """Copy the agent's current weights and statistics."""
-        self.actor.load_state_dict(agent.actor.state_dict())
-        self.normalizer.load_state_dict(agent.normalizer.state_dict())
+        self.load(agent.actor.state_dict(), agent.normalizer.state_dict())
 
 
 class DDPGAgent(_Acting):

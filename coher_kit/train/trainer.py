@@ -165,6 +165,7 @@ class Trainer:
         self.metrics: list[dict] = []
         self._acc = _Accum()
         self._pending: list[int] = []  # gradient batches owed, one entry per episode
+        self._learner = None  # the thread collector's learner thread (with overlap_updates)
         if cfg.overlap_updates and cfg.collector == "thread":
             from concurrent.futures import ThreadPoolExecutor
 
@@ -353,7 +354,7 @@ class Trainer:
                 "episode_counting": "training episodes of T steps, all stages; test rollouts not counted"}
 
     def close(self) -> None:
-        if self.cfg.overlap_updates and self.cfg.collector == "thread":
+        if self._learner is not None:
             self._learner.shutdown(wait=True)
         self.agent.close()
         self.rollouts.close()
