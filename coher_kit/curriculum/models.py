@@ -11,7 +11,7 @@ from __future__ import annotations
 import re
 from typing import Annotated, Literal
 
-from pydantic import BaseModel, ConfigDict, Field, ValidationInfo, field_validator, model_validator
+from pydantic import AfterValidator, BaseModel, ConfigDict, Field, ValidationInfo, field_validator, model_validator
 
 # Strict numbers: YAML "0.9" (a string) or `true` is a type error, not silently coerced.
 Number = Annotated[float, Field(strict=True)]
@@ -21,6 +21,23 @@ Count = Annotated[int, Field(strict=True, gt=0)]
 Name = Annotated[str, Field(strict=True, pattern=r"^[A-Za-z_][A-Za-z0-9_.\-]*$", max_length=64)]
 Interval = Annotated[tuple[Number, Number], Field(description="[low, high], metres")]
 Size3 = Annotated[tuple[Positive, Positive, Positive], Field(description="FULL extents [w, d, h], metres")]
+NonNegative = Annotated[float, Field(strict=True, ge=0)]
+# MuJoCo contact dimensionality: 1 frictionless, 3 sliding, 4 + torsional, 6 + rolling friction.
+CONDIMS = (1, 3, 4, 6)
+
+
+def _condim(v: int) -> int:
+    if v not in CONDIMS:
+        raise ValueError(f"condim must be one of {', '.join(map(str, CONDIMS))}, not {v}")
+    return v
+
+
+Condim = Annotated[int, Field(strict=True, json_schema_extra={"enum": list(CONDIMS)}), AfterValidator(_condim)]
+Friction = Annotated[
+    tuple[Positive, NonNegative, NonNegative],
+    Field(description="MuJoCo geom friction [sliding, torsional (m), rolling (m)]; MuJoCo's default is "
+          "[1, 0.005, 0.0001]"),
+]
 
 MAGENTA_RGBA = (1.0, 0.0, 1.0, 1.0)
 TASKS = ("push", "pick_and_place", "reach")
@@ -67,6 +84,14 @@ class ObjectSpec(_Model):
     half_size_m: Positive = Field(default=0.025, description="half edge length of the cube, metres")
     mass_kg: Positive = Field(default=2.0, description="cube mass, kg (Fetch uses 2)")
     region: Region = Field(description="where the cube's centre is sampled, table frame")
+    condim: Condim | None = Field(
+        default=None,
+        description="MuJoCo contact dimensionality of the cube (1, 3, 4 or 6); omitted: the Fetch "
+        "scene's own (3). A contact uses the larger condim of its two geoms",
+    )
+    friction: Friction | None = Field(
+        default=None, description="cube friction [sliding, torsional, rolling]; omitted: the Fetch scene's own"
+    )
 
 
 class GoalSpec(_Model):
@@ -108,6 +133,12 @@ class Obstacle(_Model):
     )
     yaw_deg: Number = Field(default=0.0, description="rotation about +z, degrees")
     rgba: tuple[Unit, Unit, Unit, Unit] = Field(default=MAGENTA_RGBA, description="colour, floats in [0, 1]")
+    condim: Condim | None = Field(
+        default=None, description="MuJoCo contact dimensionality (1, 3, 4 or 6); omitted: MuJoCo's default (3)"
+    )
+    friction: Friction | None = Field(
+        default=None, description="friction [sliding, torsional, rolling]; omitted: MuJoCo's default"
+    )
 
     @property
     def center_m(self) -> tuple[float, float, float]:

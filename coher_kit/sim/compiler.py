@@ -78,6 +78,14 @@ def _names(root: mjcf.RootElement) -> set[str]:
     return {el.name for el in root.find_all("body") + root.find_all("geom") + root.find_all("site") if el.name}
 
 
+def _set_contact(geom, condim: int | None, friction: tuple[float, float, float] | None) -> None:
+    """Write the curriculum's contact settings; None keeps what the scene (or MuJoCo) has."""
+    if condim is not None:
+        geom.condim = condim
+    if friction is not None:
+        geom.friction = friction
+
+
 def compile_stage(curriculum: Curriculum, index: int) -> mjcf.RootElement:
     """A fresh MJCF model of stage `index`; nothing is cached or mutated between calls."""
     check_stage_index(curriculum, index)
@@ -100,12 +108,14 @@ def compile_stage(curriculum: Curriculum, index: int) -> mjcf.RootElement:
         cube = root.find("geom", "object0")
         cube.size = (cube_half, cube_half, cube_half)
         cube.mass = curriculum.object.mass_kg
+        _set_contact(cube, curriculum.object.condim, curriculum.object.friction)
 
     for ob in stage.obstacles:
         if ob.name in reserved:
             raise CompileError(ERR_RESERVED_NAME.format(stage=index, stage_name=stage.name, name=ob.name))
         body = root.worldbody.add("body", name=ob.name, pos=_world(ob.center_m), quat=yaw_quat_wxyz(ob.yaw_deg))
-        body.add("geom", name=ob.name, type="box", size=tuple(s / 2.0 for s in ob.size_m), rgba=ob.rgba)
+        geom = body.add("geom", name=ob.name, type="box", size=tuple(s / 2.0 for s in ob.size_m), rgba=ob.rgba)
+        _set_contact(geom, ob.condim, ob.friction)
 
     # Sampling regions as sites: sites never collide, and every MuJoCo viewer draws group 0.
     if curriculum.task != "reach":

@@ -56,6 +56,13 @@ EXPECTED = {
         "18: stages[1]: obstacles leave no free place in the object region",
     ],
     "duplicate_key.yaml": ["10: <file>: duplicate key 'episode_steps' (first at line 3)"],
+    "contact.yaml": [
+        "6: object.condim: Input should be a valid integer (got 6.0)",
+        "7: object.friction[1]: Input should be greater than or equal to 0",
+        "16: stages[0].add[0].condim: condim must be one of 1, 3, 4, 6, not 2",
+        "17: stages[0].add[1].condim: Input should be a valid integer (got True)",
+        "17: stages[0].add[1].friction: too few values: item 2 is missing",
+    ],
     "both_obstacles_and_add.yaml": ["11: stages[0]: give either 'obstacles' or 'add'/'remove', not both"],
 }
 

@@ -203,6 +203,6 @@
     <weld class="/" solref="0.02 1" solimp="0.9 0.95 0.001" body1="robot0:mocap" body2="robot0:gripper_link"/>
   </equality>
   <custom>
-    <text name="coher_kit_source" data="sha256=2a96db1c498d525596456072dd4320a6c451af964bf4a910b278d2e805796045 stage=1"/>
+    <text name="coher_kit_source" data="sha256=cb6832609ae83bbbe37c9f4c3475169cfc689fbed6cbf619832b8345221f7dd7 stage=1"/>
   </custom>
 </mujoco>

@@ -194,6 +194,6 @@
     <weld class="/" solref="0.02 1" solimp="0.9 0.95 0.001" body1="robot0:mocap" body2="robot0:gripper_link"/>
   </equality>
   <custom>
-    <text name="coher_kit_source" data="sha256=0f4be34fd0931b270bf21f83063ed6d7d2005520a96ea2e46b12e8b23f288e62 stage=0"/>
+    <text name="coher_kit_source" data="sha256=639a69aaa6f28cbd73e43cd3127557e1e6cf7ba386fee5a4fee0027e0f93d9c0 stage=0"/>
   </custom>
 </mujoco>
