@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import hashlib
 import json
 import sys
 from pathlib import Path
@@ -54,11 +55,16 @@ def main() -> None:
     runs = [r for r in find_runs([out]) if r.method in methods and r.seed in seeds] if out.is_dir() else []
     unfinished = [r for r in runs if r.status == "running"]
     paper = PAPER_TABLE1.get(args.curriculum.stem)
+    # which version of the file each run trained on (run.json holds the sha256 of its curriculum text)
+    file_sha = hashlib.sha256(args.curriculum.read_bytes()).hexdigest()
+    run_sha = {r.path: json.loads((r.path / "run.json").read_text())["task_sha256"] for r in runs}
     result = {
         "benchmark": "bench_sample_efficiency", "curriculum": args.curriculum.name, "max_episodes": args.max_episodes,
+        "curriculum_sha256": file_sha,
         "complete": len(runs) == len(methods) * len(set(seeds)) and not unfinished,
         "methods": {m: dataclasses.asdict(method_stats(runs, m)) for m in methods},
         "runs": [{"method": r.method, "seed": r.seed, "status": r.status, "episodes": r.episodes,
+                  "curriculum_sha256": run_sha[r.path],
                   "shift_episodes": list(r.shift_episodes),
                   # episodes spent on each stage passed so far (the paper's Fig. 3c/4c)
                   "episodes_per_stage": [b - a for a, b in zip([0, *r.shift_episodes], r.shift_episodes)],
@@ -78,6 +84,9 @@ def main() -> None:
         line += "; unfinished: " + ", ".join(
             f"{r['method']} seed {r['seed']} at {r['episodes']} episodes (stage {r['stage'] + 1}, shifts {r['shift_episodes']})"
             for r in result["runs"] if r["status"] == "running")
+    other = sorted(f"{r.method} seed {r.seed}" for r in runs if run_sha[r.path] != file_sha)
+    if other:
+        line += f"; WARNING: trained on another version of {args.curriculum.name}: " + ", ".join(other)
     print(f"bench_sample_efficiency {args.curriculum.name}: {line} -> {args.out}")
     if interrupted:
         sys.exit("bench_sample_efficiency: interrupted; every run saved a checkpoint, the same command continues")

@@ -16,6 +16,7 @@ object:
   half_size_m: 0.025
   mass_kg: 2.0
   region: {x_m: [-0.15, 0.15], y_m: [0.15, 0.35]}
+  # the authors' Franka XMLs: the cube keeps condim 3, the obstacles have condim="6"
 goal:
   region: {x_m: [-0.20, 0.20], y_m: [-0.35, -0.15]}
   air_probability: 0.5        # half of the goals are lifted by U(0, 0.45) m
@@ -32,12 +33,12 @@ stages:
   - name: high_wall           # 0.5 m tall, beyond the cube area
     delta: 0.7
     add:
-      - {name: obstacle0, size_m: [0.20, 0.02, 0.50], pos_m: [0.15, 0.05, 0.25]}
+      - {name: obstacle0, size_m: [0.20, 0.02, 0.50], pos_m: [0.15, 0.05, 0.25], condim: 6}
   - name: low_wall            # closes the wall across the table; the low part is 0.3 m
     delta: 0.7
     add:
-      - {name: obstacle1, size_m: [0.30, 0.02, 0.30], pos_m: [-0.10, 0.05, 0.15]}
+      - {name: obstacle1, size_m: [0.30, 0.02, 0.30], pos_m: [-0.10, 0.05, 0.15], condim: 6}
   - name: tall_wall           # 0.9 m, in front of the goal area
     delta: 0.7
     add:
-      - {name: obstacle2, size_m: [0.20, 0.02, 0.90], pos_m: [0.15, -0.10, 0.45]}
+      - {name: obstacle2, size_m: [0.20, 0.02, 0.90], pos_m: [0.15, -0.10, 0.45], condim: 6}

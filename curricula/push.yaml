@@ -13,6 +13,7 @@ table:
 object:
   half_size_m: 0.025
   mass_kg: 2.0
+  condim: 6                 # authors' push XMLs: the cube and every obstacle have condim="6"
   region: {x_m: [-0.15, 0.15], y_m: [0.15, 0.35]}     # yellow area
 goal:
   region: {x_m: [-0.20, 0.20], y_m: [-0.35, -0.15]}   # blue area, on the table
@@ -31,12 +32,12 @@ stages:
   - name: far_wall
     delta: 0.9
     add:
-      - {name: obstacle0, size_m: [0.20, 0.02, 0.10], pos_m: [0.15, 0.10]}
+      - {name: obstacle0, size_m: [0.20, 0.02, 0.10], pos_m: [0.15, 0.10], condim: 6}
   - name: ten_cm_gap
     delta: 0.9
     add:
-      - {name: obstacle1, size_m: [0.20, 0.02, 0.10], pos_m: [-0.15, 0.10]}
+      - {name: obstacle1, size_m: [0.20, 0.02, 0.10], pos_m: [-0.15, 0.10], condim: 6}
   - name: middle_block
     delta: 0.9
     add:
-      - {name: obstacle2, size_m: [0.20, 0.02, 0.10], pos_m: [0.00, -0.10]}
+      - {name: obstacle2, size_m: [0.20, 0.02, 0.10], pos_m: [0.00, -0.10], condim: 6}

@@ -98,7 +98,16 @@ def _obstacle(it: LayoutItem, mount: Mounting) -> dict:
     rgba = tuple(it.rgba) if it.rgba is not None else MAGENTA_RGBA
     if rgba != MAGENTA_RGBA:
         out["rgba"] = [_r(v) for v in rgba]
+    _contact(out, it.condim, it.friction)
     return out
+
+
+def _contact(out: dict, condim: int | None, friction) -> None:
+    """The simulation's contact settings, carried through the layout unchanged (only when set)."""
+    if condim is not None:
+        out["condim"] = condim
+    if friction is not None:
+        out["friction"] = [float(v) for v in friction]
 
 
 def import_layout(doc: LayoutDoc) -> tuple[Curriculum, dict, list[str]]:
@@ -129,6 +138,7 @@ def import_layout(doc: LayoutDoc) -> tuple[Curriculum, dict, list[str]]:
             "mass_kg": s.object_mass_kg,
             "region": _region(obj, mount, warnings),
         }
+        _contact(data["object"], s.object_condim, s.object_friction)
     data["goal"] = {
         "region": _region(_one(doc, "goal_region"), mount, warnings),
         "air_probability": s.goal_air_probability,

@@ -81,6 +81,9 @@ class LayoutItem(_Model):
     bottom_above_table_m: float | None = Field(default=None, description="derived: bottom above the table top")
     height_above_table_m: float | None = Field(default=None, description="derived: top above the table top")
     rgba: tuple[float, float, float, float] | None = None
+    # simulation only (not measured): the obstacle's contact settings, so that import-franka keeps them
+    condim: int | None = Field(default=None, description="obstacles: MuJoCo contact dimensionality (simulation)")
+    friction: Vec3 | None = Field(default=None, description="obstacles: MuJoCo friction (simulation)")
     rests_on_table: bool | None = Field(
         default=None, description="regions: sampled points rest on the table (the curriculum gives no z range)"
     )
@@ -105,6 +108,8 @@ class Settings(_Model):
     distance_threshold_m: float
     object_half_size_m: float | None = None
     object_mass_kg: float | None = None
+    object_condim: int | None = None
+    object_friction: Vec3 | None = None
     goal_air_probability: float = 0.0
     goal_air_height_m: tuple[float, float] = (0.0, 0.45)
     test_rollouts: int
@@ -206,7 +211,7 @@ def layout_items(cur: Curriculum, stage: ResolvedStage, mount: Mounting) -> list
         items.append(
             make_item(
                 ob.name, "obstacle", mount.point_to_base(ob.center_m), ob.size_m, mount.yaw_to_base(ob.yaw_deg),
-                top, rgba=tuple(ob.rgba),
+                top, rgba=tuple(ob.rgba), condim=ob.condim, friction=ob.friction,
             )
         )
     rest = cur.object.half_size_m if cur.object is not None else 0.0
@@ -289,6 +294,8 @@ def build_layout(
             distance_threshold_m=cur.distance_threshold_m,
             object_half_size_m=cur.object.half_size_m if cur.object else None,
             object_mass_kg=cur.object.mass_kg if cur.object else None,
+            object_condim=cur.object.condim if cur.object else None,
+            object_friction=cur.object.friction if cur.object else None,
             goal_air_probability=cur.goal.air_probability, goal_air_height_m=cur.goal.air_height_m,
             test_rollouts=cur.evaluation.test_rollouts, every_episodes=cur.evaluation.every_episodes,
             stage_delta=stage.delta,

@@ -26,6 +26,7 @@ def assert_same_stage(src_cur, src_stage, cur, tol=2e-5):
         np.testing.assert_allclose(a.size_m, b.size_m, atol=tol)
         assert abs(a.yaw_deg - b.yaw_deg) < 1e-3
         assert a.rgba == b.rgba
+        assert (a.condim, a.friction) == (b.condim, b.friction)  # simulation settings survive
     assert cur.table == src_cur.table
     for part in ("object", "goal"):
         ra, rb = getattr(cur, part).region, getattr(src_cur, part).region
@@ -34,6 +35,7 @@ def assert_same_stage(src_cur, src_stage, cur, tol=2e-5):
         assert (ra.z_m is None) == (rb.z_m is None)
     np.testing.assert_allclose(cur.gripper.start_m, src_cur.gripper.start_m, atol=tol)
     assert cur.object.half_size_m == src_cur.object.half_size_m
+    assert (cur.object.condim, cur.object.friction) == (src_cur.object.condim, src_cur.object.friction)
     assert cur.goal.air_probability == src_cur.goal.air_probability
     assert cur.goal.air_height_m == src_cur.goal.air_height_m
     assert (cur.task, cur.episode_steps, cur.distance_threshold_m) == (
@@ -59,10 +61,13 @@ def test_round_trip_every_stage(tmp_path, pick_and_place, mount):
 def test_round_trip_push_with_yawed_obstacle(tmp_path):
     # push.yaml puts obstacles without z (resting); a yawed copy checks yaw and resting survive.
     src = ROOT / "curricula" / "push.yaml"
-    text = src.read_text().replace("pos_m: [0.00, -0.10]}", "pos_m: [0.00, -0.10], yaw_deg: 25.0}")
+    text = src.read_text().replace("pos_m: [0.00, -0.10], condim: 6}", "pos_m: [0.00, -0.10], yaw_deg: 25.0}")
+    text = text.replace("  condim: 6 ", "  friction: [0.9, 0.004, 0.0002]\n  condim: 6 ")
     assert "yaw_deg: 25.0" in text
     (tmp_path / "push_yaw.yaml").write_text(text)
     cur = load_curriculum(tmp_path / "push_yaw.yaml")
+    assert cur.object.friction == (0.9, 0.004, 0.0002) and cur.object.condim == 6
+    assert [o.condim for o in cur.resolved_stages()[-1].obstacles] == [6, 6, None]
     export_franka(tmp_path / "push_yaw.yaml", None, tmp_path / "out", Mounting(-0.4, 0.0, 0.0, 10.0))
     path, _ = import_franka(tmp_path / "out" / "layout.json", tmp_path / "back.yaml")
     back = load_curriculum(path)

@@ -66,16 +66,21 @@ def test_yawed_obstacle_and_table_size(push):
 
 
 def test_contact_settings_reach_the_model(push):
-    # omitted: the Fetch cube and MuJoCo's default box keep condim 3 and MuJoCo's default friction
+    # push.yaml: the authors' condim 6 for the cube and every obstacle
     m = model_from_root(compile_stage(push, 1))
+    assert int(m.geom("object0").condim[0]) == 6 and int(m.geom("obstacle0").condim[0]) == 6
+    data = push.model_dump()
+    data["object"].update(condim=None)
+    data["stages"][1]["add"][0].update(condim=None)
+    # omitted: the Fetch cube and MuJoCo's default box keep condim 3 and MuJoCo's default friction
+    m = model_from_root(compile_stage(type(push).model_validate(data), 1))
     for name in ("object0", "obstacle0"):
         assert int(m.geom(name).condim[0]) == 3
         np.testing.assert_allclose(m.geom(name).friction, [1.0, 0.005, 0.0001])
-    data = push.model_dump()
-    data["object"].update(condim=6, friction=(0.8, 0.01, 0.0002))
+    data["object"].update(condim=1, friction=(0.8, 0.01, 0.0002))
     data["stages"][1]["add"][0].update(condim=4)
     m = model_from_root(compile_stage(type(push).model_validate(data), 1))
-    assert int(m.geom("object0").condim[0]) == 6
+    assert int(m.geom("object0").condim[0]) == 1
     np.testing.assert_allclose(m.geom("object0").friction, [0.8, 0.01, 0.0002])
     assert int(m.geom("obstacle0").condim[0]) == 4
     np.testing.assert_allclose(m.geom("obstacle0").friction, [1.0, 0.005, 0.0001])

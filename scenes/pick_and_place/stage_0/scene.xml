@@ -204,6 +204,6 @@
     <position name="robot0:r_gripper_finger_joint" class="/" ctrlrange="0 0.2" user="1" ctrllimited="true" joint="robot0:r_gripper_finger_joint" kp="30000"/>
   </actuator>
   <custom>
-    <text name="coher_kit_source" data="sha256=0ad3525fbb72c336a91872b4af0566e10d1af23b877c05cbda5da4635c2c8841 stage=0"/>
+    <text name="coher_kit_source" data="sha256=2ab0d12355cbdd6dd5fad9a58e91c32abb78ca1e48cff1ef29bb75c5ef90aecf stage=0"/>
   </custom>
 </mujoco>

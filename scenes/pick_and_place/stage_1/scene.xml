@@ -189,7 +189,7 @@
     </body>
     <light name="light0" class="/" directional="true" castshadow="false" pos="0 0 4" dir="0 0 -1" ambient="0.2 0.2 0.2" diffuse="0.8 0.8 0.8" specular="0.3 0.3 0.3"/>
     <body name="obstacle0" pos="1.45 0.8 0.65" quat="1 0 0 0">
-      <geom name="obstacle0" class="/" type="box" size="0.1 0.01 0.25" rgba="1 0 1 1"/>
+      <geom name="obstacle0" class="/" type="box" condim="6" size="0.1 0.01 0.25" rgba="1 0 1 1"/>
     </body>
     <site name="object_region" class="/" type="box" pos="1.3 1 0.425" size="0.15 0.1 0.025" rgba="1 0.85 0 0.25"/>
     <site name="goal_region" class="/" type="box" pos="1.3 0.5 0.65" size="0.2 0.1 0.25" rgba="0.1 0.3 1 0.25"/>
@@ -207,6 +207,6 @@
     <position name="robot0:r_gripper_finger_joint" class="/" ctrlrange="0 0.2" user="1" ctrllimited="true" joint="robot0:r_gripper_finger_joint" kp="30000"/>
   </actuator>
   <custom>
-    <text name="coher_kit_source" data="sha256=0ad3525fbb72c336a91872b4af0566e10d1af23b877c05cbda5da4635c2c8841 stage=1"/>
+    <text name="coher_kit_source" data="sha256=2ab0d12355cbdd6dd5fad9a58e91c32abb78ca1e48cff1ef29bb75c5ef90aecf stage=1"/>
   </custom>
 </mujoco>

@@ -184,12 +184,12 @@
     </body>
     <body name="object0" pos="0.025 0.025 0.025">
       <joint name="object0:joint" class="/" type="free" damping="0.01"/>
-      <geom name="object0" class="/" type="box" condim="3" size="0.025 0.025 0.025" material="block_mat" mass="2"/>
+      <geom name="object0" class="/" type="box" condim="6" size="0.025 0.025 0.025" material="block_mat" mass="2"/>
       <site name="object0" class="/" type="sphere" pos="0 0 0" size="0.02 0.02 0.02" rgba="1 0 0 1"/>
     </body>
     <light name="light0" class="/" directional="true" castshadow="false" pos="0 0 4" dir="0 0 -1" ambient="0.2 0.2 0.2" diffuse="0.8 0.8 0.8" specular="0.3 0.3 0.3"/>
     <body name="obstacle0" pos="1.45 0.85 0.45" quat="1 0 0 0">
-      <geom name="obstacle0" class="/" type="box" size="0.1 0.01 0.05" rgba="1 0 1 1"/>
+      <geom name="obstacle0" class="/" type="box" condim="6" size="0.1 0.01 0.05" rgba="1 0 1 1"/>
     </body>
     <site name="object_region" class="/" type="box" pos="1.3 1 0.425" size="0.15 0.1 0.025" rgba="1 0.85 0 0.25"/>
     <site name="goal_region" class="/" type="box" pos="1.3 0.5 0.425" size="0.2 0.1 0.025" rgba="0.1 0.3 1 0.25"/>
@@ -203,6 +203,6 @@
     <weld class="/" solref="0.02 1" solimp="0.9 0.95 0.001" body1="robot0:mocap" body2="robot0:gripper_link"/>
   </equality>
   <custom>
-    <text name="coher_kit_source" data="sha256=cb6832609ae83bbbe37c9f4c3475169cfc689fbed6cbf619832b8345221f7dd7 stage=1"/>
+    <text name="coher_kit_source" data="sha256=d6f5ed6fac5933a00a9b6ea9410b0c6293c5185539c9b1102a799830bae7e580 stage=1"/>
   </custom>
 </mujoco>
