@@ -15,7 +15,6 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
-import hashlib
 import json
 import sys
 from pathlib import Path
@@ -29,7 +28,7 @@ def main() -> None:
     from coher_kit.sweep.runs import find_runs
     from coher_kit.sweep.stats import PAPER_TABLE1, method_stats
     from coher_kit.sweep.sweep import parse_seeds, run_sweep
-    from coher_kit.train.rundir import library_versions
+    from coher_kit.train.rundir import library_versions, task_sha256
 
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--curriculum", type=Path, default=REPO / "curricula" / "push.yaml")
@@ -56,18 +55,17 @@ def main() -> None:
     unfinished = [r for r in runs if r.status == "running"]
     paper = PAPER_TABLE1.get(args.curriculum.stem)
     # which version of the file each run trained on (run.json holds the sha256 of its curriculum text)
-    file_sha = hashlib.sha256(args.curriculum.read_bytes()).hexdigest()
-    run_sha = {r.path: json.loads((r.path / "run.json").read_text())["task_sha256"] for r in runs}
+    file_sha = task_sha256(args.curriculum.read_text())
     result = {
         "benchmark": "bench_sample_efficiency", "curriculum": args.curriculum.name, "max_episodes": args.max_episodes,
         "curriculum_sha256": file_sha,
         "complete": len(runs) == len(methods) * len(set(seeds)) and not unfinished,
         "methods": {m: dataclasses.asdict(method_stats(runs, m)) for m in methods},
         "runs": [{"method": r.method, "seed": r.seed, "status": r.status, "episodes": r.episodes,
-                  "curriculum_sha256": run_sha[r.path],
+                  "curriculum_sha256": r.task_sha256,
                   "shift_episodes": list(r.shift_episodes),
                   # episodes spent on each stage passed so far (the paper's Fig. 3c/4c)
-                  "episodes_per_stage": [b - a for a, b in zip([0, *r.shift_episodes], r.shift_episodes)],
+                  "episodes_per_stage": r.episodes_per_stage(),
                   "stage": r.curve[-1][2] if r.curve else 0, "last_success": r.curve[-1][1] if r.curve else None}
                  for r in runs],
         "paper": paper,
@@ -84,7 +82,7 @@ def main() -> None:
         line += "; unfinished: " + ", ".join(
             f"{r['method']} seed {r['seed']} at {r['episodes']} episodes (stage {r['stage'] + 1}, shifts {r['shift_episodes']})"
             for r in result["runs"] if r["status"] == "running")
-    other = sorted(f"{r.method} seed {r.seed}" for r in runs if run_sha[r.path] != file_sha)
+    other = sorted(f"{r.method} seed {r.seed}" for r in runs if r.task_sha256 != file_sha)
     if other:
         line += f"; WARNING: trained on another version of {args.curriculum.name}: " + ", ".join(other)
     print(f"bench_sample_efficiency {args.curriculum.name}: {line} -> {args.out}")

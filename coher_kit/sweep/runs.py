@@ -25,6 +25,7 @@ class RunRecord:
     episodes_to_solve: int | None
     shift_episodes: tuple[int, ...]  # training episodes at each stage shift (and at the final pass)
     curve: tuple[tuple[int, float, int], ...]  # (episodes, test success, stage) per evaluation
+    task_sha256: str | None = None  # sha256 of the curriculum text the run trained on (run.json)
 
     @property
     def solved(self) -> bool:
@@ -69,7 +70,7 @@ def read_run(path: str | Path) -> RunRecord:
     return RunRecord(
         path=path, task=str(ident.get("task", "?")), method=str(ident["method"]), seed=int(ident["seed"]),
         status=status, episodes=episodes, episodes_to_solve=(shifts[-1] if shifts else episodes) if solved else None,
-        shift_episodes=tuple(shifts), curve=tuple(curve),
+        shift_episodes=tuple(shifts), curve=tuple(curve), task_sha256=ident.get("task_sha256"),
     )
 
 

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import hashlib
 from pathlib import Path
 from typing import Callable
 
@@ -10,7 +9,7 @@ import numpy as np
 import yaml
 
 from coher_kit.train.config import METHODS, ConfigError, build_config, load_overrides
-from coher_kit.train.rundir import RunDir, RunDirError, RunIdentity
+from coher_kit.train.rundir import RunDir, RunDirError, RunIdentity, task_sha256
 
 # Settings that may change when a run is resumed (they do not change what the run is).
 RESUMABLE_OVERRIDES = ("max_episodes", "device", "num_envs", "torch_threads", "parallel_grads", "test_envs", "collector")
@@ -56,7 +55,7 @@ def prepare_training(file: Path, method: str | None = None, seed: int | None = N
     else:
         cfg = build_config(overrides, src, **cli)
         root = run_dir or default_run_dir(task.name, cfg.method, cfg.seed)
-    identity = RunIdentity(task.name, hashlib.sha256(text.encode()).hexdigest(), cfg.method, cfg.seed)
+    identity = RunIdentity(task.name, task_sha256(text), cfg.method, cfg.seed)
     trainer = Trainer(task, cfg, None, reporter)  # fails (device, env) before anything is written
     try:
         rd = trainer.run_dir = RunDir.open(root, identity, resume=resume)

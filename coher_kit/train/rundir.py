@@ -44,6 +44,11 @@ def sha256_bytes(data: bytes) -> str:
     return hashlib.sha256(data).hexdigest()
 
 
+def task_sha256(text: str) -> str:
+    """The identity of a task file's text, as run.json records it."""
+    return sha256_bytes(text.encode())
+
+
 def library_versions() -> dict[str, str | None]:
     """Versions of the libraries that change results, and the git revision of this checkout."""
     from importlib import metadata
