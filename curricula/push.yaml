@@ -13,7 +13,7 @@ table:
 object:
   half_size_m: 0.025
   mass_kg: 2.0
-  condim: 6                 # authors' push XMLs: the cube and every obstacle have condim="6"
+  condim: 3                 # authors' default_push_env.xml (stage 1): the cube has condim="3"
   region: {x_m: [-0.15, 0.15], y_m: [0.15, 0.35]}     # yellow area
 goal:
   region: {x_m: [-0.20, 0.20], y_m: [-0.35, -0.15]}   # blue area, on the table
@@ -31,6 +31,7 @@ stages:
     obstacles: []
   - name: far_wall
     delta: 0.9
+    object: {condim: 6}     # authors' push1/2/3.xml (stages 2-4): the cube and every obstacle have condim="6"
     add:
       - {name: obstacle0, size_m: [0.20, 0.02, 0.10], pos_m: [0.15, 0.10], condim: 6}
   - name: ten_cm_gap

@@ -103,7 +103,7 @@ def _outside_table(region: Region, half: np.ndarray) -> tuple[float, float]:
 
 def check_curriculum(cur: Curriculum) -> list[Check]:
     """Every consistency and geometry problem of a schema-valid curriculum."""
-    resolved, name_problems = resolve_stage_problems(cur.stages)
+    resolved, name_problems = resolve_stage_problems(cur.stages, cur.object)
     out: list[Check] = [(p, m, "error") for p, m in name_problems]
     half = np.asarray(cur.table.size_m[:2]) / 2
     cube_h = cur.object.half_size_m if cur.object else 0.0
@@ -167,6 +167,6 @@ def check_curriculum(cur: Curriculum) -> list[Check]:
                 continue  # goals in the air can pass over obstacles
             if free_fraction(rs.obstacles, region, cube_h, rest + cube_h) == 0.0:
                 out.append((f"stages[{i}]", f"obstacles leave no free place in the {label}", "error"))
-        if i > 0 and rs.obstacles == resolved[i - 1].obstacles and rs.delta == resolved[i - 1].delta:
+        if i > 0 and rs.model_copy(update={"index": i - 1, "name": resolved[i - 1].name}) == resolved[i - 1]:
             out.append((f"stages[{i}]", f"stage '{rs.name}' is identical to the previous stage", "warning"))
     return out

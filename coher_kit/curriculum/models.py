@@ -147,10 +147,21 @@ class Obstacle(_Model):
         return (float(self.pos_m[0]), float(self.pos_m[1]), float(z))
 
 
+class StageObject(_Model):
+    """Changes to the cube's contact settings from one stage on (the authors' push scenes give the
+    cube condim 3 on the open table and 6 once obstacles stand on it)."""
+
+    condim: Condim | None = Field(
+        default=None, description="the cube's MuJoCo contact dimensionality from this stage on; omitted: unchanged"
+    )
+    friction: Friction | None = Field(default=None, description="the cube's friction from this stage on; omitted: unchanged")
+
+
 class Stage(_Model):
     """One environment of the curriculum.
 
     Either `obstacles` (the complete set) or `add`/`remove` (changes to the previous stage's set).
+    `object` changes the cube's contact settings for this stage and the later ones.
     """
 
     name: Name
@@ -160,6 +171,9 @@ class Stage(_Model):
     obstacles: tuple[Obstacle, ...] | None = Field(default=None, description="complete obstacle set")
     add: tuple[Obstacle, ...] = Field(default=(), description="obstacles added to the previous stage's set")
     remove: tuple[Name, ...] = Field(default=(), description="names removed from the previous stage's set")
+    object: StageObject | None = Field(
+        default=None, description="the cube's contact settings from this stage on (until a later stage changes them)"
+    )
 
     @model_validator(mode="after")
     def _exclusive(self) -> Stage:
@@ -169,20 +183,31 @@ class Stage(_Model):
 
 
 class ResolvedStage(_Model):
-    """A stage with its explicit, complete obstacle list."""
+    """A stage with its explicit, complete obstacle list and the cube's contact settings in it."""
 
     index: int
     name: str
     delta: float
     obstacles: tuple[Obstacle, ...]
+    object_condim: int | None = None
+    object_friction: tuple[float, float, float] | None = None
 
 
-def resolve_stage_problems(stages: tuple[Stage, ...]) -> tuple[list[ResolvedStage], list[tuple[str, str]]]:
-    """Apply add/remove in order. Returns the resolved stages and (yaml path, message) errors."""
+def resolve_stage_problems(
+    stages: tuple[Stage, ...], obj: ObjectSpec | None = None
+) -> tuple[list[ResolvedStage], list[tuple[str, str]]]:
+    """Apply add/remove and the stages' `object` changes in order, starting from the cube `obj`.
+    Returns the resolved stages and (yaml path, message) errors."""
     problems: list[tuple[str, str]] = []
     resolved: list[ResolvedStage] = []
     current: dict[str, Obstacle] = {}
+    condim, friction = (obj.condim, obj.friction) if obj is not None else (None, None)
     for i, st in enumerate(stages):
+        if st.object is not None:
+            if obj is None:
+                problems.append((f"stages[{i}].object", "this curriculum has no object (cube) to set contacts for"))
+            condim = st.object.condim if st.object.condim is not None else condim
+            friction = st.object.friction if st.object.friction is not None else friction
         if st.obstacles is not None:
             current = {}
             items, key = st.obstacles, "obstacles"
@@ -198,7 +223,10 @@ def resolve_stage_problems(stages: tuple[Stage, ...]) -> tuple[list[ResolvedStag
             if ob.name in current:
                 problems.append((f"stages[{i}].{key}[{j}].name", f"duplicate obstacle name '{ob.name}'"))
             current[ob.name] = ob
-        resolved.append(ResolvedStage(index=i, name=st.name, delta=st.delta, obstacles=tuple(current.values())))
+        resolved.append(ResolvedStage(
+            index=i, name=st.name, delta=st.delta, obstacles=tuple(current.values()),
+            object_condim=condim, object_friction=friction,
+        ))
     return resolved, problems
 
 
@@ -226,14 +254,14 @@ class Curriculum(_Model):
             raise ValueError(f"task '{self.task}' needs an 'object'")
         if info.context and info.context.get("defer_checks"):
             return self  # the loader reports these with file lines
-        _, problems = resolve_stage_problems(self.stages)
+        _, problems = resolve_stage_problems(self.stages, self.object)
         if problems:
             raise ValueError("; ".join(f"{p}: {m}" for p, m in problems))
         return self
 
     def resolved_stages(self) -> tuple[ResolvedStage, ...]:
         """Every stage with its complete obstacle list (add/remove applied)."""
-        resolved, problems = resolve_stage_problems(self.stages)
+        resolved, problems = resolve_stage_problems(self.stages, self.object)
         if problems:
             raise ValueError("; ".join(f"{p}: {m}" for p, m in problems))
         return tuple(resolved)

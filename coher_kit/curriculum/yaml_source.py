@@ -69,7 +69,12 @@ class _Builder:
         self.lines.setdefault(path, _mark(node))
         if isinstance(node, yaml.MappingNode):
             own = sum(k.tag != "tag:yaml.org,2002:merge" for k, _ in node.value)
-            self.constructor.flatten_mapping(node)  # `<<` merges: merged pairs first, then own
+            try:
+                self.constructor.flatten_mapping(node)  # `<<` merges: merged pairs first, then own
+            except yaml.MarkedYAMLError as e:  # e.g. `<<:` followed by a scalar
+                mark = e.problem_mark or e.context_mark
+                line, col = (mark.line + 1, mark.column + 1) if mark else _mark(node)
+                raise SourceError(f"YAML merge error: {e.problem or e.context or 'bad << merge'}", line, col) from None
             n_merged = len(node.value) - own
             pairs: dict[str, tuple] = {}
             first: dict[str, int] = {}

@@ -108,7 +108,7 @@ def compile_stage(curriculum: Curriculum, index: int) -> mjcf.RootElement:
         cube = root.find("geom", "object0")
         cube.size = (cube_half, cube_half, cube_half)
         cube.mass = curriculum.object.mass_kg
-        _set_contact(cube, curriculum.object.condim, curriculum.object.friction)
+        _set_contact(cube, stage.object_condim, stage.object_friction)
 
     for ob in stage.obstacles:
         if ob.name in reserved:

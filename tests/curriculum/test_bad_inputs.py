@@ -55,6 +55,7 @@ EXPECTED = {
         "17: stages[0].add[3].pos_m: bottom of 'sunk' is 0.050 m below the table top",
         "18: stages[1]: obstacles leave no free place in the object region",
     ],
+    "bad_merge.yaml": ["2: <file>: YAML merge error: expected a mapping or list of mappings for merging, but found scalar"],
     "duplicate_key.yaml": ["10: <file>: duplicate key 'episode_steps' (first at line 3)"],
     "contact.yaml": [
         "6: object.condim: Input should be a valid integer (got 6.0)",
@@ -63,6 +64,12 @@ EXPECTED = {
         "17: stages[0].add[1].condim: Input should be a valid integer (got True)",
         "17: stages[0].add[1].friction: too few values: item 2 is missing",
     ],
+    "stage_object.yaml": [
+        "16: stages[1].object.condim: condim must be one of 1, 3, 4, 6, not 5",
+        "16: stages[1].object.friction[0]: Input should be greater than 0",
+        "19: stages[2].object.mass_kg: unknown key 'mass_kg'; valid keys: condim, friction",
+    ],
+    "stage_object_reach.yaml": ["14: stages[1].object: this curriculum has no object (cube) to set contacts for"],
     "both_obstacles_and_add.yaml": ["11: stages[0]: give either 'obstacles' or 'add'/'remove', not both"],
 }
 

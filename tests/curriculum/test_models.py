@@ -5,7 +5,7 @@ from __future__ import annotations
 import pydantic
 import pytest
 
-from coher_kit.curriculum.checks import covered_fraction, free_fraction
+from coher_kit.curriculum.checks import check_curriculum, covered_fraction, free_fraction
 from coher_kit.curriculum.models import Curriculum, Obstacle, Region
 
 
@@ -38,6 +38,22 @@ def test_add_remove_and_full_sets_resolve_in_order():
     )
     assert [[o.name for o in s.obstacles] for s in cur.resolved_stages()] == [["a"], ["a", "b"], ["b"], ["c"]]
     assert cur.resolved_stages()[0].obstacles[0].center_m == (0.0, 0.0, 0.05)  # rests on the table
+
+
+def test_stage_object_contacts_carry_forward_field_by_field():
+    cur = _cur(
+        [
+            {"name": "s0", "delta": 0.5},
+            {"name": "s1", "delta": 0.5, "object": {"condim": 6}},
+            {"name": "s2", "delta": 0.5, "object": {"friction": [0.5, 0.01, 0.001]}},
+            {"name": "s3", "delta": 0.5},
+        ]
+    )
+    got = [(s.object_condim, s.object_friction) for s in cur.resolved_stages()]
+    assert got == [(None, None), (6, None), (6, (0.5, 0.01, 0.001)), (6, (0.5, 0.01, 0.001))]
+    # a stage that changes only the cube's contacts is not "identical to the previous stage"
+    warnings = [(p, m) for p, m, level in check_curriculum(cur) if "identical" in m]
+    assert warnings == [("stages[3]", "stage 's3' is identical to the previous stage")]
 
 
 def test_python_construction_rejects_unknown_removal():

@@ -35,7 +35,8 @@ def assert_same_stage(src_cur, src_stage, cur, tol=2e-5):
         assert (ra.z_m is None) == (rb.z_m is None)
     np.testing.assert_allclose(cur.gripper.start_m, src_cur.gripper.start_m, atol=tol)
     assert cur.object.half_size_m == src_cur.object.half_size_m
-    assert (cur.object.condim, cur.object.friction) == (src_cur.object.condim, src_cur.object.friction)
+    # the cube's contacts as they are in the source stage (a stage's `object` changes included)
+    assert (st.object_condim, st.object_friction) == (src_stage.object_condim, src_stage.object_friction)
     assert cur.goal.air_probability == src_cur.goal.air_probability
     assert cur.goal.air_height_m == src_cur.goal.air_height_m
     assert (cur.task, cur.episode_steps, cur.distance_threshold_m) == (
@@ -62,16 +63,20 @@ def test_round_trip_push_with_yawed_obstacle(tmp_path):
     # push.yaml puts obstacles without z (resting); a yawed copy checks yaw and resting survive.
     src = ROOT / "curricula" / "push.yaml"
     text = src.read_text().replace("pos_m: [0.00, -0.10], condim: 6}", "pos_m: [0.00, -0.10], yaw_deg: 25.0}")
-    text = text.replace("  condim: 6 ", "  friction: [0.9, 0.004, 0.0002]\n  condim: 6 ")
-    assert "yaw_deg: 25.0" in text
+    text = text.replace("  condim: 3 ", "  friction: [0.9, 0.004, 0.0002]\n  condim: 3 ")
+    assert "yaw_deg: 25.0" in text and "friction: [0.9" in text
     (tmp_path / "push_yaw.yaml").write_text(text)
     cur = load_curriculum(tmp_path / "push_yaw.yaml")
-    assert cur.object.friction == (0.9, 0.004, 0.0002) and cur.object.condim == 6
+    assert cur.object.friction == (0.9, 0.004, 0.0002) and cur.object.condim == 3
+    # stage 2 on, the cube has condim 6; the friction set on `object` carries through
+    assert cur.resolved_stages()[-1].object_condim == 6
+    assert cur.resolved_stages()[-1].object_friction == (0.9, 0.004, 0.0002)
     assert [o.condim for o in cur.resolved_stages()[-1].obstacles] == [6, 6, None]
     export_franka(tmp_path / "push_yaw.yaml", None, tmp_path / "out", Mounting(-0.4, 0.0, 0.0, 10.0))
     path, _ = import_franka(tmp_path / "out" / "layout.json", tmp_path / "back.yaml")
     back = load_curriculum(path)
     assert_same_stage(cur, cur.resolved_stages()[-1], back)
+    assert (back.object.condim, back.object.friction) == (6, (0.9, 0.004, 0.0002))  # as-built: the last stage's
     assert back.resolved_stages()[0].obstacles[-1].yaw_deg == pytest.approx(25.0)
     assert len(back.stages[0].obstacles[0].pos_m) == 2  # still resting on the table
 

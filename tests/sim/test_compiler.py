@@ -66,11 +66,15 @@ def test_yawed_obstacle_and_table_size(push):
 
 
 def test_contact_settings_reach_the_model(push):
-    # push.yaml: the authors' condim 6 for the cube and every obstacle
+    # push.yaml, as the authors' XMLs: the cube has condim 3 on the open table (default_push_env.xml)
+    # and 6 from stage 2 on (push1/2/3.xml), where every obstacle has condim 6 too
+    cube = [int(model_from_root(compile_stage(push, i)).geom("object0").condim[0]) for i in range(4)]
+    assert cube == [3, 6, 6, 6]
     m = model_from_root(compile_stage(push, 1))
-    assert int(m.geom("object0").condim[0]) == 6 and int(m.geom("obstacle0").condim[0]) == 6
+    assert int(m.geom("obstacle0").condim[0]) == 6
     data = push.model_dump()
     data["object"].update(condim=None)
+    data["stages"][1].update(object=None)
     data["stages"][1]["add"][0].update(condim=None)
     # omitted: the Fetch cube and MuJoCo's default box keep condim 3 and MuJoCo's default friction
     m = model_from_root(compile_stage(type(push).model_validate(data), 1))
@@ -84,6 +88,20 @@ def test_contact_settings_reach_the_model(push):
     np.testing.assert_allclose(m.geom("object0").friction, [0.8, 0.01, 0.0002])
     assert int(m.geom("obstacle0").condim[0]) == 4
     np.testing.assert_allclose(m.geom("obstacle0").friction, [1.0, 0.005, 0.0001])
+
+
+def test_stage_object_changes_carry_to_later_stages(push):
+    data = push.model_dump()
+    data["object"].update(condim=3, friction=(0.8, 0.01, 0.0002))
+    data["stages"][1].update(object={"condim": 6})
+    data["stages"][3].update(object={"condim": 4, "friction": (1.2, 0.02, 0.0003)})
+    cur = type(push).model_validate(data)
+    got = []
+    for i in range(4):
+        g = model_from_root(compile_stage(cur, i)).geom("object0")
+        got.append((int(g.condim[0]), tuple(np.round(g.friction, 6))))
+    assert got == [(3, (0.8, 0.01, 0.0002)), (6, (0.8, 0.01, 0.0002)), (6, (0.8, 0.01, 0.0002)),
+                   (4, (1.2, 0.02, 0.0003))]
 
 
 def test_stage_out_of_range(push):

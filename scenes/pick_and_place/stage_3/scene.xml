@@ -213,6 +213,6 @@
     <position name="robot0:r_gripper_finger_joint" class="/" ctrlrange="0 0.2" user="1" ctrllimited="true" joint="robot0:r_gripper_finger_joint" kp="30000"/>
   </actuator>
   <custom>
-    <text name="coher_kit_source" data="sha256=2ab0d12355cbdd6dd5fad9a58e91c32abb78ca1e48cff1ef29bb75c5ef90aecf stage=3"/>
+    <text name="coher_kit_source" data="sha256=6feb72caf66c457930bb798e31e710f00ab55e53d02044a48c3414780ade5c6e stage=3"/>
   </custom>
 </mujoco>

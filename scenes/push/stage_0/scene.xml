@@ -184,7 +184,7 @@
     </body>
     <body name="object0" pos="0.025 0.025 0.025">
       <joint name="object0:joint" class="/" type="free" damping="0.01"/>
-      <geom name="object0" class="/" type="box" condim="6" size="0.025 0.025 0.025" material="block_mat" mass="2"/>
+      <geom name="object0" class="/" type="box" condim="3" size="0.025 0.025 0.025" material="block_mat" mass="2"/>
       <site name="object0" class="/" type="sphere" pos="0 0 0" size="0.02 0.02 0.02" rgba="1 0 0 1"/>
     </body>
     <light name="light0" class="/" directional="true" castshadow="false" pos="0 0 4" dir="0 0 -1" ambient="0.2 0.2 0.2" diffuse="0.8 0.8 0.8" specular="0.3 0.3 0.3"/>
@@ -200,6 +200,6 @@
     <weld class="/" solref="0.02 1" solimp="0.9 0.95 0.001" body1="robot0:mocap" body2="robot0:gripper_link"/>
   </equality>
   <custom>
-    <text name="coher_kit_source" data="sha256=d6f5ed6fac5933a00a9b6ea9410b0c6293c5185539c9b1102a799830bae7e580 stage=0"/>
+    <text name="coher_kit_source" data="sha256=3e09c79dfe469902cbcb0bcf51e589fa58198d30c73050631064c1a525d291e3 stage=0"/>
   </custom>
 </mujoco>

@@ -209,6 +209,6 @@
     <weld class="/" solref="0.02 1" solimp="0.9 0.95 0.001" body1="robot0:mocap" body2="robot0:gripper_link"/>
   </equality>
   <custom>
-    <text name="coher_kit_source" data="sha256=d6f5ed6fac5933a00a9b6ea9410b0c6293c5185539c9b1102a799830bae7e580 stage=3"/>
+    <text name="coher_kit_source" data="sha256=3e09c79dfe469902cbcb0bcf51e589fa58198d30c73050631064c1a525d291e3 stage=3"/>
   </custom>
 </mujoco>

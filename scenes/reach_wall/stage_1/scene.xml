@@ -197,6 +197,6 @@
     <weld class="/" solref="0.02 1" solimp="0.9 0.95 0.001" body1="robot0:mocap" body2="robot0:gripper_link"/>
   </equality>
   <custom>
-    <text name="coher_kit_source" data="sha256=639a69aaa6f28cbd73e43cd3127557e1e6cf7ba386fee5a4fee0027e0f93d9c0 stage=1"/>
+    <text name="coher_kit_source" data="sha256=1bb7b13f04aa64ee5b3ea1e8a9b870f500e1815b6b084cd3b63a7154e33460d1 stage=1"/>
   </custom>
 </mujoco>

@@ -1,0 +1,3 @@
+name: t
+<<: 5
+task: push
