@@ -28,6 +28,7 @@ def main() -> None:
     from coher_kit.sweep.runs import find_runs
     from coher_kit.sweep.stats import PAPER_TABLE1, method_stats
     from coher_kit.sweep.sweep import parse_seeds, run_sweep
+    from coher_kit.train.config import build_config, load_overrides
     from coher_kit.train.rundir import library_versions, task_sha256
 
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
@@ -56,6 +57,17 @@ def main() -> None:
     paper = PAPER_TABLE1.get(args.curriculum.stem)
     # which version of the file each run trained on (run.json holds the sha256 of its curriculum text)
     file_sha = task_sha256(args.curriculum.read_text())
+    # and with which settings: a run started (or resumed) with other ones is flagged, not mixed in silently
+    overrides = load_overrides(args.config) if args.config else {}
+
+    defaults = build_config({}).model_dump(mode="json")  # a key older runs lack: its default
+    same_numbers = ("seed", "max_episodes", "device", "parallel_grads", "collector")  # (tested: same numbers)
+
+    def config_differs(r) -> dict:
+        want = build_config(overrides, method=r.method, seed=r.seed).model_dump(mode="json")
+        have = {**defaults, **(r.config or {})}
+        return {k: [have[k], v] for k, v in want.items() if k not in same_numbers and have[k] != v}
+
     result = {
         "benchmark": "bench_sample_efficiency", "curriculum": args.curriculum.name, "max_episodes": args.max_episodes,
         "curriculum_sha256": file_sha,
@@ -63,6 +75,8 @@ def main() -> None:
         "methods": {m: dataclasses.asdict(method_stats(runs, m)) for m in methods},
         "runs": [{"method": r.method, "seed": r.seed, "status": r.status, "episodes": r.episodes,
                   "curriculum_sha256": r.task_sha256,
+                  # settings of the run (config.yaml + resumes) that differ from --config: [run's, requested]
+                  "config_differs": config_differs(r),
                   "shift_episodes": list(r.shift_episodes),
                   # episodes spent on each stage passed so far (the paper's Fig. 3c/4c)
                   "episodes_per_stage": r.episodes_per_stage(),
@@ -85,6 +99,10 @@ def main() -> None:
     other = sorted(f"{r.method} seed {r.seed}" for r in runs if r.task_sha256 != file_sha)
     if other:
         line += f"; WARNING: trained on another version of {args.curriculum.name}: " + ", ".join(other)
+    differ = [(f"{r['method']} seed {r['seed']}", r["config_differs"]) for r in result["runs"] if r["config_differs"]]
+    if differ:
+        line += "; WARNING: settings differ from the requested ones: " + ", ".join(
+            f"{who} ({', '.join(f'{k}: run {a}, requested {b}' for k, (a, b) in d.items())})" for who, d in differ)
     print(f"bench_sample_efficiency {args.curriculum.name}: {line} -> {args.out}")
     if interrupted:
         sys.exit("bench_sample_efficiency: interrupted; every run saved a checkpoint, the same command continues")

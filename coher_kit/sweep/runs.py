@@ -26,6 +26,7 @@ class RunRecord:
     shift_episodes: tuple[int, ...]  # training episodes at each stage shift (and at the final pass)
     curve: tuple[tuple[int, float, int], ...]  # (episodes, test success, stage) per evaluation
     task_sha256: str | None = None  # sha256 of the curriculum text the run trained on (run.json)
+    config: dict | None = None  # its config now: config.yaml with the changes of every resume
 
     @property
     def solved(self) -> bool:
@@ -67,28 +68,41 @@ def read_run(path: str | Path) -> RunRecord:
         status, episodes = str(summary["result"]), int(summary["episodes"])
         shifts = [int(s["episodes"]) for s in summary.get("shifts", [])]
     solved = status == "passed"
+    config = None
+    if (path / "config.yaml").is_file():
+        import yaml
+
+        from coher_kit.train.rundir import effective_config
+
+        try:
+            stored = yaml.safe_load((path / "config.yaml").read_text()) or {}
+        except yaml.YAMLError as e:
+            raise RunReadError(f"{path / 'config.yaml'}: unreadable ({e})") from None
+        config = effective_config(stored, _events(path))
     return RunRecord(
         path=path, task=str(ident.get("task", "?")), method=str(ident["method"]), seed=int(ident["seed"]),
         status=status, episodes=episodes, episodes_to_solve=(shifts[-1] if shifts else episodes) if solved else None,
-        shift_episodes=tuple(shifts), curve=tuple(curve), task_sha256=ident.get("task_sha256"),
+        shift_episodes=tuple(shifts), curve=tuple(curve), task_sha256=ident.get("task_sha256"), config=config,
     )
 
 
-def _event_shifts(path: Path) -> list[int]:
+def _events(path: Path) -> list[dict]:
     events = path / "events.jsonl"
     if not events.is_file():
         return []
-    shifts = []
+    out = []
     for n, line in enumerate(events.read_text().splitlines(), 1):
         if not line.strip():
             continue
         try:
-            ev = json.loads(line)
+            out.append(json.loads(line))
         except json.JSONDecodeError:
             raise RunReadError(f"{events}:{n}: not a JSON line") from None
-        if ev.get("event") == "shift":
-            shifts.append(int(ev["episodes"]))
-    return shifts
+    return out
+
+
+def _event_shifts(path: Path) -> list[int]:
+    return [int(ev["episodes"]) for ev in _events(path) if ev.get("event") == "shift"]
 
 
 def find_runs(paths) -> list[RunRecord]:

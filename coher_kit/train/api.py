@@ -9,9 +9,12 @@ import numpy as np
 import yaml
 
 from coher_kit.train.config import METHODS, ConfigError, build_config, load_overrides
-from coher_kit.train.rundir import RunDir, RunDirError, RunIdentity, task_sha256
+from coher_kit.train.rundir import RunDir, RunDirError, RunIdentity, effective_config, task_sha256
 
-# Settings that may change when a run is resumed (they do not change what the run is).
+# Settings that may change when a run is resumed: the budget and the machinery, not the task or the
+# learner. num_envs, test_envs and device do change the numbers from there on (the order of episodes
+# and updates, the test tasks, the floating point), so every resume appends a `resumed` event to
+# events.jsonl with the keys it changed and the versions it ran with.
 RESUMABLE_OVERRIDES = ("max_episodes", "device", "num_envs", "torch_threads", "parallel_grads", "test_envs", "collector")
 
 
@@ -52,6 +55,9 @@ def prepare_training(file: Path, method: str | None = None, seed: int | None = N
                                   f"only {', '.join(RESUMABLE_OVERRIDES)} may change on --resume")
         values = {**stored, **{k: v for k, v in requested.items() if k in RESUMABLE_OVERRIDES}}
         cfg = build_config(values, str(root / "config.yaml"))
+        effective = effective_config(stored, RunDir.events_of(root)) if stored else {}
+        dumped = cfg.model_dump(mode="json")
+        changed = {k: [effective.get(k), dumped[k]] for k in RESUMABLE_OVERRIDES if effective.get(k) != dumped[k]}
     else:
         cfg = build_config(overrides, src, **cli)
         root = run_dir or default_run_dir(task.name, cfg.method, cfg.seed)
@@ -61,6 +67,10 @@ def prepare_training(file: Path, method: str | None = None, seed: int | None = N
         rd = trainer.run_dir = RunDir.open(root, identity, resume=resume)
         if resume:
             trainer.resume()
+            from coher_kit.train.rundir import library_versions
+
+            rd.append_event({"event": "resumed", "episodes": trainer.state.episodes, "changed": changed,
+                             "versions": library_versions()})
         else:
             stages = [{"index": i, "name": n, "delta": d} for i, (n, d) in enumerate(zip(task.stage_names, task.stage_deltas))]
             resolved = curriculum_resolved(file)

@@ -8,7 +8,8 @@ Layout (all paths relative to the run directory):
   stages.json              the resolved stages (name, delta)
   versions.json            library versions and the git revision of coher-kit
   metrics.csv, tb/         one row / TensorBoard point per evaluation
-  events.jsonl             stage transitions (episode count at each shift)
+  events.jsonl             stage transitions (episode count at each shift); each resume, with the
+                           settings it changed and the library versions and git revision it ran with
   checkpoints/ckpt_<episodes>/{state.pt, replay.npz, manifest.json}, checkpoints/latest
   policy_best.pt, policy_final.pt, summary.json
 Every file is written atomically (temporary file + os.replace), so a kill never leaves a torn file.
@@ -42,6 +43,15 @@ class RunDirError(RuntimeError):
 
 def sha256_bytes(data: bytes) -> str:
     return hashlib.sha256(data).hexdigest()
+
+
+def effective_config(stored: dict, events: list[dict]) -> dict:
+    """A run's config as it is now: config.yaml (as started) with the changes of every resume."""
+    out = dict(stored)
+    for ev in events:
+        if ev.get("event") == "resumed":
+            out.update({k: new for k, (_old, new) in ev.get("changed", {}).items()})
+    return out
 
 
 def task_sha256(text: str) -> str:
@@ -176,7 +186,12 @@ class RunDir:
             return list(csv.DictReader(f))
 
     def read_events(self) -> list[dict]:
-        path = self.root / "events.jsonl"
+        return self.events_of(self.root)
+
+    @staticmethod
+    def events_of(root: Path) -> list[dict]:
+        """The events of the run directory `root` (none when it has no events.jsonl)."""
+        path = Path(root) / "events.jsonl"
         return [json.loads(x) for x in path.read_text().splitlines() if x.strip()] if path.exists() else []
 
     def truncate_after(self, episodes: int) -> None:

@@ -89,3 +89,18 @@ def test_an_unfinished_run_reports_the_shifts_it_made_so_far(tmp_path):
     (d / "events.jsonl").write_text("{not json\n")
     with pytest.raises(RunReadError, match=r"events.jsonl:1: not a JSON line"):
         find_runs([tmp_path])
+
+
+def test_a_run_record_carries_its_config_with_the_changes_of_every_resume(tmp_path):
+    d = make_run(tmp_path, "coher", 3, [400, 900, 1500, 2600])
+    assert find_runs([tmp_path])[0].config is None  # no config.yaml: nothing to tell
+    (d / "config.yaml").write_text("seed: 3\nnum_envs: 2\ntest_envs: null\nbatch_size: 256\n")
+    (d / "events.jsonl").write_text(
+        '{"event": "shift", "episodes": 400, "from_stage": 0, "to_stage": 1}\n'
+        '{"event": "resumed", "episodes": 500, "changed": {"num_envs": [2, 1]}, "versions": {}}\n'
+        '{"event": "resumed", "episodes": 800, "changed": {"test_envs": [null, 10]}, "versions": {}}\n')
+    (r,) = find_runs([tmp_path])
+    assert r.config == {"seed": 3, "num_envs": 1, "test_envs": 10, "batch_size": 256}
+    (d / "config.yaml").write_text("seed: [3\n")
+    with pytest.raises(RunReadError, match=r"config.yaml: unreadable"):
+        find_runs([tmp_path])

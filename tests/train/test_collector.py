@@ -110,3 +110,14 @@ def test_a_run_may_resume_with_the_other_collector_and_gets_the_same_numbers(tmp
             tr.close()
     assert [r["episodes"] for r in rows[first]] == [2, 4, 6, 8]
     assert rows[second] == rows[first]
+    # every resume is on record, with what it changed and the versions it ran with
+    from coher_kit.sweep.runs import read_run
+    from coher_kit.train.rundir import RunDir
+
+    budget = {"max_episodes": [4, 8]}
+    for root, changed in ((first, budget), (second, {**budget, "collector": ["thread", "process"]})):
+        (ev,) = [e for e in RunDir.events_of(root) if e["event"] == "resumed"]
+        assert ev["episodes"] == 4 and ev["changed"] == changed and "git_revision" in ev["versions"]
+        assert "torch" in ev["versions"]
+        assert read_run(root).config["collector"] == ("process" if root == second else "thread")
+    assert "collector: thread" in (second / "config.yaml").read_text()  # as the run was started
