@@ -10,7 +10,8 @@ StageEnv): `warmup` random-action steps, then `episodes` training episodes of T 
 noise 0.2, one torch thread per Python thread, on the CPU, one env. "ours" is the setting for
 two cores: the gradient batches overlap the episodes (overlap_updates), the episodes are played in
 a collector process (collector=process) and the actor's and critic's gradients are computed on two
-threads (parallel_grads); "ours_thread_collector" plays the episodes on a thread of the learner's
+threads (parallel_grads) once the collector has finished its episode, on one while it plays
+(grads_yield); "ours_no_yield" keeps two gradient threads throughout; "ours_thread_collector" plays the episodes on a thread of the learner's
 process instead (same numbers, shared interpreter lock); "ours_sequential" is one thread in the
 authors' order (batches after each episode, gradients one after the other); "ours_bf16" is "ours"
 with precision=bf16. SB3 runs with 1 and with 2 torch threads and the
@@ -33,7 +34,7 @@ sys.path.insert(0, str(REPO))
 
 
 def run_ours(curriculum: Path, episodes: int, warmup: int, batches: int, num_envs: int, overlap: bool,
-             precision: str = "fp32", parallel_grads: bool = True, collector: str = "thread") -> dict:
+             precision: str = "fp32", parallel_grads: bool = True, collector: str = "thread", **extra) -> dict:
     from coher_kit.train.config import TrainConfig
     from coher_kit.train.envs import curriculum_task
     from coher_kit.train.trainer import Trainer
@@ -45,7 +46,7 @@ def run_ours(curriculum: Path, episodes: int, warmup: int, batches: int, num_env
                       batches_per_episode=batches, precision=precision,
                       prioritization="uniform", num_envs=num_envs, overlap_updates=overlap, torch_threads=1,
                       parallel_grads=parallel_grads, collector=collector,
-                      eval_every_episodes=10**9, test_rollouts=1, device="cpu")
+                      eval_every_episodes=10**9, test_rollouts=1, device="cpu", **extra)
     tr = Trainer(task, cfg)
     try:
         t = time.perf_counter()
@@ -95,11 +96,12 @@ def main() -> None:
     ap.add_argument("--out", type=Path, default=REPO / "benchmarks" / "results" / "bench_train.json")
     args = ap.parse_args()
 
-    rounds: dict[str, list[dict]] = {"ours": [], "ours_thread_collector": [], "ours_sequential": [], "ours_bf16": [],
-                                     "sb3": [], "sb3_2threads": []}
+    rounds: dict[str, list[dict]] = {"ours": [], "ours_no_yield": [], "ours_thread_collector": [], "ours_sequential": [],
+                                     "ours_bf16": [], "sb3": [], "sb3_2threads": []}
     work = (args.curriculum, args.episodes, args.warmup, args.batches)
     for _ in range(args.rounds):
         rounds["ours"].append(run_ours(*work, 1, True, collector="process"))
+        rounds["ours_no_yield"].append(run_ours(*work, 1, True, collector="process", grads_yield=False))
         rounds["ours_thread_collector"].append(run_ours(*work, 1, True))
         rounds["ours_sequential"].append(run_ours(*work, 1, False, parallel_grads=False))
         rounds["ours_bf16"].append(run_ours(*work, 1, True, "bf16", collector="process"))
@@ -117,6 +119,7 @@ def main() -> None:
         "workload": {"warmup_steps": args.warmup, "episodes": args.episodes, "batches_per_episode": args.batches,
                      "batch_size": 256, "hidden": [256, 256, 256]},
         "best": best, "rounds": rounds, "sb3_reference": sb3_key, "speedup_vs_sb3": ratio,
+        "speedup_no_yield_vs_sb3": sb3_wall / best["ours_no_yield"]["wall_s"],
         "speedup_thread_collector_vs_sb3": sb3_wall / best["ours_thread_collector"]["wall_s"],
         "speedup_sequential_vs_sb3": sb3_wall / best["ours_sequential"]["wall_s"],
         "speedup_bf16_vs_sb3": sb3_wall / best["ours_bf16"]["wall_s"],
@@ -128,7 +131,7 @@ def main() -> None:
     o, s = best["ours"], best[sb3_key]
     print(f"bench_train: ours {o['env_steps_per_s']:.0f} steps/s {o['updates_per_s']:.1f} updates/s | "
           f"{sb3_key} {s['env_steps_per_s']:.0f} steps/s {s['updates_per_s']:.1f} updates/s | speed-up {ratio:.2f}x "
-          f"(thread collector: {result['speedup_thread_collector_vs_sb3']:.2f}x; sequential: "
+          f"(two gradient threads throughout: {result['speedup_no_yield_vs_sb3']:.2f}x; thread collector: {result['speedup_thread_collector_vs_sb3']:.2f}x; sequential: "
           f"{result['speedup_sequential_vs_sb3']:.2f}x; bf16: {result['speedup_bf16_vs_sb3']:.2f}x; "
           f"target 2x) -> {args.out}")
 

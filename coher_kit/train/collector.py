@@ -148,6 +148,10 @@ class ProcessRollouts:
         self._send("run", policy.spec(), options)
         self._waiting = policy
 
+    def busy(self) -> bool:
+        """Whether the episode in flight is still being played (its result has not arrived)."""
+        return self._waiting is not None and not self._conn.poll()
+
     def result(self) -> dict[str, np.ndarray]:
         policy, self._waiting = self._waiting, None
         if policy is None:

@@ -50,6 +50,10 @@ class TrainConfig(BaseModel):
         True, description="compute the actor's and the critic's gradients of an update on two threads "
         "(both come from the pre-update networks, so the numbers are the same as one after the other). "
         "False for one core per run (sweeps with --workers = cores)")
+    grads_yield: bool = Field(
+        True, description="with parallel_grads and collector 'process': an update computes its gradients on "
+        "one thread while the collector process is still playing its episode (that core is busy) and on two "
+        "once it has finished. Same numbers; False = always two threads")
     clip_return: bool = Field(True, description="clip the target net's Q to [-1/(1-gamma), 0] (code)")
     batch_size: int = Field(256, gt=0)
     batches_per_episode: int = Field(20, gt=0, description="gradient batches after each training episode (code)")

@@ -124,18 +124,19 @@ class DDPGAgent(_Acting):
         self.normalizer.update(np.concatenate([batch["o"], batch["g"]], -1))
         self.normalizer.update(np.concatenate([batch["o2"], batch["g"]], -1))
 
-    def update(self, batch: dict[str, np.ndarray]) -> dict[str, float]:
+    def update(self, batch: dict[str, np.ndarray], parallel: bool | None = None) -> dict[str, float]:
         """One gradient step of critic and actor on a replay batch. Raises DivergedError on NaN.
 
         Both gradients come from the pre-update networks, so they are independent: with
         `parallel_grads` the actor's is computed on a second thread while this one computes the
-        critic's (same numbers either way), then both optimisers step.
+        critic's (same numbers either way), then both optimisers step. `parallel` overrides
+        `parallel_grads` for this update.
         """
         x = self._input(batch["o"], batch["g"])
         x2 = self._input(batch["o2"], batch["g"])
         a = torch.as_tensor(batch["a"], device=self.device)
         r = torch.as_tensor(batch["r"], device=self.device).reshape(-1, 1)
-        if self.cfg.parallel_grads:
+        if self.cfg.parallel_grads if parallel is None else parallel:
             if self._grad_pool is None:
                 self._grad_pool = ThreadPoolExecutor(1, thread_name_prefix="coher-actor-grads")
             actor_job = self._grad_pool.submit(self._actor_grads, x)

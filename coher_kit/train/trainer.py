@@ -232,7 +232,8 @@ class Trainer:
             # The worker process plays the episodes with the weights sent now while this thread
             # runs the previous round's batches: the same numbers as the thread collector below.
             self.rollouts.submit(self._policy(explore=True, random_only=random_only), options)
-            self._run_pending()  # on an error, close() collects the episode in flight
+            # on an error, close() collects the episode in flight
+            self._run_pending(self.rollouts.busy if cfg.parallel_grads and cfg.grads_yield else None)
             ep = self.rollouts.result()
         elif cfg.overlap_updates:
             # The learner thread works off the previous round's batches while this thread plays
@@ -261,11 +262,12 @@ class Trainer:
         self.env_steps += n * T
         self.state = self.scheduler.add_episodes(self.state, n)
 
-    def _run_pending(self) -> None:
-        """The owed gradient batches; the polyak step after each episode's batches (or each batch)."""
+    def _run_pending(self, busy: Callable[[], bool] | None = None) -> None:
+        """The owed gradient batches; the polyak step after each episode's batches (or each batch).
+        busy: while it says True, the gradients are computed on one thread (same numbers)."""
         for batches in self._pending:
             for _ in range(batches):
-                self._acc.add(self.agent.update(self._batch()))
+                self._acc.add(self.agent.update(self._batch(), parallel=False if busy is not None and busy() else None))
                 if self.cfg.target_update == "batch":
                     self.agent.update_targets()
             if self.cfg.target_update == "episode":

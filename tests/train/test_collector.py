@@ -121,3 +121,22 @@ def test_a_run_may_resume_with_the_other_collector_and_gets_the_same_numbers(tmp
         assert "torch" in ev["versions"]
         assert read_run(root).config["collector"] == ("process" if root == second else "thread")
     assert "collector: thread" in (second / "config.yaml").read_text()  # as the run was started
+
+
+def test_busy_says_whether_the_episode_in_flight_is_still_being_played():
+    import time
+
+    tr = Trainer(toy_task(), TrainConfig(**FAST, num_envs=1, collector="process"))
+    try:
+        assert not tr.rollouts.busy()  # nothing in flight
+        tr.rollouts.submit(tr._policy(explore=True, random_only=True))
+        # right after submit the worker has yet to unpickle the policy and play a whole episode
+        assert tr.rollouts.busy()
+        t0 = time.time()
+        while tr.rollouts.busy():
+            assert time.time() - t0 < 60, "the episode never finished"
+            time.sleep(0.001)
+        ep = tr.rollouts.result()  # it has arrived: returns at once
+        assert ep["obs"].shape[0] == 1 and not tr.rollouts.busy()
+    finally:
+        tr.close()

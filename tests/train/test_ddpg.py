@@ -112,12 +112,12 @@ def test_nan_loss_stops_with_a_clear_error():
         agent.update(b)
 
 
-def _trained(cfg, steps=5):
+def _trained(cfg, steps=5, parallel=lambda i: None):
     torch.manual_seed(0)
     agent = DDPGAgent(3, 2, 2, cfg, torch.device("cpu"))
     rng = np.random.default_rng(2)
     try:
-        stats = [agent.update(batch(rng, n=64)) for _ in range(steps)]
+        stats = [agent.update(batch(rng, n=64), parallel=parallel(i)) for i in range(steps)]
     finally:
         agent.close()
     return agent, stats
@@ -126,11 +126,13 @@ def _trained(cfg, steps=5):
 def test_parallel_gradients_give_the_same_update_as_sequential_ones():
     par, s_par = _trained(TrainConfig(hidden_sizes=(64, 64), parallel_grads=True))
     seq, s_seq = _trained(TrainConfig(hidden_sizes=(64, 64), parallel_grads=False))
-    assert s_par == s_seq
+    # grads_yield switches update by update (one thread while the collector plays): same numbers
+    mixed, s_mixed = _trained(TrainConfig(hidden_sizes=(64, 64), parallel_grads=True), parallel=lambda i: i % 2 == 0)
+    assert s_par == s_seq == s_mixed
     for net in ("actor", "critic"):
-        for p, q in zip(getattr(par, net).parameters(), getattr(seq, net).parameters()):
-            assert torch.equal(p, q)
-    assert par._grad_pool is None  # closed
+        for p, q, r in zip(*(getattr(a, net).parameters() for a in (par, seq, mixed))):
+            assert torch.equal(p, q) and torch.equal(p, r)
+    assert par._grad_pool is None and mixed._grad_pool is None  # closed
 
 
 def test_bf16_update_stays_close_to_fp32_and_restores_the_matmul_setting():
