@@ -66,7 +66,8 @@ def _problems_markdown(problems) -> str:
 def stage_markdown(scene: StageScene) -> str:
     """The side panel's description of one stage: delta and the obstacle list (table frame)."""
     rows = "\n".join(f"- {o.describe()}" for o in scene.obstacles) or "- none"
-    return f"**stage {scene.title}**  \ndelta (promotion success rate): {scene.delta:g}\n\nobstacles:\n{rows}"
+    cube = f"  \ncube contacts: {scene.cube_contact}" if scene.cube_contact else ""
+    return f"**stage {scene.title}**  \ndelta (promotion success rate): {scene.delta:g}{cube}\n\nobstacles:\n{rows}"
 
 
 class PreviewServer:

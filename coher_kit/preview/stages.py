@@ -31,6 +31,7 @@ class StageScene:
     data: mujoco.MjData
     prims: tuple[convert.Primitive, ...]
     obstacles: tuple[convert.ObstacleInfo, ...]
+    cube_contact: str | None = None  # the cube's condim and friction in the compiled model
 
     @property
     def title(self) -> str:
@@ -66,7 +67,15 @@ def build_stage(env: StageEnv, index: int, seed: int = SCENE_SEED) -> StageScene
         data=copy.copy(env.data),  # a snapshot: later resets and rollouts move env.data
         prims=prims,
         obstacles=tuple(convert.obstacle_infos(list(prims))),
+        cube_contact=_cube_contact(env.model),
     )
+
+
+def _cube_contact(model: mujoco.MjModel) -> str | None:
+    if mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, "object0") < 0:
+        return None  # reach: no cube
+    g = model.geom("object0")
+    return f"condim {int(g.condim[0])}, friction [{', '.join(f'{v:g}' for v in g.friction)}]"
 
 
 def build_all(curriculum: Curriculum, env: StageEnv | None = None) -> list[StageScene]:

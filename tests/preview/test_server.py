@@ -65,6 +65,9 @@ def test_stage_switch_adds_obstacles_and_keeps_robot_nodes(push_server):
     assert all(s.drawer._nodes[n][1] is h for n, h in robot.items())  # meshes not re-sent
     assert "obstacle2: 0.200 x 0.020 x 0.100 m at (+0.000, -0.100, +0.050)" in s.gui_info.content
     assert "delta (promotion success rate): 0.9" in s.gui_info.content
+    assert "cube contacts: condim 6, friction [1, 0.005, 0.0001]" in s.gui_info.content  # the authors' stages 2-4
+    s.show_stage(0)
+    assert "cube contacts: condim 3, friction [1, 0.005, 0.0001]" in s.gui_info.content  # the open table
 
 
 def test_regions_toggle_hides_only_the_regions(push_server):
