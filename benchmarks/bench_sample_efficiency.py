@@ -28,7 +28,7 @@ def main() -> None:
     from coher_kit.sweep.runs import find_runs
     from coher_kit.sweep.stats import PAPER_TABLE1, method_stats
     from coher_kit.sweep.sweep import parse_seeds, run_sweep
-    from coher_kit.train.config import build_config, load_overrides
+    from coher_kit.train.config import SAME_NUMBERS_FIELDS, build_config, load_overrides
     from coher_kit.train.rundir import library_versions, task_sha256
 
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
@@ -61,7 +61,7 @@ def main() -> None:
     overrides = load_overrides(args.config) if args.config else {}
 
     defaults = build_config({}).model_dump(mode="json")  # a key older runs lack: its default
-    same_numbers = ("seed", "max_episodes", "device", "parallel_grads", "collector")  # (tested: same numbers)
+    same_numbers = ("seed", "max_episodes", "device", *SAME_NUMBERS_FIELDS)
 
     def config_differs(r) -> dict:
         want = build_config(overrides, method=r.method, seed=r.seed).model_dump(mode="json")

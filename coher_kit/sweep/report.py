@@ -14,7 +14,7 @@ from pathlib import Path
 
 from coher_kit._fs import write_atomic
 from coher_kit.sweep.runs import RunRecord, find_runs
-from coher_kit.sweep.stats import PAPER_TABLE1, method_stats, rank_sum, stage_means
+from coher_kit.sweep.stats import PAPER_TABLE1, method_stats, rank_sum, setting_differences, stage_means
 
 SHIFT_COLOURS = ("tab:orange", "tab:brown", "tab:purple", "tab:pink", "tab:olive")
 METHOD_ORDER = ("coher", "her", "hgg", "cher")
@@ -144,6 +144,8 @@ def build_report(paths, out: str | Path) -> dict:
         "table1": [dataclasses.asdict(s) for s in table],
         "rank_sum": [dataclasses.asdict(t) for t in tests],
         "episodes_per_stage_mean": {m: stage_means(runs, m) for m in methods if m == "coher"},
+        # runs of one method trained with different settings: {method: {key: {value: seeds}}}
+        "setting_differences": setting_differences(runs),
         "paper": {t: PAPER_TABLE1[t] for t in tasks if t in PAPER_TABLE1},
     }
     write_atomic(out / "stats.json", json.dumps(doc, indent=2) + "\n")
@@ -176,6 +178,10 @@ def _markdown(doc, table, tests, tasks) -> str:
         for t in tests:
             used = "all; unsolved ranked last" if t.censored else "solved only"
             lines.append(f"| {t.a} | {t.b} | {used} | {t.statistic:.3f} | {t.p_two_sided:.4g} | {t.p_a_less:.4g} |")
+    for method, keys in doc["setting_differences"].items():
+        lines += ["", f"**Warning: the {method} runs were not all trained with the same settings:**", ""]
+        lines += [f"- `{k}`: " + "; ".join(f"{v} (seeds {', '.join(map(str, seeds))})" for v, seeds in vals.items())
+                  for k, vals in keys.items()]
     for task, paper in doc["paper"].items():
         lines += ["", f"## The paper's numbers ({task}, COHER paper Table 1)", "",
                   "| method | seeds | mean | median | std |", "|---|---|---|---|---|"]

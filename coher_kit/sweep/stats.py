@@ -88,3 +88,27 @@ def stage_means(runs: list[RunRecord], method: str = "coher") -> list[float]:
     per = [r.episodes_per_stage() for r in runs if r.method == method]
     n = max((len(p) for p in per), default=0)
     return [float(np.mean([p[i] for p in per if len(p) > i])) for i in range(n)]
+
+
+def setting_differences(runs: list[RunRecord]) -> dict[str, dict[str, dict[str, list[int]]]]:
+    """Per method, the settings whose values differ between its runs: {method: {key: {value: seeds}}}.
+
+    Compares each run's config (config.yaml with the changes of its resumes); the seed and the
+    fields that never change the numbers (SAME_NUMBERS_FIELDS) are left out, and a key that an
+    older run lacks counts as its default. Runs without a config.yaml are skipped."""
+    import json
+
+    from coher_kit.train.config import SAME_NUMBERS_FIELDS, TrainConfig
+
+    defaults = TrainConfig().model_dump(mode="json")
+    out: dict[str, dict[str, dict[str, list[int]]]] = {}
+    for method in sorted({r.method for r in runs}):
+        mine = [r for r in runs if r.method == method and r.config is not None]
+        keys = sorted({k for r in mine for k in {**defaults, **r.config}} - {"seed", *SAME_NUMBERS_FIELDS})
+        for k in keys:
+            seen: dict[str, list[int]] = {}
+            for r in mine:
+                seen.setdefault(json.dumps({**defaults, **r.config}.get(k)), []).append(r.seed)
+            if len(seen) > 1:
+                out.setdefault(method, {})[k] = {v: sorted(seeds) for v, seeds in sorted(seen.items())}
+    return out

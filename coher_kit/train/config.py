@@ -14,6 +14,9 @@ from typing import Literal
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
 METHODS = ("coher", "her", "hgg", "cher")
+# Fields that never change a run's numbers (each is tested to give the same numbers either way) and
+# pure bookkeeping: comparisons of runs' settings leave them out.
+SAME_NUMBERS_FIELDS = ("parallel_grads", "grads_yield", "collector", "keep_checkpoints")
 
 
 class ConfigError(ValueError):

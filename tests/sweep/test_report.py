@@ -104,3 +104,26 @@ def test_a_run_record_carries_its_config_with_the_changes_of_every_resume(tmp_pa
     (d / "config.yaml").write_text("seed: [3\n")
     with pytest.raises(RunReadError, match=r"config.yaml: unreadable"):
         find_runs([tmp_path])
+
+
+def test_the_report_flags_runs_of_one_method_trained_with_different_settings(tmp_path):
+    runs_root = tmp_path / "runs"
+    for seed in (0, 1, 2):
+        make_run(runs_root, "coher", seed, [400, 900, 1500, 2600])
+    make_run(runs_root, "her", 0, [3000], stages=4)
+    cfg = "seed: {s}\nnum_envs: {n}\nparallel_grads: {p}\n"
+    for seed, n, par in ((0, 2, "true"), (1, 1, "false"), (2, 1, "true")):
+        (runs_root / "coher" / f"seed_{seed}" / "config.yaml").write_text(cfg.format(s=seed, n=n, p=par))
+    (runs_root / "her" / "seed_0" / "config.yaml").write_text(cfg.format(s=0, n=2, p="true"))
+    # seed 2 was resumed with num_envs 2: the record's config has it
+    (runs_root / "coher" / "seed_2" / "events.jsonl").write_text(
+        '{"event": "resumed", "episodes": 100, "changed": {"num_envs": [1, 2]}, "versions": {}}\n')
+    doc = build_report([runs_root], tmp_path / "out")
+    # parallel_grads gives the same numbers either way, the seed differs by design: neither is flagged
+    assert doc["setting_differences"] == {"coher": {"num_envs": {"1": [1], "2": [0, 2]}}}
+    md = (tmp_path / "out" / "report.md").read_text()
+    assert "**Warning: the coher runs were not all trained with the same settings:**" in md
+    assert "- `num_envs`: 1 (seeds 1); 2 (seeds 0, 2)" in md
+    (runs_root / "coher" / "seed_1" / "config.yaml").write_text(cfg.format(s=1, n=2, p="false"))
+    assert build_report([runs_root], tmp_path / "out2")["setting_differences"] == {}
+    assert "not all trained with the same settings" not in (tmp_path / "out2" / "report.md").read_text()
