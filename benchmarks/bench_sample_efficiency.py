@@ -28,7 +28,7 @@ def main() -> None:
     from coher_kit.sweep.runs import find_runs
     from coher_kit.sweep.stats import PAPER_TABLE1, method_stats
     from coher_kit.sweep.sweep import parse_seeds, run_sweep
-    from coher_kit.train.config import SAME_NUMBERS_FIELDS, build_config, load_overrides
+    from coher_kit.train.config import build_config, comparable_settings, load_overrides
     from coher_kit.train.rundir import library_versions, task_sha256
 
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
@@ -60,13 +60,13 @@ def main() -> None:
     # and with which settings: a run started (or resumed) with other ones is flagged, not mixed in silently
     overrides = load_overrides(args.config) if args.config else {}
 
-    defaults = build_config({}).model_dump(mode="json")  # a key older runs lack: its default
-    same_numbers = ("seed", "max_episodes", "device", *SAME_NUMBERS_FIELDS)
+    budget_and_device = ("max_episodes", "device")
 
     def config_differs(r) -> dict:
-        want = build_config(overrides, method=r.method, seed=r.seed).model_dump(mode="json")
-        have = {**defaults, **(r.config or {})}
-        return {k: [have[k], v] for k, v in want.items() if k not in same_numbers and have[k] != v}
+        want = comparable_settings(build_config(overrides, method=r.method, seed=r.seed).model_dump(mode="json"),
+                                   budget_and_device)
+        have = comparable_settings(r.config or {}, budget_and_device)
+        return {k: [have[k], v] for k, v in want.items() if have[k] != v}
 
     result = {
         "benchmark": "bench_sample_efficiency", "curriculum": args.curriculum.name, "max_episodes": args.max_episodes,

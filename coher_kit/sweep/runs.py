@@ -62,8 +62,10 @@ def read_run(path: str | Path) -> RunRecord:
                     curve.append((int(row["episodes"]), float(row["success"]), int(row["stage"])))
                 except (KeyError, ValueError):
                     raise RunReadError(f"{path / 'metrics.csv'}: malformed row {row}") from None
+    events = _events(path)
     if summary is None:  # unfinished (running or stopped): the shifts it made so far
-        status, episodes, shifts = "running", (curve[-1][0] if curve else 0), _event_shifts(path)
+        shifts = [int(ev["episodes"]) for ev in events if ev.get("event") == "shift"]
+        status, episodes = "running", (curve[-1][0] if curve else 0)
     else:
         status, episodes = str(summary["result"]), int(summary["episodes"])
         shifts = [int(s["episodes"]) for s in summary.get("shifts", [])]
@@ -78,7 +80,7 @@ def read_run(path: str | Path) -> RunRecord:
             stored = yaml.safe_load((path / "config.yaml").read_text()) or {}
         except yaml.YAMLError as e:
             raise RunReadError(f"{path / 'config.yaml'}: unreadable ({e})") from None
-        config = effective_config(stored, _events(path))
+        config = effective_config(stored, events)
     return RunRecord(
         path=path, task=str(ident.get("task", "?")), method=str(ident["method"]), seed=int(ident["seed"]),
         status=status, episodes=episodes, episodes_to_solve=(shifts[-1] if shifts else episodes) if solved else None,
@@ -99,10 +101,6 @@ def _events(path: Path) -> list[dict]:
         except json.JSONDecodeError:
             raise RunReadError(f"{events}:{n}: not a JSON line") from None
     return out
-
-
-def _event_shifts(path: Path) -> list[int]:
-    return [int(ev["episodes"]) for ev in _events(path) if ev.get("event") == "shift"]
 
 
 def find_runs(paths) -> list[RunRecord]:

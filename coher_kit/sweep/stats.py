@@ -98,17 +98,15 @@ def setting_differences(runs: list[RunRecord]) -> dict[str, dict[str, dict[str, 
     older run lacks counts as its default. Runs without a config.yaml are skipped."""
     import json
 
-    from coher_kit.train.config import SAME_NUMBERS_FIELDS, TrainConfig
+    from coher_kit.train.config import comparable_settings
 
-    defaults = TrainConfig().model_dump(mode="json")
     out: dict[str, dict[str, dict[str, list[int]]]] = {}
     for method in sorted({r.method for r in runs}):
-        mine = [r for r in runs if r.method == method and r.config is not None]
-        keys = sorted({k for r in mine for k in {**defaults, **r.config}} - {"seed", *SAME_NUMBERS_FIELDS})
-        for k in keys:
+        mine = [(r.seed, comparable_settings(r.config)) for r in runs if r.method == method and r.config is not None]
+        for k in sorted({k for _, settings in mine for k in settings}):
             seen: dict[str, list[int]] = {}
-            for r in mine:
-                seen.setdefault(json.dumps({**defaults, **r.config}.get(k)), []).append(r.seed)
+            for seed, settings in mine:
+                seen.setdefault(json.dumps(settings.get(k)), []).append(seed)
             if len(seen) > 1:
                 out.setdefault(method, {})[k] = {v: sorted(seeds) for v, seeds in sorted(seen.items())}
     return out

@@ -9,7 +9,7 @@ import numpy as np
 import yaml
 
 from coher_kit.train.config import METHODS, ConfigError, build_config, load_overrides
-from coher_kit.train.rundir import RunDir, RunDirError, RunIdentity, effective_config, task_sha256
+from coher_kit.train.rundir import RunDir, RunDirError, RunIdentity, effective_config, library_versions, task_sha256
 
 # Settings that may change when a run is resumed: the budget and the machinery, not the task or the
 # learner. num_envs, test_envs and device do change the numbers from there on (the order of episodes
@@ -67,8 +67,6 @@ def prepare_training(file: Path, method: str | None = None, seed: int | None = N
         rd = trainer.run_dir = RunDir.open(root, identity, resume=resume)
         if resume:
             trainer.resume()
-            from coher_kit.train.rundir import library_versions
-
             rd.append_event({"event": "resumed", "episodes": trainer.state.episodes, "changed": changed,
                              "versions": library_versions()})
         else:

@@ -151,6 +151,14 @@ def build_config(overrides: dict | None = None, source: str = "config", **cli: o
         raise ConfigError(f"{source}: {key}: {err['msg']}") from None
 
 
+def comparable_settings(config: dict, leave_out: tuple[str, ...] = ()) -> dict:
+    """A run's config (its config.yaml, maybe written by an older version) as the settings to compare
+    with another run's: every field, a missing one at its default, without the seed, the
+    SAME_NUMBERS_FIELDS and `leave_out`."""
+    drop = {"seed", *SAME_NUMBERS_FIELDS, *leave_out}
+    return {k: v for k, v in {**TrainConfig().model_dump(mode="json"), **config}.items() if k not in drop}
+
+
 def shifts_stages(cfg: TrainConfig) -> bool:
     """Whether a run moves through the stages (COHER) or trains on the last stage only."""
     return cfg.method == "coher" if cfg.stage_shifts is None else cfg.stage_shifts
