@@ -144,3 +144,23 @@ def test_bf16_update_stays_close_to_fp32_and_restores_the_matmul_setting():
         assert s_lo[0][k] == pytest.approx(s_hi[0][k], rel=0.05, abs=1e-3)
     if torch.ops.mkldnn._is_mkldnn_bf16_supported():  # else oneDNN keeps fp32 products
         assert s_lo != s_hi  # the products really ran in bfloat16
+
+
+def test_in_place_relu_networks_match_plain_sequential_bit_for_bit():
+    """The MLP's in-place ReLUs give the same outputs and gradients as nn.Sequential with nn.ReLU,
+    and the same state-dict keys (checkpoints of either load into the other)."""
+    from coher_kit.train.networks import Critic
+
+    torch.manual_seed(0)
+    critic = Critic(5, 2, (32, 32, 32))
+    plain = torch.nn.Sequential(*critic.net)  # the same layer objects, stock forward
+    assert list(plain.state_dict()) == list(critic.net.state_dict())
+    x, a = torch.randn(64, 5), torch.randn(64, 2, requires_grad=True)
+    q = critic(x, a)
+    q_plain = plain(torch.cat([x, a], -1))
+    assert torch.equal(q, q_plain)
+    params = [a, *critic.parameters()]
+    g = torch.autograd.grad(q.square().mean(), params)
+    g_plain = torch.autograd.grad(q_plain.square().mean(), params)
+    assert all(torch.equal(u, v) for u, v in zip(g, g_plain))
+    assert x.abs().sum() > 0 and (x < 0).any()  # the input itself is not rectified
