@@ -89,18 +89,12 @@ def read_run(path: str | Path) -> RunRecord:
 
 
 def _events(path: Path) -> list[dict]:
-    events = path / "events.jsonl"
-    if not events.is_file():
-        return []
-    out = []
-    for n, line in enumerate(events.read_text().splitlines(), 1):
-        if not line.strip():
-            continue
-        try:
-            out.append(json.loads(line))
-        except json.JSONDecodeError:
-            raise RunReadError(f"{events}:{n}: not a JSON line") from None
-    return out
+    from coher_kit.train.rundir import RunDir, RunDirError
+
+    try:
+        return RunDir.events_of(path)
+    except RunDirError as e:
+        raise RunReadError(str(e)) from None
 
 
 def find_runs(paths) -> list[RunRecord]:

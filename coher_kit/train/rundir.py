@@ -190,9 +190,20 @@ class RunDir:
 
     @staticmethod
     def events_of(root: Path) -> list[dict]:
-        """The events of the run directory `root` (none when it has no events.jsonl)."""
+        """The events of the run directory `root` (none when it has no events.jsonl). A line that
+        is not JSON raises RunDirError naming the file and the line (the trainer's resume and
+        the report read events through here)."""
         path = Path(root) / "events.jsonl"
-        return [json.loads(x) for x in path.read_text().splitlines() if x.strip()] if path.exists() else []
+        if not path.is_file():
+            return []
+        out = []
+        for n, line in enumerate(path.read_text().splitlines(), 1):
+            if line.strip():
+                try:
+                    out.append(json.loads(line))
+                except json.JSONDecodeError:
+                    raise RunDirError(f"{path}:{n}: not a JSON line") from None
+        return out
 
     def truncate_after(self, episodes: int) -> None:
         """Drop metric rows and events newer than a checkpoint (they are redone after resume)."""

@@ -135,6 +135,17 @@ def test_corrupt_checkpoint_is_reported_with_the_way_out(tmp_path):
                       "delete it to resume from ckpt_000000000")
 
 
+def test_corrupt_events_file_is_reported_on_resume_and_left_as_it_was(tmp_path):
+    run = tmp_path / "run"
+    assert train("--run-dir", run, "--max-episodes", 4).exit_code == 0
+    events = run / "events.jsonl"
+    assert not events.exists()  # no shift in 4 episodes
+    corrupt = '{"event": "resumed", "episodes": 2, "changed": {}}\n{"event": "shift", "episodes": 3\n'  # cut short
+    events.write_text(corrupt)
+    one_line_error(train("--run-dir", run, "--resume", "--max-episodes", 6), "events.jsonl:2: not a JSON line")
+    assert events.read_text() == corrupt  # not truncated or rewritten
+
+
 def _spawn(run: Path, episodes: int) -> subprocess.Popen:
     cmd = [sys.executable, "-m", "coher_kit.cli", "train", str(CURRICULUM), "--config", str(TINY),
            "--run-dir", str(run), "--max-episodes", str(episodes), "--no-progress"]
