@@ -7,6 +7,8 @@ import dataclasses
 import json
 from pathlib import Path
 
+from coher_kit.train.rundir import RunDir, RunDirError, effective_config
+
 
 class RunReadError(ValueError):
     """A directory that is not a readable coher-kit run."""
@@ -74,8 +76,6 @@ def read_run(path: str | Path) -> RunRecord:
     if (path / "config.yaml").is_file():
         import yaml
 
-        from coher_kit.train.rundir import effective_config
-
         try:
             stored = yaml.safe_load((path / "config.yaml").read_text()) or {}
         except yaml.YAMLError as e:
@@ -89,8 +89,6 @@ def read_run(path: str | Path) -> RunRecord:
 
 
 def _events(path: Path) -> list[dict]:
-    from coher_kit.train.rundir import RunDir, RunDirError
-
     try:
         return RunDir.events_of(path)
     except RunDirError as e:

@@ -163,4 +163,7 @@ def test_in_place_relu_networks_match_plain_sequential_bit_for_bit():
     g = torch.autograd.grad(q.square().mean(), params)
     g_plain = torch.autograd.grad(q_plain.square().mean(), params)
     assert all(torch.equal(u, v) for u, v in zip(g, g_plain))
-    assert x.abs().sum() > 0 and (x < 0).any()  # the input itself is not rectified
+    inp = torch.randn(64, 7)
+    before = inp.clone()
+    assert torch.equal(critic.net(inp), plain(inp))
+    assert torch.equal(inp, before)  # the network's input itself is not rectified in place
