@@ -124,14 +124,23 @@ def test_a_run_may_resume_with_the_other_collector_and_gets_the_same_numbers(tmp
 
 
 def test_busy_says_whether_the_episode_in_flight_is_still_being_played():
+    import os
+    import signal
     import time
 
     tr = Trainer(toy_task(), TrainConfig(**FAST, num_envs=1, collector="process"))
     try:
         assert not tr.rollouts.busy()  # nothing in flight
-        tr.rollouts.submit(tr._policy(explore=True, random_only=True))
-        # right after submit the worker has yet to unpickle the policy and play a whole episode
-        assert tr.rollouts.busy()
+        # Hold the worker so that it cannot answer before we ask: a short episode on a fast
+        # machine is otherwise played before `busy()` is called (CI saw exactly that race).
+        pid = tr.rollouts._proc.pid
+        os.kill(pid, signal.SIGSTOP)
+        try:
+            tr.rollouts.submit(tr._policy(explore=True, random_only=True))
+            time.sleep(0.05)
+            assert tr.rollouts.busy()  # submitted, not yet played
+        finally:
+            os.kill(pid, signal.SIGCONT)
         t0 = time.time()
         while tr.rollouts.busy():
             assert time.time() - t0 < 60, "the episode never finished"
