@@ -17,7 +17,9 @@ authors' order (batches after each episode, gradients one after the other); "our
 with precision=bf16. SB3 runs with 1 and with 2 torch threads and the
 speed-up is taken against the faster of the two. Our one deterministic test round at the end is
 included in our time. Rates: env steps/s and gradient updates/s over the whole run.
-Each learner's best round is kept (other load on a shared machine only slows rounds down).
+Each learner's best round is kept (other load on a shared machine only slows rounds down); the
+speed-up is also given as the median over rounds of the ratio within each round (SB3's faster
+setting of that round over ours), which a changing load mostly cancels.
 """
 
 from __future__ import annotations
@@ -25,6 +27,7 @@ from __future__ import annotations
 import argparse
 import json
 import platform
+import statistics
 import sys
 import time
 from pathlib import Path
@@ -114,11 +117,14 @@ def main() -> None:
     sb3_key = min(("sb3", "sb3_2threads"), key=lambda k: best[k]["wall_s"])
     sb3_wall = best[sb3_key]["wall_s"]
     ratio = sb3_wall / best["ours"]["wall_s"]
+    per_round = [min(a["wall_s"], b["wall_s"]) / o["wall_s"]
+                 for o, a, b in zip(rounds["ours"], rounds["sb3"], rounds["sb3_2threads"])]
     result = {
         "benchmark": "bench_train", "curriculum": str(args.curriculum.relative_to(REPO)) if args.curriculum.is_relative_to(REPO) else str(args.curriculum),
         "workload": {"warmup_steps": args.warmup, "episodes": args.episodes, "batches_per_episode": args.batches,
                      "batch_size": 256, "hidden": [256, 256, 256]},
         "best": best, "rounds": rounds, "sb3_reference": sb3_key, "speedup_vs_sb3": ratio,
+        "speedup_vs_sb3_per_round": per_round, "speedup_vs_sb3_median_of_rounds": statistics.median(per_round),
         "speedup_no_yield_vs_sb3": sb3_wall / best["ours_no_yield"]["wall_s"],
         "speedup_thread_collector_vs_sb3": sb3_wall / best["ours_thread_collector"]["wall_s"],
         "speedup_sequential_vs_sb3": sb3_wall / best["ours_sequential"]["wall_s"],
@@ -131,6 +137,7 @@ def main() -> None:
     o, s = best["ours"], best[sb3_key]
     print(f"bench_train: ours {o['env_steps_per_s']:.0f} steps/s {o['updates_per_s']:.1f} updates/s | "
           f"{sb3_key} {s['env_steps_per_s']:.0f} steps/s {s['updates_per_s']:.1f} updates/s | speed-up {ratio:.2f}x "
+          f"(median of rounds {result['speedup_vs_sb3_median_of_rounds']:.2f}x) "
           f"(two gradient threads throughout: {result['speedup_no_yield_vs_sb3']:.2f}x; thread collector: {result['speedup_thread_collector_vs_sb3']:.2f}x; sequential: "
           f"{result['speedup_sequential_vs_sb3']:.2f}x; bf16: {result['speedup_bf16_vs_sb3']:.2f}x; "
           f"target 2x) -> {args.out}")
