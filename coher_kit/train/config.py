@@ -69,6 +69,10 @@ class TrainConfig(BaseModel):
     prioritization: Literal["energy", "uniform"] = Field(
         "energy", description="episode sampling: energy-based prioritisation (Table 2) or uniform")
     energy_clip: float = Field(0.5, gt=0, description="EBP: per-transition energy clip (code: 0.5)")
+    n_step: int = Field(
+        1, ge=1, le=50, description="n-step targets (not in the paper or the code, which use 1): y = sum of the "
+        "next n rewards under the (relabelled) goal, discounted, + gamma^n Q'(o_t+n); cut at the episode's "
+        "end. Off-policy bias (the stored actions were exploratory); n-step HER as in Yang et al. 2021 (MHER)")
 
     # --- exploration (code: eps_act, std_act, warmup) ---
     random_eps: float = Field(0.3, ge=0, le=1, description="probability of a uniform random action")

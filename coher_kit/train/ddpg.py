@@ -136,14 +136,16 @@ class DDPGAgent(_Acting):
         x2 = self._input(batch["o2"], batch["g"])
         a = torch.as_tensor(batch["a"], device=self.device)
         r = torch.as_tensor(batch["r"], device=self.device).reshape(-1, 1)
+        # n-step batches (replay n_step > 1) carry gamma^k per sample; else the plain gamma
+        disc = torch.as_tensor(batch["discount"], device=self.device).reshape(-1, 1) if "discount" in batch else None
         if self.cfg.parallel_grads if parallel is None else parallel:
             if self._grad_pool is None:
                 self._grad_pool = ThreadPoolExecutor(1, thread_name_prefix="coher-actor-grads")
             actor_job = self._grad_pool.submit(self._actor_grads, x)
-            critic_loss, critic_grads = self._critic_grads(x, x2, a, r)
+            critic_loss, critic_grads = self._critic_grads(x, x2, a, r, disc)
             actor_loss, q_pi_mean, actor_grads = actor_job.result()
         else:
-            critic_loss, critic_grads = self._critic_grads(x, x2, a, r)
+            critic_loss, critic_grads = self._critic_grads(x, x2, a, r, disc)
             actor_loss, q_pi_mean, actor_grads = self._actor_grads(x)
         self.updates += 1
         stats = {"critic_loss": critic_loss.item(), "actor_loss": actor_loss.item(), "q_mean": q_pi_mean.item()}
@@ -158,13 +160,13 @@ class DDPGAgent(_Acting):
         self.actor_opt.step()
         return stats
 
-    def _critic_grads(self, x, x2, a, r) -> tuple[torch.Tensor, tuple[torch.Tensor, ...]]:
+    def _critic_grads(self, x, x2, a, r, disc=None) -> tuple[torch.Tensor, tuple[torch.Tensor, ...]]:
         # bf16 on a GPU: matrix products under autocast (thread-local, so entered here);
         # on a CPU the process-wide oneDNN setting made by _set_cpu_matmul does it
         with torch.autocast(self.device.type, dtype=torch.bfloat16, enabled=self._autocast):
             with torch.no_grad():
                 q_next = self.critic_target(x2, self.actor_target(x2)).float().clamp(self.clip_low, self.clip_high)
-                y = r + self.cfg.gamma * q_next
+                y = r + (self.cfg.gamma * q_next if disc is None else disc * q_next)
             q = self.critic(x, a).float()
         critic_loss = torch.mean((q - y) ** 2)
         return critic_loss, torch.autograd.grad(critic_loss, list(self.critic.parameters()))

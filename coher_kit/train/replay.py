@@ -5,6 +5,9 @@ when full). A sample picks an episode (uniformly, or with probability proportion
 trajectory energy: Zhao & Tresp 2018, as in the HGG/COHER code), a time step t uniformly, and
 with probability `her_ratio` replaces the desired goal by the achieved goal of a step in
 t+1..T of the SAME episode; the reward is recomputed with the env's vectorised compute_reward.
+With `n_step` = n > 1 a sample carries the n-step return instead: r = sum over i < k of
+gamma^i r(ag_t+i+1, goal), o2 = the observation k steps on and discount = gamma^k, with
+k = min(n, T - t) (the return is cut at the episode's end; Fetch episodes have no terminal state).
 """
 
 from __future__ import annotations
@@ -46,12 +49,15 @@ class EpisodeReplay:
 
     def __init__(self, capacity: int, episode_steps: int, obs_dim: int, goal_dim: int, act_dim: int,
                  reward_fn: Callable, her_ratio: float = 0.8, prioritization: str = "uniform",
-                 energy_clip: float = 0.5, energy_dt_s: float = 0.04):
+                 energy_clip: float = 0.5, energy_dt_s: float = 0.04, n_step: int = 1, gamma: float = 0.98):
+        if n_step < 1:
+            raise ValueError(f"n_step must be >= 1, got {n_step}")
         if prioritization not in ("uniform", "energy"):
             raise ValueError(f"unknown prioritization '{prioritization}' (uniform or energy)")
         self.capacity, self.T = capacity, episode_steps
         self.reward_fn, self.her_ratio = reward_fn, her_ratio
         self.prioritization, self.energy_clip, self.energy_dt_s = prioritization, energy_clip, energy_dt_s
+        self.n_step, self.gamma = n_step, gamma
         T = episode_steps
         self.obs = np.zeros((capacity, T + 1, obs_dim), np.float32)
         self.ag = np.zeros((capacity, T + 1, goal_dim), np.float32)
@@ -90,7 +96,9 @@ class EpisodeReplay:
         return rng.integers(0, self.size, size=n)
 
     def sample(self, n: int, rng: np.random.Generator) -> dict[str, np.ndarray]:
-        """n transitions: o, g, a, r, o2 (next observation) and ag2 (achieved goal after the step)."""
+        """n transitions: o, g, a, r, o2 (next observation) and ag2 (achieved goal after the step).
+        With n_step > 1: r is the n-step return, o2 the observation k steps on, and `discount`
+        [n] = gamma^k multiplies the target's Q (the random draws are the same as with n_step 1)."""
         if self.size == 0:
             raise EmptyReplayError(EMPTY_MESSAGE)
         ep = self._episodes(n, rng)
@@ -100,8 +108,20 @@ class EpisodeReplay:
         goal = np.where(her[:, None], self.ag[ep, future], self.g[ep, t])
         ag2 = self.ag[ep, t + 1]
         reward = np.asarray(self.reward_fn(ag2, goal, np.array([{}] * n)), dtype=np.float32).reshape(n)
-        return {"o": self.obs[ep, t], "g": goal, "a": self.actions[ep, t], "r": reward,
-                "o2": self.obs[ep, t + 1], "ag2": ag2, "episode": ep, "t": t, "future": future, "her": her}
+        batch = {"o": self.obs[ep, t], "g": goal, "a": self.actions[ep, t], "r": reward,
+                 "o2": self.obs[ep, t + 1], "ag2": ag2, "episode": ep, "t": t, "future": future, "her": her}
+        if self.n_step > 1:
+            steps = np.minimum(self.n_step, self.T - t)  # k per sample, >= 1
+            ret = reward.astype(np.float64)
+            for i in range(1, self.n_step):
+                live = np.flatnonzero(steps > i)
+                if live.size == 0:
+                    break
+                r_i = self.reward_fn(self.ag[ep[live], t[live] + i + 1], goal[live], np.array([{}] * live.size))
+                ret[live] += self.gamma**i * np.asarray(r_i, dtype=np.float64).reshape(live.size)
+            batch.update(r=ret.astype(np.float32), o2=self.obs[ep, t + steps],
+                         discount=(self.gamma ** steps).astype(np.float32), steps=steps)
+        return batch
 
     # --- checkpointing ------------------------------------------------------------------------
 

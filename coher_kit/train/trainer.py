@@ -146,7 +146,7 @@ class Trainer:
             self.replay = EpisodeReplay(
                 cfg.buffer_episodes, task.episode_steps, o, g, a, self._reward_env.compute_reward,
                 her_ratio=cfg.her_ratio, prioritization=cfg.prioritization,
-                energy_clip=cfg.energy_clip, energy_dt_s=task.energy_dt_s)
+                energy_clip=cfg.energy_clip, energy_dt_s=task.energy_dt_s, n_step=cfg.n_step, gamma=cfg.gamma)
             self.goals, self.batches = self._plugins()
         except BaseException:
             self.rollouts.close()

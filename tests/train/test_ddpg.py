@@ -167,3 +167,23 @@ def test_in_place_relu_networks_match_plain_sequential_bit_for_bit():
     before = inp.clone()
     assert torch.equal(critic.net(inp), plain(inp))
     assert torch.equal(inp, before)  # the network's input itself is not rectified in place
+
+
+def test_a_per_sample_discount_replaces_gamma_in_the_critic_target():
+    """n-step batches carry gamma^k per sample: with k = 1 everywhere the update is the 1-step one,
+    and a discount of 0 makes the target the reward alone (the critic then regresses to r)."""
+    def run(extra):
+        torch.manual_seed(0)
+        agent = DDPGAgent(3, 2, 2, small_cfg(gamma=0.9, parallel_grads=False), torch.device("cpu"))
+        b = {**batch(np.random.default_rng(8), r=-0.5), **extra}
+        stats = [agent.update(b) for _ in range(200)]
+        with torch.no_grad():
+            q = agent.critic(agent._input(b["o"], b["g"]), torch.as_tensor(b["a"]))
+        return stats, q
+
+    s_plain, q_plain = run({})
+    s_one, q_one = run({"discount": np.full(8, 0.9, np.float32)})
+    assert np.allclose([s["critic_loss"] for s in s_plain], [s["critic_loss"] for s in s_one], rtol=1e-5, atol=1e-7)
+    _, q_zero = run({"discount": np.zeros(8, np.float32)})
+    assert torch.allclose(q_zero, torch.full_like(q_zero, -0.5), atol=0.05)  # y = r
+    assert not torch.allclose(q_plain, torch.full_like(q_plain, -0.5), atol=0.05)  # y = r + 0.9 Q' drifts lower

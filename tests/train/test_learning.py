@@ -11,10 +11,11 @@ ROOT = Path(__file__).resolve().parents[2]
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("precision", ["fp32", "bf16"])
-def test_coher_passes_every_stage_of_reach_wall(tmp_path, precision):
-    config = tmp_path / "learn.yaml"  # the fixture's settings, in fp32 or with bfloat16 products
-    config.write_text((Path(__file__).parent / "fixtures" / "learn.yaml").read_text() + f"precision: {precision}\n")
+@pytest.mark.parametrize(("precision", "n_step"), [("fp32", 1), ("bf16", 1), ("fp32", 3)])
+def test_coher_passes_every_stage_of_reach_wall(tmp_path, precision, n_step):
+    config = tmp_path / "learn.yaml"  # the fixture's settings, in fp32 or with bfloat16 products, 1- or 3-step targets
+    config.write_text((Path(__file__).parent / "fixtures" / "learn.yaml").read_text()
+                      + f"precision: {precision}\nn_step: {n_step}\n")
     trainer = prepare_training(ROOT / "curricula" / "reach_wall.yaml", run_dir=tmp_path / "run", config=config)
     try:
         result = trainer.run()

@@ -129,3 +129,37 @@ def test_state_dict_round_trip_keeps_samples_identical():
     for k in a:
         assert np.array_equal(a[k], b[k]), k
     assert (other.size, other.next, other.episodes_added) == (3, 1, 4)
+
+
+def test_n_step_return_sums_the_discounted_rewards_and_stops_at_the_episode_end():
+    gamma = 0.5
+    buf = make(capacity=4, her_ratio=1.0, n_step=3, gamma=gamma)
+    for tag in (0, 10, 20, 30):
+        buf.add(*episode(tag))
+    b = buf.sample(3000, np.random.default_rng(7))
+    t, future = b["t"], b["future"]
+    k = np.minimum(3, T - t)
+    assert set(np.unique(k)) == {1, 2, 3}  # samples near the end are cut short
+    assert np.array_equal(b["steps"], k)
+    assert np.array_equal(b["o2"][:, 1], t + k)  # the observation k steps on, same episode
+    assert np.all(b["o2"][:, 0] == b["o"][:, 0])
+    assert np.allclose(b["discount"], gamma**k)
+    # brute force: the reward of step t+i is 0 exactly when its achieved goal (index t+i+1) is the goal
+    expected = np.array([sum(gamma**i * (0.0 if tt + i + 1 == ff else -1.0) for i in range(kk))
+                         for tt, ff, kk in zip(t, future, k)])
+    assert np.allclose(b["r"], expected)
+    assert np.any(b["r"] == -1.75) and np.any((b["r"] > -1.75) & (b["r"] < 0))  # whole and partial returns
+
+
+def test_n_step_one_is_the_one_step_sample_and_uses_the_same_random_draws():
+    one, three = make(capacity=4, n_step=1), make(capacity=4, n_step=3)
+    for tag in (0, 10, 20, 30):
+        one.add(*episode(tag))
+        three.add(*episode(tag))
+    a, b = one.sample(64, np.random.default_rng(3)), three.sample(64, np.random.default_rng(3))
+    assert "discount" not in a  # the agent then uses the plain gamma, exactly as before
+    for key in ("o", "g", "a", "episode", "t", "future", "her"):
+        assert np.array_equal(a[key], b[key])
+    assert np.array_equal(b["discount"] == np.float32(0.98), b["steps"] == 1)
+    with pytest.raises(ValueError, match="n_step must be >= 1"):
+        make(n_step=0)
