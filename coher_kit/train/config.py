@@ -73,6 +73,11 @@ class TrainConfig(BaseModel):
         1, ge=1, le=50, description="n-step targets (not in the paper or the code, which use 1): y = sum of the "
         "next n rewards under the (relabelled) goal, discounted, + gamma^n Q'(o_t+n); cut at the episode's "
         "end. Off-policy bias (the stored actions were exploratory); n-step HER as in Yang et al. 2021 (MHER)")
+    n_step_max: bool = Field(
+        False, description="with n_step > 1: the target is the larger of the n-step and the 1-step one. On "
+        "deterministic dynamics the n-step return of the exploring behaviour bootstrapped with V* is a lower "
+        "bound of Q*, so the max keeps its fast propagation without its pessimism (one more target-net pass "
+        "over the 1-step next states); ignored with n_step 1")
 
     # --- exploration (code: eps_act, std_act, warmup) ---
     random_eps: float = Field(0.3, ge=0, le=1, description="probability of a uniform random action")

@@ -138,14 +138,17 @@ class DDPGAgent(_Acting):
         r = torch.as_tensor(batch["r"], device=self.device).reshape(-1, 1)
         # n-step batches (replay n_step > 1) carry gamma^k per sample; else the plain gamma
         disc = torch.as_tensor(batch["discount"], device=self.device).reshape(-1, 1) if "discount" in batch else None
+        # n_step_max: the 1-step target too, and the larger of the two is taken
+        one = ((self._input(batch["o2_1"], batch["g"]), torch.as_tensor(batch["r1"], device=self.device).reshape(-1, 1))
+               if self.cfg.n_step_max and "r1" in batch else None)
         if self.cfg.parallel_grads if parallel is None else parallel:
             if self._grad_pool is None:
                 self._grad_pool = ThreadPoolExecutor(1, thread_name_prefix="coher-actor-grads")
             actor_job = self._grad_pool.submit(self._actor_grads, x)
-            critic_loss, critic_grads = self._critic_grads(x, x2, a, r, disc)
+            critic_loss, critic_grads = self._critic_grads(x, x2, a, r, disc, one)
             actor_loss, q_pi_mean, actor_grads = actor_job.result()
         else:
-            critic_loss, critic_grads = self._critic_grads(x, x2, a, r, disc)
+            critic_loss, critic_grads = self._critic_grads(x, x2, a, r, disc, one)
             actor_loss, q_pi_mean, actor_grads = self._actor_grads(x)
         self.updates += 1
         stats = {"critic_loss": critic_loss.item(), "actor_loss": actor_loss.item(), "q_mean": q_pi_mean.item()}
@@ -160,16 +163,28 @@ class DDPGAgent(_Acting):
         self.actor_opt.step()
         return stats
 
-    def _critic_grads(self, x, x2, a, r, disc=None) -> tuple[torch.Tensor, tuple[torch.Tensor, ...]]:
+    def _critic_grads(self, x, x2, a, r, disc=None, one=None) -> tuple[torch.Tensor, tuple[torch.Tensor, ...]]:
         # bf16 on a GPU: matrix products under autocast (thread-local, so entered here);
         # on a CPU the process-wide oneDNN setting made by _set_cpu_matmul does it
         with torch.autocast(self.device.type, dtype=torch.bfloat16, enabled=self._autocast):
-            with torch.no_grad():
-                q_next = self.critic_target(x2, self.actor_target(x2)).float().clamp(self.clip_low, self.clip_high)
-                y = r + (self.cfg.gamma * q_next if disc is None else disc * q_next)
+            y = self._target(x2, r, disc, one)
             q = self.critic(x, a).float()
         critic_loss = torch.mean((q - y) ** 2)
         return critic_loss, torch.autograd.grad(critic_loss, list(self.critic.parameters()))
+
+    @torch.no_grad()
+    def _target(self, x2, r, disc=None, one=None) -> torch.Tensor:
+        """y = r + gamma Q'(x2, pi'(x2)) with Q' clipped to the return range; disc [n, 1] replaces
+        gamma (n-step); one = (x2 of the next step, 1-step reward) gives max(n-step y, 1-step y)."""
+        if one is None:
+            q_next = self.critic_target(x2, self.actor_target(x2)).float().clamp(self.clip_low, self.clip_high)
+            return r + (self.cfg.gamma * q_next if disc is None else disc * q_next)
+        # n-step and 1-step targets from one pass of the target nets over both next states
+        x2_1, r1 = one
+        both = torch.cat([x2, x2_1])
+        q_both = self.critic_target(both, self.actor_target(both)).float().clamp(self.clip_low, self.clip_high)
+        q_n, q_1 = q_both.split(x2.shape[0])
+        return torch.maximum(r + disc * q_n, r1 + self.cfg.gamma * q_1)
 
     def _actor_grads(self, x) -> tuple[torch.Tensor, torch.Tensor, tuple[torch.Tensor, ...]]:
         with torch.autocast(self.device.type, dtype=torch.bfloat16, enabled=self._autocast):

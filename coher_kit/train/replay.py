@@ -98,7 +98,8 @@ class EpisodeReplay:
     def sample(self, n: int, rng: np.random.Generator) -> dict[str, np.ndarray]:
         """n transitions: o, g, a, r, o2 (next observation) and ag2 (achieved goal after the step).
         With n_step > 1: r is the n-step return, o2 the observation k steps on, and `discount`
-        [n] = gamma^k multiplies the target's Q (the random draws are the same as with n_step 1)."""
+        [n] = gamma^k multiplies the target's Q (the random draws are the same as with n_step 1);
+        r1 and o2_1 keep the 1-step reward and next observation (for the agent's n_step_max)."""
         if self.size == 0:
             raise EmptyReplayError(EMPTY_MESSAGE)
         ep = self._episodes(n, rng)
@@ -120,7 +121,8 @@ class EpisodeReplay:
                 r_i = self.reward_fn(self.ag[ep[live], t[live] + i + 1], goal[live], np.array([{}] * live.size))
                 ret[live] += self.gamma**i * np.asarray(r_i, dtype=np.float64).reshape(live.size)
             batch.update(r=ret.astype(np.float32), o2=self.obs[ep, t + steps],
-                         discount=(self.gamma ** steps).astype(np.float32), steps=steps)
+                         discount=(self.gamma ** steps).astype(np.float32), steps=steps,
+                         r1=reward, o2_1=self.obs[ep, t + 1])
         return batch
 
     # --- checkpointing ------------------------------------------------------------------------

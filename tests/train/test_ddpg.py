@@ -187,3 +187,28 @@ def test_a_per_sample_discount_replaces_gamma_in_the_critic_target():
     _, q_zero = run({"discount": np.zeros(8, np.float32)})
     assert torch.allclose(q_zero, torch.full_like(q_zero, -0.5), atol=0.05)  # y = r
     assert not torch.allclose(q_plain, torch.full_like(q_plain, -0.5), atol=0.05)  # y = r + 0.9 Q' drifts lower
+
+
+def test_n_step_max_takes_the_larger_of_the_n_step_and_the_one_step_target():
+    torch.manual_seed(0)
+    agent = DDPGAgent(3, 2, 2, small_cfg(gamma=0.9, n_step=3, n_step_max=True), torch.device("cpu"))
+    rng = np.random.default_rng(9)
+    x2, x2_1 = (torch.as_tensor(rng.normal(size=(16, 5)).astype(np.float32)) for _ in range(2))
+    r = torch.as_tensor(rng.uniform(-2.7, 0, (16, 1)).astype(np.float32))  # 3-step returns
+    r1 = torch.as_tensor(-(rng.random((16, 1)) < 0.5).astype(np.float32))  # 1-step rewards
+    disc = torch.full((16, 1), 0.9**3)
+    y_n, y_1 = agent._target(x2, r, disc), agent._target(x2_1, r1)
+    y = agent._target(x2, r, disc, (x2_1, r1))
+    assert torch.allclose(y, torch.maximum(y_n, y_1), atol=1e-6)
+    assert (y_n > y_1).any() and (y_1 > y_n).any()  # both sides win somewhere: the max is not one of them
+    # through update(): the agent builds the 1-step pair from the batch's r1 / o2_1 only when asked
+    b = {**batch(rng), "discount": np.full(8, 0.9**3, np.float32), "r1": np.zeros(8, np.float32),
+         "o2_1": rng.normal(size=(8, 3)).astype(np.float32)}
+    seen = []
+    agent._target = lambda *args: seen.append(args[3]) or DDPGAgent._target(agent, *args)
+    agent.update(b)
+    assert seen[0] is not None and torch.equal(seen[0][1], torch.zeros(8, 1))
+    plain = DDPGAgent(3, 2, 2, small_cfg(gamma=0.9, n_step=3), torch.device("cpu"))
+    plain._target = lambda *args: seen.append(args[3]) or DDPGAgent._target(plain, *args)
+    plain.update(b)
+    assert seen[1] is None

@@ -11,11 +11,12 @@ ROOT = Path(__file__).resolve().parents[2]
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize(("precision", "n_step"), [("fp32", 1), ("bf16", 1), ("fp32", 3)])
-def test_coher_passes_every_stage_of_reach_wall(tmp_path, precision, n_step):
+@pytest.mark.parametrize(("precision", "n_step", "n_step_max"),
+                         [("fp32", 1, False), ("bf16", 1, False), ("fp32", 3, False), ("fp32", 3, True)])
+def test_coher_passes_every_stage_of_reach_wall(tmp_path, precision, n_step, n_step_max):
     config = tmp_path / "learn.yaml"  # the fixture's settings, in fp32 or with bfloat16 products, 1- or 3-step targets
     config.write_text((Path(__file__).parent / "fixtures" / "learn.yaml").read_text()
-                      + f"precision: {precision}\nn_step: {n_step}\n")
+                      + f"precision: {precision}\nn_step: {n_step}\nn_step_max: {str(n_step_max).lower()}\n")
     trainer = prepare_training(ROOT / "curricula" / "reach_wall.yaml", run_dir=tmp_path / "run", config=config)
     try:
         result = trainer.run()

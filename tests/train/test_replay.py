@@ -149,6 +149,8 @@ def test_n_step_return_sums_the_discounted_rewards_and_stops_at_the_episode_end(
                          for tt, ff, kk in zip(t, future, k)])
     assert np.allclose(b["r"], expected)
     assert np.any(b["r"] == -1.75) and np.any((b["r"] > -1.75) & (b["r"] < 0))  # whole and partial returns
+    # the 1-step pair stays along (n_step_max): next observation and the first reward alone
+    assert np.array_equal(b["o2_1"][:, 1], t + 1) and np.array_equal(b["r1"], np.where(future == t + 1, 0.0, -1.0))
 
 
 def test_n_step_one_is_the_one_step_sample_and_uses_the_same_random_draws():
