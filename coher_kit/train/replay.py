@@ -120,9 +120,10 @@ class EpisodeReplay:
                     break
                 r_i = self.reward_fn(self.ag[ep[live], t[live] + i + 1], goal[live], np.array([{}] * live.size))
                 ret[live] += self.gamma**i * np.asarray(r_i, dtype=np.float64).reshape(live.size)
+            # the 1-step pair moves to r1 / o2_1 (the arguments are read before the keys are replaced)
             batch.update(r=ret.astype(np.float32), o2=self.obs[ep, t + steps],
                          discount=(self.gamma ** steps).astype(np.float32), steps=steps,
-                         r1=reward, o2_1=self.obs[ep, t + 1])
+                         r1=batch["r"], o2_1=batch["o2"])
         return batch
 
     # --- checkpointing ------------------------------------------------------------------------
