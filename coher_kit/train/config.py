@@ -78,6 +78,11 @@ class TrainConfig(BaseModel):
         "deterministic dynamics the n-step return of the exploring behaviour bootstrapped with V* is a lower "
         "bound of Q*, so the max keeps its fast propagation without its pessimism (one more target-net pass "
         "over the 1-step next states); ignored with n_step 1")
+    current_stage_share: float = Field(
+        0.0, ge=0, le=1, description="share of each batch's episodes drawn from those played on the current "
+        "stage, the rest from the whole buffer (not in the paper or the code, which draw from the whole buffer: "
+        "0). After a shift the new stage's episodes are a small part of the carried-over buffer; a share "
+        "makes the learner see them at once (as RLPD's symmetric sampling of online and offline data)")
 
     # --- exploration (code: eps_act, std_act, warmup) ---
     random_eps: float = Field(0.3, ge=0, le=1, description="probability of a uniform random action")

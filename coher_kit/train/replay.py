@@ -8,6 +8,10 @@ t+1..T of the SAME episode; the reward is recomputed with the env's vectorised c
 With `n_step` = n > 1 a sample carries the n-step return instead: r = sum over i < k of
 gamma^i r(ag_t+i+1, goal), o2 = the observation k steps on and discount = gamma^k, with
 k = min(n, T - t) (the return is cut at the episode's end; Fetch episodes have no terminal state).
+Every episode is tagged with the stage it was played on. With `current_share` = s > 0, round(s n)
+of the n episodes of a sample come from the episodes of the newest episode's stage (the current
+stage, for the trainer) and the rest from the whole buffer, with the same prioritisation inside each
+part; with s = 0 (the paper) the tags are not used and the draws are as without them.
 """
 
 from __future__ import annotations
@@ -49,7 +53,10 @@ class EpisodeReplay:
 
     def __init__(self, capacity: int, episode_steps: int, obs_dim: int, goal_dim: int, act_dim: int,
                  reward_fn: Callable, her_ratio: float = 0.8, prioritization: str = "uniform",
-                 energy_clip: float = 0.5, energy_dt_s: float = 0.04, n_step: int = 1, gamma: float = 0.98):
+                 energy_clip: float = 0.5, energy_dt_s: float = 0.04, n_step: int = 1, gamma: float = 0.98,
+                 current_share: float = 0.0):
+        if not 0.0 <= current_share <= 1.0:
+            raise ValueError(f"current_share must be in [0, 1], got {current_share}")
         if n_step < 1:
             raise ValueError(f"n_step must be >= 1, got {n_step}")
         if prioritization not in ("uniform", "energy"):
@@ -57,13 +64,15 @@ class EpisodeReplay:
         self.capacity, self.T = capacity, episode_steps
         self.reward_fn, self.her_ratio = reward_fn, her_ratio
         self.prioritization, self.energy_clip, self.energy_dt_s = prioritization, energy_clip, energy_dt_s
-        self.n_step, self.gamma = n_step, gamma
+        self.n_step, self.gamma, self.current_share = n_step, gamma, current_share
         T = episode_steps
         self.obs = np.zeros((capacity, T + 1, obs_dim), np.float32)
         self.ag = np.zeros((capacity, T + 1, goal_dim), np.float32)
         self.g = np.zeros((capacity, T, goal_dim), np.float32)
         self.actions = np.zeros((capacity, T, act_dim), np.float32)
         self.energy = np.zeros(capacity, np.float64)
+        self.stage = np.full(capacity, -1, np.int32)  # stage each episode was played on (-1: unknown)
+        self.current_stage = -1  # the newest episode's stage
         self.size = 0  # episodes held
         self.next = 0  # slot the next episode goes to
         self.episodes_added = 0
@@ -73,8 +82,8 @@ class EpisodeReplay:
         """Transitions ever stored (the warm-up counter)."""
         return self.episodes_added * self.T
 
-    def add(self, obs: np.ndarray, ag: np.ndarray, g: np.ndarray, actions: np.ndarray) -> np.ndarray:
-        """Store n episodes (arrays with a leading episode axis). Returns their slots."""
+    def add(self, obs: np.ndarray, ag: np.ndarray, g: np.ndarray, actions: np.ndarray, stage: int = 0) -> np.ndarray:
+        """Store n episodes (arrays with a leading episode axis), played on `stage`. Returns their slots."""
         n = obs.shape[0]
         if obs.shape[1] != self.T + 1 or g.shape[1] != self.T or actions.shape[1] != self.T:
             raise ValueError(f"episodes must have {self.T} steps (obs {self.T + 1}); got obs {obs.shape}, g {g.shape}")
@@ -82,18 +91,29 @@ class EpisodeReplay:
         self.obs[slots], self.ag[slots], self.g[slots], self.actions[slots] = obs, ag, g, actions
         if self.prioritization == "energy":
             self.energy[slots] = trajectory_energy(ag, self.energy_dt_s, self.energy_clip)
+        self.stage[slots] = self.current_stage = int(stage)
         self.next = int((self.next + n) % self.capacity)
         self.size = int(min(self.capacity, self.size + n))
         self.episodes_added += n
         return slots
 
     def _episodes(self, n: int, rng: np.random.Generator) -> np.ndarray:
+        if self.current_share > 0:
+            cur = np.flatnonzero(self.stage[: self.size] == self.current_stage)
+            if 0 < cur.size < self.size:  # otherwise both parts are the whole buffer
+                k = int(round(self.current_share * n))
+                return np.concatenate([cur[self._pick(k, rng, cur)], self._pick(n - k, rng)])
+        return self._pick(n, rng)
+
+    def _pick(self, n: int, rng: np.random.Generator, among: np.ndarray | None = None) -> np.ndarray:
+        """n positions in `among` (episode slots; default: every stored episode), uniform or by energy."""
+        size = self.size if among is None else among.size
         if self.prioritization == "energy":
-            e = self.energy[: self.size]
+            e = self.energy[: self.size] if among is None else self.energy[among]
             total = e.sum()
             if total > 0:  # an episode whose trajectory never moved is never replayed (as the code)
-                return rng.choice(self.size, size=n, p=e / total)
-        return rng.integers(0, self.size, size=n)
+                return rng.choice(size, size=n, p=e / total)
+        return rng.integers(0, size, size=n)
 
     def sample(self, n: int, rng: np.random.Generator) -> dict[str, np.ndarray]:
         """n transitions: o, g, a, r, o2 (next observation) and ag2 (achieved goal after the step).
@@ -132,12 +152,27 @@ class EpisodeReplay:
         """The filled part of the buffer and its counters (numpy arrays, for np.savez)."""
         k = self.size
         return {"obs": self.obs[:k], "ag": self.ag[:k], "g": self.g[:k], "actions": self.actions[:k],
-                "energy": self.energy[:k], "counters": np.array([self.size, self.next, self.episodes_added])}
+                "energy": self.energy[:k], "stage": self.stage[:k], "counters": np.array([self.size, self.next, self.episodes_added])}
 
-    def load_state_dict(self, state: dict[str, np.ndarray]) -> None:
+    def load_state_dict(self, state: dict[str, np.ndarray], stages: Callable[[np.ndarray], np.ndarray] | None = None) -> None:
+        """stages(episode numbers) -> their stages: the tags of a state saved before episodes were tagged
+        (without it they stay unknown, -1)."""
         size, nxt, added = (int(v) for v in state["counters"])
         if state["obs"].shape[1:] != self.obs.shape[1:] or size > self.capacity:
             raise ValueError(f"replay state of shape {state['obs'].shape} does not fit this buffer {self.obs.shape}")
         self.obs[:size], self.ag[:size], self.g[:size] = state["obs"], state["ag"], state["g"]
         self.actions[:size], self.energy[:size] = state["actions"], state["energy"]
         self.size, self.next, self.episodes_added = size, nxt, added
+        self.stage[:] = -1
+        if "stage" in state:
+            self.stage[:size] = state["stage"]
+        elif stages is not None and size > 0:
+            self.stage[:size] = stages(self.episode_numbers()[:size])
+        self.current_stage = int(self.stage[(nxt - 1) % self.capacity]) if size > 0 else -1
+
+    def episode_numbers(self) -> np.ndarray:
+        """[capacity] the 0-based number (in the order stored) of the episode in each slot; -1 if empty."""
+        slot = np.arange(self.capacity)
+        newest = self.episodes_added - 1  # in slot (next - 1) % capacity
+        num = newest - (self.next - 1 - slot) % self.capacity
+        return np.where(slot < self.size, num, -1)

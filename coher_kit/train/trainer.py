@@ -146,7 +146,8 @@ class Trainer:
             self.replay = EpisodeReplay(
                 cfg.buffer_episodes, task.episode_steps, o, g, a, self._reward_env.compute_reward,
                 her_ratio=cfg.her_ratio, prioritization=cfg.prioritization,
-                energy_clip=cfg.energy_clip, energy_dt_s=task.energy_dt_s, n_step=cfg.n_step, gamma=cfg.gamma)
+                energy_clip=cfg.energy_clip, energy_dt_s=task.energy_dt_s, n_step=cfg.n_step, gamma=cfg.gamma,
+                current_share=cfg.current_stage_share)
             self.goals, self.batches = self._plugins()
         except BaseException:
             self.rollouts.close()
@@ -249,7 +250,7 @@ class Trainer:
                     job.result()  # re-raises a DivergedError of the learner thread
         else:
             ep = self.rollouts.run(self._policy(explore=True, random_only=random_only), options)
-        self.replay.add(ep["obs"], ep["ag"], ep["g"], ep["actions"])
+        self.replay.add(ep["obs"], ep["ag"], ep["g"], ep["actions"], stage=self.state.stage)
         if self.goals is not None:
             self.goals.observe(ep)
         n = ep["obs"].shape[0]
@@ -392,8 +393,8 @@ class Trainer:
 
     def load_state_dict(self, state: dict, replay: dict[str, np.ndarray]) -> None:
         self.agent.load_state_dict(state["agent"])
-        self.replay.load_state_dict(replay)
         self.state = SchedulerState(**state["scheduler"])
+        self.replay.load_state_dict(replay, stages=self._stages_of(state["shifts"]))
         self.env_steps, self.wall_offset_s = int(state["env_steps"]), float(state["wall_s"])
         self._t0 = time.perf_counter()
         self.last_eval_episodes = int(state["last_eval_episodes"])
@@ -409,6 +410,14 @@ class Trainer:
         self._last_ckpt_episodes = self.state.episodes
         if self.state.reason == "budget" and (self.cfg.max_episodes is None or self.state.episodes < self.cfg.max_episodes):
             self.state = dataclasses.replace(self.state, finished=False, reason="")  # a larger budget, or none
+
+    def _stages_of(self, shifts: list[dict]):
+        """Episode numbers -> the stage each was played on, from the shifts (checkpoints written before
+        the replay tagged its episodes)."""
+        ends = np.array([s["episodes"] for s in shifts], np.int64)  # episode number ends[i] is on the next stage
+        stages = np.array([shifts[0]["from_stage"] if shifts else self.state.stage]
+                          + [self.state.stage if s["to_stage"] is None else s["to_stage"] for s in shifts], np.int32)
+        return lambda numbers: stages[np.searchsorted(ends, numbers, side="right")]
 
     def checkpoint(self) -> None:
         assert self.run_dir is not None

@@ -165,3 +165,74 @@ def test_n_step_one_is_the_one_step_sample_and_uses_the_same_random_draws():
     assert np.array_equal(b["discount"] == np.float32(0.98), b["steps"] == 1)
     with pytest.raises(ValueError, match="n_step must be >= 1"):
         make(n_step=0)
+
+
+def staged(capacity=20, stages=(0,) * 8 + (1,) * 2, **kw):
+    """A buffer holding one episode per entry of `stages` (tag 10 * i), played on that stage."""
+    buf = make(capacity=capacity, **kw)
+    for i, s in enumerate(stages):
+        buf.add(*episode(10 * i), stage=s)
+    return buf
+
+
+def test_current_share_zero_ignores_the_stage_tags_and_draws_as_before():
+    tagged, plain = staged(), staged(stages=(0,) * 10)
+    assert tagged.stage[:10].tolist() == [0] * 8 + [1] * 2 and tagged.current_stage == 1
+    a, b = tagged.sample(256, np.random.default_rng(11)), plain.sample(256, np.random.default_rng(11))
+    assert all(np.array_equal(a[k], b[k]) for k in a)
+
+
+@pytest.mark.parametrize("prioritization", ["uniform", "energy"])
+def test_current_share_draws_that_share_from_the_current_stage(prioritization):
+    # 2 of 10 episodes are on the current stage: a share of 0.5 gives 0.5 + 0.5 * 0.2 = 0.6 of the batch
+    buf = staged(current_share=0.5, prioritization=prioritization, energy_dt_s=1.0)
+    rng = np.random.default_rng(12)
+    on_current = np.concatenate([buf.stage[buf.sample(256, rng)["episode"]] == 1 for _ in range(40)])
+    assert on_current.mean() == pytest.approx(0.6, abs=0.02)
+    ep = buf.sample(256, rng)["episode"]
+    assert np.all(buf.stage[ep[:128]] == 1)  # round(0.5 * 256) from the current stage
+    assert set(np.unique(ep)) == set(range(10))  # the rest from the whole buffer
+
+
+def test_current_share_keeps_the_energy_prioritisation_inside_the_current_stage():
+    buf = make(capacity=8, prioritization="energy", energy_dt_s=1.0, current_share=1.0)
+    buf.add(*episode(0, n=4), stage=0)
+    obs, ag, g, act = episode(100, n=2)
+    ag[1, :, 1] = 0.0  # the second episode of the current stage never moves
+    buf.add(obs, ag, g, act, stage=1)
+    assert set(np.unique(buf.sample(300, np.random.default_rng(13))["episode"])) == {4}
+
+
+def test_current_share_uses_the_whole_buffer_when_one_stage_holds_everything():
+    one, plain = staged(stages=(2,) * 6, current_share=0.5), staged(stages=(2,) * 6)
+    a, b = one.sample(64, np.random.default_rng(14)), plain.sample(64, np.random.default_rng(14))
+    assert all(np.array_equal(a[k], b[k]) for k in a)
+
+
+def test_stage_tags_survive_the_state_dict_and_are_rebuilt_for_old_states():
+    buf = make(capacity=4, current_share=0.5)
+    for i, s in enumerate([0, 0, 1, 1, 2, 2]):  # wraps: slots hold episodes 4, 5, 2, 3
+        buf.add(*episode(10 * i), stage=s)
+    assert buf.episode_numbers().tolist() == [4, 5, 2, 3]
+    other = make(capacity=4, current_share=0.5)
+    other.load_state_dict(buf.state_dict())
+    assert other.stage.tolist() == [2, 2, 1, 1] and other.current_stage == 2
+    a, b = buf.sample(64, np.random.default_rng(15)), other.sample(64, np.random.default_rng(15))
+    assert all(np.array_equal(a[k], b[k]) for k in a)
+    old = {k: v for k, v in buf.state_dict().items() if k != "stage"}  # saved before the tags existed
+    rebuilt = make(capacity=4)
+    rebuilt.load_state_dict(old, stages=lambda numbers: numbers // 2)
+    assert rebuilt.stage.tolist() == [2, 2, 1, 1] and rebuilt.current_stage == 2
+    unknown = make(capacity=4)
+    unknown.load_state_dict(old)
+    assert unknown.stage.tolist() == [-1] * 4
+
+
+def test_episode_numbers_before_the_ring_is_full():
+    buf = staged(capacity=5, stages=(0, 0, 1))
+    assert buf.episode_numbers().tolist() == [0, 1, 2, -1, -1]
+
+
+def test_current_share_outside_zero_one_is_refused():
+    with pytest.raises(ValueError, match="current_share"):
+        make(current_share=1.5)

@@ -98,6 +98,29 @@ def test_checkpoint_round_trip_restores_everything(tmp_path):
         "ckpt_000000000", "ckpt_000000012"]
 
 
+def test_episodes_are_tagged_with_their_stage_and_old_checkpoints_get_the_tags_back(tmp_path):
+    # delta 0: every evaluation promotes, so 4 episodes on stage 0, 4 on stage 1, passed at 8
+    task = toy_task(delta=0.0, eval_every=4, test_rollouts=2)
+    cfg = TrainConfig(**FAST, num_envs=1, max_episodes=20, current_stage_share=0.5, checkpoint_every_episodes=100)
+    rd = RunDir.open(tmp_path / "run", identity(), resume=False)
+    tr = Trainer(task, cfg, rd)
+    try:
+        res = tr.run()
+    finally:
+        tr.close()
+    assert [(s.episodes, s.to_stage) for s in res.shifts] == [(4, 1), (8, None)]
+    assert tr.replay.stage[:8].tolist() == [0] * 4 + [1] * 4 and tr.replay.current_stage == 1
+    state, replay, _ = rd.load_checkpoint()
+    assert replay["stage"].tolist() == [0] * 4 + [1] * 4
+    del replay["stage"]  # a checkpoint of an earlier version: the tags come back from the shifts
+    other = Trainer(task, cfg, None)
+    try:
+        other.load_state_dict(state, replay)
+        assert other.replay.stage[:8].tolist() == [0] * 4 + [1] * 4 and other.replay.current_stage == 1
+    finally:
+        other.close()
+
+
 def test_nan_losses_stop_with_a_message_and_keep_the_last_good_checkpoint(tmp_path, monkeypatch):
     cfg = TrainConfig(**FAST, num_envs=1, max_episodes=40, checkpoint_every_episodes=8)
     rd = RunDir.open(tmp_path / "run", identity(), resume=False)
