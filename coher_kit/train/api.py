@@ -15,7 +15,8 @@ from coher_kit.train.rundir import RunDir, RunDirError, RunIdentity, effective_c
 # learner. num_envs, test_envs and device do change the numbers from there on (the order of episodes
 # and updates, the test tasks, the floating point), so every resume appends a `resumed` event to
 # events.jsonl with the keys it changed and the versions it ran with.
-RESUMABLE_OVERRIDES = ("max_episodes", "device", "num_envs", "torch_threads", "parallel_grads", "test_envs", "collector")
+RESUMABLE_OVERRIDES = ("max_episodes", "device", "num_envs", "torch_threads", "parallel_grads", "test_envs", "collector",
+                       "keep_checkpoints", "keep_shift_checkpoints")
 
 
 def default_run_dir(task_name: str, method: str, seed: int) -> Path:

@@ -16,7 +16,7 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError
 METHODS = ("coher", "her", "hgg", "cher")
 # Fields that never change a run's numbers (each is tested to give the same numbers either way) and
 # pure bookkeeping: comparisons of runs' settings leave them out.
-SAME_NUMBERS_FIELDS = ("parallel_grads", "grads_yield", "collector", "keep_checkpoints")
+SAME_NUMBERS_FIELDS = ("parallel_grads", "grads_yield", "collector", "keep_checkpoints", "keep_shift_checkpoints")
 
 
 class ConfigError(ValueError):
@@ -135,6 +135,9 @@ class TrainConfig(BaseModel):
     torch_threads: int | None = Field(None, gt=0, description="torch CPU threads; None = half the cores (max 4)")
     checkpoint_every_episodes: int = Field(1000, gt=0, description="checkpoint cadence (also at each shift and at the end)")
     keep_checkpoints: int = Field(2, gt=0, description="newest checkpoints kept on disk")
+    keep_shift_checkpoints: bool = Field(
+        True, description="never delete the checkpoint written at a stage shift (the start of each stage, to "
+        "fork a run there: benchmarks/fork_run.py); the others follow keep_checkpoints")
 
 
 def load_overrides(path: Path) -> dict:

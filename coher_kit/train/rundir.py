@@ -220,8 +220,10 @@ class RunDir:
 
     # --- checkpoints ----------------------------------------------------------------------------
 
-    def save_checkpoint(self, episodes: int, state: dict, replay: dict[str, np.ndarray], keep: int) -> Path:
-        """Write checkpoints/ckpt_<episodes>/ atomically (a directory rename) and point `latest` at it."""
+    def save_checkpoint(self, episodes: int, state: dict, replay: dict[str, np.ndarray], keep: int,
+                        protect: frozenset[int] = frozenset()) -> Path:
+        """Write checkpoints/ckpt_<episodes>/ atomically (a directory rename) and point `latest` at it.
+        The `keep` newest are kept, and those of the episode counts in `protect` (never deleted)."""
         import torch
 
         self.ckpt_root.mkdir(exist_ok=True)
@@ -246,8 +248,10 @@ class RunDir:
             shutil.rmtree(final)
         os.replace(tmp, final)
         write_atomic(self.ckpt_root / "latest", name + "\n")
+        kept = {f"ckpt_{e:09d}" for e in protect}
         for old in sorted(p for p in self.ckpt_root.glob("ckpt_*") if p.is_dir())[:-keep]:
-            shutil.rmtree(old)
+            if old.name not in kept:
+                shutil.rmtree(old)
         return final
 
     def latest_checkpoint(self) -> Path | None:

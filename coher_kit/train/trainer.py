@@ -422,8 +422,9 @@ class Trainer:
     def checkpoint(self) -> None:
         assert self.run_dir is not None
         self._run_pending()
+        shifts = frozenset(s.episodes for s in self.shifts) if self.cfg.keep_shift_checkpoints else frozenset()
         path = self.run_dir.save_checkpoint(self.state.episodes, self.state_dict(), self.replay.state_dict(),
-                                            keep=self.cfg.keep_checkpoints)
+                                            keep=self.cfg.keep_checkpoints, protect=shifts)
         self._last_ckpt_episodes = self.state.episodes
         self._ckpt_good = str(path)
 

@@ -182,3 +182,16 @@ def test_toy_wall_blocks_the_straight_path():
     env._pos[:] = (-0.05, 0.5)
     env.step(np.array([1.0, 0.0]))
     assert env._pos[0] > 0  # around the wall's end
+
+
+@pytest.mark.parametrize(("keep_shifts", "left"), [(True, ["ckpt_000000004", "ckpt_000000008"]), (False, ["ckpt_000000008"])])
+def test_the_checkpoints_of_the_shifts_are_kept(tmp_path, keep_shifts, left):
+    # delta 0: shifts at 4 and 8 (passed); checkpoints at 0, 4, 8; keep_checkpoints 1 keeps the newest
+    cfg = TrainConfig(**FAST, num_envs=1, max_episodes=20, keep_checkpoints=1, keep_shift_checkpoints=keep_shifts,
+                      checkpoint_every_episodes=100)
+    tr = Trainer(toy_task(delta=0.0, eval_every=4, test_rollouts=2), cfg, RunDir.open(tmp_path / "run", identity(), resume=False))
+    try:
+        tr.run()
+    finally:
+        tr.close()
+    assert sorted(p.name for p in (tmp_path / "run" / "checkpoints").glob("ckpt_*")) == left
