@@ -17,6 +17,9 @@ FAST = dict(hidden_sizes=(32, 32), batch_size=64, warmup_steps=100, batches_per_
 SPEC = importlib.util.spec_from_file_location("fork_run", Path(__file__).resolve().parents[2] / "benchmarks" / "fork_run.py")
 fork_run = importlib.util.module_from_spec(SPEC)
 SPEC.loader.exec_module(fork_run)
+SPEC = importlib.util.spec_from_file_location("compare_forks", Path(__file__).resolve().parents[2] / "benchmarks" / "compare_forks.py")
+compare_forks = importlib.util.module_from_spec(SPEC)
+SPEC.loader.exec_module(compare_forks)
 IDENTITY = RunIdentity("toy-point", "0" * 64, "coher", 0)
 
 
@@ -61,6 +64,10 @@ def test_a_fork_starts_at_the_checkpoint_with_the_changed_settings_and_resumes(s
         tr.close()
     assert res.solved and [s.episodes for s in res.shifts] == [4, 8]
     assert json.loads((dest / "summary.json").read_text())["result"] == "passed"
+    for run in (dest, source):  # the fork and its control, from the fork's episode
+        s = compare_forks.summarise(run, 4, window=4)
+        assert (s["stage"], s["next_shift_at"], s["episodes_to_next_shift"], s["last_episodes"]) == (1, 8, 4, 8)
+        assert s["windows"] == [{"episodes": [4, 8], "mean_success": s["last_success"], "evaluations": 1}]
 
 
 @pytest.mark.parametrize(("changes", "message"), [
