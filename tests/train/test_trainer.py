@@ -195,3 +195,10 @@ def test_the_checkpoints_of_the_shifts_are_kept(tmp_path, keep_shifts, left):
     finally:
         tr.close()
     assert sorted(p.name for p in (tmp_path / "run" / "checkpoints").glob("ckpt_*")) == left
+
+
+def test_the_current_stage_share_changes_nothing_before_the_first_shift():
+    # every episode is on the current stage: the same draws, so a fork at the first shift is the arm
+    a = run(TrainConfig(**FAST, num_envs=1, max_episodes=12))[1]
+    b = run(TrainConfig(**FAST, num_envs=1, max_episodes=12, current_stage_share=0.5))[1]
+    assert not a.shifts and numbers(a.metrics) == numbers(b.metrics)
