@@ -6,9 +6,10 @@ then continue the fork with `coher-kit train CURRICULUM --run-dir DEST_RUN --res
 The fork gets the source's setup files, its metrics and events up to the checkpoint, and that one
 checkpoint as its `latest`; its config.yaml is the source's with the `--set` values, and its
 events.jsonl records a `forked` event (source, checkpoint, changed keys, library versions). The
-source is only read. Because a run continued from a checkpoint gives the numbers it would have given
-without the stop (same seed, restored generators, tested), the source's own continuation from the
-same checkpoint is the control: the two differ only in the changed settings, from that episode on.
+source is only read. The control is the source continued with --resume from the same checkpoint:
+the two differ only in the changed settings, from that episode on. Resume the control from that
+checkpoint too: a resumed run is not always bit-identical to one that never stopped (session 9 saw
+a push run part from its uninterrupted twin at the first evaluation after a resume; not yet found).
 The method and the seed cannot change (they are the run's identity).
 """
 
