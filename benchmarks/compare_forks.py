@@ -12,7 +12,6 @@ Writes a JSON file and prints one line per run.
 from __future__ import annotations
 
 import argparse
-import csv
 import json
 import sys
 from pathlib import Path
@@ -24,7 +23,7 @@ sys.path.insert(0, str(REPO))
 def summarise(run: Path, start: int, window: int) -> dict:
     from coher_kit.train.rundir import RunDir
 
-    rows = [r for r in csv.DictReader((run / "metrics.csv").open()) if int(r["episodes"]) > start]
+    rows = [r for r in RunDir(run, None).read_metrics() if int(r["episodes"]) > start]
     stage = int(rows[0]["stage"]) if rows else None
     on_stage = [r for r in rows if int(r["stage"]) == stage]
     shift = next((int(e["episodes"]) for e in RunDir.events_of(run)

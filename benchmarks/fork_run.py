@@ -7,9 +7,10 @@ The fork gets the source's setup files, its metrics and events up to the checkpo
 checkpoint as its `latest`; its config.yaml is the source's with the `--set` values, and its
 events.jsonl records a `forked` event (source, checkpoint, changed keys, library versions). The
 source is only read. The control is the source continued with --resume from the same checkpoint:
-the two differ only in the changed settings, from that episode on. Resume the control from that
-checkpoint too: a resumed run is not always bit-identical to one that never stopped (session 9 saw
-a push run part from its uninterrupted twin at the first evaluation after a resume; not yet found).
+the two differ only in the changed settings, from that episode on. A resumed run gives the numbers
+of the run that never stopped (checkpoints carry the envs' reset streams since session 10), so the
+source's own continuation past the checkpoint is the control; for a source whose checkpoints are
+older than that, resume the control from the same checkpoint too (its envs are reseeded there).
 The method and the seed cannot change (they are the run's identity).
 """
 

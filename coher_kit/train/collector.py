@@ -24,7 +24,7 @@ from typing import Any, Callable
 
 import numpy as np
 
-from coher_kit.train.envs import Rollouts, StagedGoalEnv
+from coher_kit.train.envs import Rollouts, StagedGoalEnv, generator_of
 
 
 class CollectorError(RuntimeError):
@@ -55,6 +55,10 @@ def _serve(conn, make_env: Callable[[], StagedGoalEnv], num_envs: int, episode_s
                     reply = rollouts.set_stage(msg[1])
                 elif kind == "seed":
                     reply = rollouts.seed(msg[1])
+                elif kind == "state":
+                    reply = rollouts.state_dict()
+                elif kind == "load_state":
+                    reply = rollouts.load_state_dict(msg[1])
                 elif kind == "call":
                     reply = rollouts.vec.call(msg[1], *msg[2])
                 elif kind == "run":
@@ -63,8 +67,7 @@ def _serve(conn, make_env: Callable[[], StagedGoalEnv], num_envs: int, episode_s
                         policy = PolicySnapshot.blank(spec["in_dim"], spec["act_dim"], spec["cfg"])
                     if spec["actor"] is not None:
                         policy.load(spec["actor"], spec["normalizer"])
-                    rng = np.random.Generator(getattr(np.random, spec["rng"]["bit_generator"])())
-                    rng.bit_generator.state = spec["rng"]
+                    rng = generator_of(spec["rng"])
                     act = policy.act
 
                     def play(obs: dict) -> np.ndarray:
@@ -143,6 +146,12 @@ class ProcessRollouts:
 
     def seed(self, seed: int) -> None:
         self._request("seed", seed)
+
+    def state_dict(self) -> dict:
+        return self._request("state")
+
+    def load_state_dict(self, state: dict) -> None:
+        self._request("load_state", state)
 
     def submit(self, policy: "EpisodePolicy", options: list[dict] | None = None) -> None:
         self._send("run", policy.spec(), options)

@@ -70,6 +70,13 @@ def _worker_env(make_env: Callable[[], StagedGoalEnv]) -> StagedGoalEnv:
     return _with_task_options(make_env)
 
 
+def generator_of(state: dict) -> np.random.Generator:
+    """A numpy Generator in the given bit-generator state."""
+    gen = np.random.Generator(getattr(np.random, state["bit_generator"])())
+    gen.bit_generator.state = state
+    return gen
+
+
 class Rollouts:
     """`num_envs` copies of the env, stepped together. Episodes have exactly `episode_steps` steps."""
 
@@ -96,6 +103,22 @@ class Rollouts:
 
     def set_stage(self, index: int) -> None:
         self.vec.call("set_stage", index)
+
+    def state_dict(self) -> dict:
+        """Where the copies' reset streams stand: the seed of the next reset, or (once seeded and
+        played) each copy's generator, so that a resumed run draws the tasks it would have drawn."""
+        gens = self.vec.get_attr("np_random") if self._seeded else None
+        return {"seed": self._seed, "seeded": self._seeded,
+                "np_random": None if gens is None else [g.bit_generator.state for g in gens]}
+
+    def load_state_dict(self, state: dict) -> None:
+        """Continue the streams of `state_dict` (the same number of copies)."""
+        gens = state["np_random"]
+        if gens is not None and len(gens) != self.num_envs:
+            raise ValueError(f"the saved reset streams are of {len(gens)} env copies, these are {self.num_envs}")
+        self._seed, self._seeded = state["seed"], bool(state["seeded"])
+        if gens is not None:
+            self.vec.set_attr("np_random", [generator_of(g) for g in gens])
 
     def seed(self, seed: int) -> None:
         """Seed the next reset (copy i gets seed + i)."""

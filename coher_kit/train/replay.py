@@ -72,10 +72,15 @@ class EpisodeReplay:
         self.actions = np.zeros((capacity, T, act_dim), np.float32)
         self.energy = np.zeros(capacity, np.float64)
         self.stage = np.full(capacity, -1, np.int32)  # stage each episode was played on (-1: unknown)
-        self.current_stage = -1  # the newest episode's stage
+        self._current_slots: np.ndarray | None = None  # slots of the current stage (cache; None: stale)
         self.size = 0  # episodes held
         self.next = 0  # slot the next episode goes to
         self.episodes_added = 0
+
+    @property
+    def current_stage(self) -> int:
+        """The newest episode's stage (-1 while empty or unknown)."""
+        return int(self.stage[(self.next - 1) % self.capacity]) if self.size > 0 else -1
 
     @property
     def steps_added(self) -> int:
@@ -91,7 +96,8 @@ class EpisodeReplay:
         self.obs[slots], self.ag[slots], self.g[slots], self.actions[slots] = obs, ag, g, actions
         if self.prioritization == "energy":
             self.energy[slots] = trajectory_energy(ag, self.energy_dt_s, self.energy_clip)
-        self.stage[slots] = self.current_stage = int(stage)
+        self.stage[slots] = int(stage)
+        self._current_slots = None
         self.next = int((self.next + n) % self.capacity)
         self.size = int(min(self.capacity, self.size + n))
         self.episodes_added += n
@@ -99,7 +105,9 @@ class EpisodeReplay:
 
     def _episodes(self, n: int, rng: np.random.Generator) -> np.ndarray:
         if self.current_share > 0:
-            cur = np.flatnonzero(self.stage[: self.size] == self.current_stage)
+            if self._current_slots is None:
+                self._current_slots = np.flatnonzero(self.stage[: self.size] == self.current_stage)
+            cur = self._current_slots
             if 0 < cur.size < self.size:  # otherwise both parts are the whole buffer
                 k = int(round(self.current_share * n))
                 return np.concatenate([cur[self._pick(k, rng, cur)], self._pick(n - k, rng)])
@@ -168,7 +176,7 @@ class EpisodeReplay:
             self.stage[:size] = state["stage"]
         elif stages is not None and size > 0:
             self.stage[:size] = stages(self.episode_numbers()[:size])
-        self.current_stage = int(self.stage[(nxt - 1) % self.capacity]) if size > 0 else -1
+        self._current_slots = None
 
     def episode_numbers(self) -> np.ndarray:
         """[capacity] the 0-based number (in the order stored) of the episode in each slot; -1 if empty."""

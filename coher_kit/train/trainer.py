@@ -174,6 +174,7 @@ class Trainer:
             self._learner = ThreadPoolExecutor(1, thread_name_prefix="coher-learner")
         self._last_ckpt_episodes = -1
         self._ckpt_good: str | None = None
+        self._env_state: dict | None = None  # the reset streams of a checkpoint, continued by run()
 
     def _plugins(self):
         """HGG's goal generation or CHER's batch selection, when the method asks for them."""
@@ -319,6 +320,14 @@ class Trainer:
         self.rollouts.set_stage(self.state.stage)
         if self._test is not None:  # its own stream of test tasks (copy i gets seed + i)
             self._test.seed(self.cfg.seed + 7919 * self.state.episodes + 104_729)
+        envs, self._env_state = self._env_state, None
+        if envs is not None:  # a resume: the tasks the run would have drawn had it not stopped
+            for roll, key in ((self.rollouts, "train"), (self._test, "test")):
+                if roll is not None and envs.get(key) is not None:
+                    try:
+                        roll.load_state_dict(envs[key])
+                    except ValueError:  # num_envs / test_envs changed on resume: fresh seeds, as above
+                        pass
         if self.run_dir is not None and self.state.episodes == 0:
             self.checkpoint()  # a resume point from the very start
         with _StopFlag() as stop:
@@ -387,6 +396,8 @@ class Trainer:
                 "best": list(self.best), "shifts": [dataclasses.asdict(s) for s in self.shifts],
                 "metrics": self.metrics, "rng": self.rng.bit_generator.state, "act_rng": self.act_rng.bit_generator.state,
                 "torch_rng": torch.get_rng_state(),
+                "envs": {"train": self.rollouts.state_dict(), "test": None if self._test is None else self._test.state_dict()},
+                "losses": {"sums": dict(self._acc.sums), "n": self._acc.n}, "pending": list(self._pending),
                 "config": self.cfg.model_dump(mode="json"),
                 "plugins": {name: p.state_dict() for name, p in (("goals", self.goals), ("batches", self.batches))
                             if p is not None}}
@@ -404,6 +415,11 @@ class Trainer:
         self.rng.bit_generator.state = state["rng"]
         self.act_rng.bit_generator.state = state["act_rng"]
         torch.set_rng_state(state["torch_rng"])
+        # checkpoints of older versions lack these: their runs reseed the envs on resume
+        self._env_state = state.get("envs")
+        losses = state.get("losses", {"sums": {}, "n": 0})
+        self._acc = _Accum(dict(losses["sums"]), int(losses["n"]))
+        self._pending = [int(b) for b in state.get("pending", [])]
         for name, plugin in (("goals", self.goals), ("batches", self.batches)):
             if plugin is not None and name in state.get("plugins", {}):
                 plugin.load_state_dict(state["plugins"][name])
@@ -421,7 +437,8 @@ class Trainer:
 
     def checkpoint(self) -> None:
         assert self.run_dir is not None
-        self._run_pending()
+        # the owed batches are saved, not run: a run stopped here and resumed does what it would have
+        # done without the stop, and the checkpoint cadence does not change the numbers
         shifts = frozenset(s.episodes for s in self.shifts) if self.cfg.keep_shift_checkpoints else frozenset()
         path = self.run_dir.save_checkpoint(self.state.episodes, self.state_dict(), self.replay.state_dict(),
                                             keep=self.cfg.keep_checkpoints, protect=shifts)

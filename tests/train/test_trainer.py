@@ -1,5 +1,8 @@
 """The training loop on the 2-D toy task: determinism, checkpoints, divergence."""
 
+import os
+import signal
+
 import numpy as np
 import pytest
 import torch
@@ -202,3 +205,61 @@ def test_the_current_stage_share_changes_nothing_before_the_first_shift():
     a = run(TrainConfig(**FAST, num_envs=1, max_episodes=12))[1]
     b = run(TrainConfig(**FAST, num_envs=1, max_episodes=12, current_stage_share=0.5))[1]
     assert not a.shifts and numbers(a.metrics) == numbers(b.metrics)
+
+
+def _stop_at(episodes: int):
+    """A reporter that sends this process the Ctrl-C of a user once `episodes` are played."""
+
+    def report(msg: dict) -> None:
+        if msg["kind"] == "round" and msg["episodes"] == episodes:
+            os.kill(os.getpid(), signal.SIGINT)
+
+    return report
+
+
+@pytest.mark.parametrize("extra", [dict(num_envs=1), dict(num_envs=2, overlap_updates=True, test_envs=3),
+                                   dict(num_envs=1, overlap_updates=True, collector="process", n_step=3)],
+                         ids=["plain", "overlap-test-envs", "process-collector"])
+def test_a_run_stopped_and_resumed_gives_the_numbers_of_the_run_that_never_stopped(tmp_path, extra):
+    # stopped between two evaluations (every 4): the reset streams of the training and test envs,
+    # the owed batches and the loss sums since the last evaluation all come back from the checkpoint
+    cfg = TrainConfig(**FAST, **extra, max_episodes=24, seed=2, checkpoint_every_episodes=100)
+    task = toy_task(eval_every=4, test_rollouts=4)
+    whole = run(cfg, RunDir.open(tmp_path / "whole", identity(), resume=False))[1]
+    tr = Trainer(task, cfg, RunDir.open(tmp_path / "cut", identity(), resume=False), _stop_at(10))
+    try:
+        first = tr.run()
+    finally:
+        tr.close()
+    assert first.interrupted and first.state.episodes == 10 and len(first.metrics) == 2
+    tr = Trainer(task, cfg, RunDir.open(tmp_path / "cut", identity(), resume=True))
+    try:
+        tr.resume()
+        assert tr.state.episodes == 10
+        rest = tr.run()
+    finally:
+        tr.close()
+    assert not rest.interrupted and len(whole.metrics) == 6
+    assert numbers(rest.metrics) == numbers(whole.metrics)
+    assert tr.agent.updates == whole_updates(cfg)
+
+
+def whole_updates(cfg: TrainConfig) -> int:
+    return (cfg.max_episodes - 3) * cfg.batches_per_episode  # training starts with the 4th episode
+
+
+def test_a_checkpoint_of_an_older_version_still_resumes(tmp_path):
+    # written before the reset streams, owed batches and loss sums were saved: fresh env seeds
+    cfg = TrainConfig(**FAST, num_envs=1, max_episodes=10, checkpoint_every_episodes=100)
+    rd = RunDir.open(tmp_path / "run", identity(), resume=False)
+    run(cfg, rd)
+    state, replay, _ = rd.load_checkpoint()
+    for key in ("envs", "losses", "pending"):
+        del state[key]
+    tr = Trainer(toy_task(eval_every=4, test_rollouts=4), cfg.model_copy(update={"max_episodes": 14}), None)
+    try:
+        tr.load_state_dict(state, replay)
+        res = tr.run()
+    finally:
+        tr.close()
+    assert res.state.episodes == 14 and [m["episodes"] for m in res.metrics] == [4, 8, 10, 14]
