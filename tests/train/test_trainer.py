@@ -263,3 +263,11 @@ def test_a_checkpoint_of_an_older_version_still_resumes(tmp_path):
     finally:
         tr.close()
     assert res.state.episodes == 14 and [m["episodes"] for m in res.metrics] == [4, 8, 10, 14]
+
+
+def test_the_checkpoint_cadence_does_not_change_the_numbers(tmp_path):
+    # with overlapped updates a checkpoint used to run the owed batches before their round
+    cfg = TrainConfig(**FAST, num_envs=1, overlap_updates=True, max_episodes=16, seed=1)
+    plain = run(cfg)[1]
+    often = run(cfg.model_copy(update={"checkpoint_every_episodes": 3}), RunDir.open(tmp_path / "run", identity(), resume=False))[1]
+    assert numbers(often.metrics) == numbers(plain.metrics)
