@@ -6,11 +6,11 @@ then continue the fork with `coher-kit train CURRICULUM --run-dir DEST_RUN --res
 The fork gets the source's setup files, its metrics and events up to the checkpoint, and that one
 checkpoint as its `latest`; its config.yaml is the source's with the `--set` values, and its
 events.jsonl records a `forked` event (source, checkpoint, changed keys, library versions). The
-source is only read. The control is the source continued with --resume from the same checkpoint:
-the two differ only in the changed settings, from that episode on. A resumed run gives the numbers
-of the run that never stopped (checkpoints carry the envs' reset streams since session 10), so the
-source's own continuation past the checkpoint is the control; for a source whose checkpoints are
-older than that, resume the control from the same checkpoint too (its envs are reseeded there).
+source is only read. A resumed run gives the numbers of the run that never stopped (checkpoints
+carry the envs' reset streams since session 10), so the source's own continuation past the
+checkpoint is the control: the two differ only in the changed settings, from that episode on. For a
+source whose checkpoints are older, resume the control from the same checkpoint too (its envs are
+reseeded there).
 The method and the seed cannot change (they are the run's identity).
 """
 

@@ -323,11 +323,10 @@ class Trainer:
         envs, self._env_state = self._env_state, None
         if envs is not None:  # a resume: the tasks the run would have drawn had it not stopped
             for roll, key in ((self.rollouts, "train"), (self._test, "test")):
-                if roll is not None and envs.get(key) is not None:
-                    try:
-                        roll.load_state_dict(envs[key])
-                    except ValueError:  # num_envs / test_envs changed on resume: fresh seeds, as above
-                        pass
+                saved = None if roll is None else envs.get(key)
+                # num_envs / test_envs changed on resume: other copies, so the fresh seeds above
+                if saved is not None and (saved["np_random"] is None or len(saved["np_random"]) == roll.num_envs):
+                    roll.load_state_dict(saved)
         if self.run_dir is not None and self.state.episodes == 0:
             self.checkpoint()  # a resume point from the very start
         with _StopFlag() as stop:

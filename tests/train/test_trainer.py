@@ -241,11 +241,22 @@ def test_a_run_stopped_and_resumed_gives_the_numbers_of_the_run_that_never_stopp
         tr.close()
     assert not rest.interrupted and len(whole.metrics) == 6
     assert numbers(rest.metrics) == numbers(whole.metrics)
-    assert tr.agent.updates == whole_updates(cfg)
+    assert tr.agent.updates == (24 - 3) * cfg.batches_per_episode  # training starts with the 4th episode
 
 
-def whole_updates(cfg: TrainConfig) -> int:
-    return (cfg.max_episodes - 3) * cfg.batches_per_episode  # training starts with the 4th episode
+@pytest.mark.parametrize("collector", ["thread", "process"])
+def test_a_resume_with_other_env_copies_reseeds_them(tmp_path, collector):
+    # the saved reset streams are of one copy; two copies start from fresh seeds instead
+    cfg = TrainConfig(**FAST, num_envs=1, collector=collector, max_episodes=6, checkpoint_every_episodes=100)
+    run(cfg, RunDir.open(tmp_path / "run", identity(), resume=False))
+    tr = Trainer(toy_task(eval_every=4, test_rollouts=4), cfg.model_copy(update={"num_envs": 2, "max_episodes": 10}),
+                 RunDir.open(tmp_path / "run", identity(), resume=True))
+    try:
+        tr.resume()
+        res = tr.run()
+    finally:
+        tr.close()
+    assert res.state.episodes == 10 and not res.interrupted
 
 
 def test_a_checkpoint_of_an_older_version_still_resumes(tmp_path):
