@@ -9,6 +9,12 @@ a `coher-kit sweep` (ordinary run directories under <runs-root>/<curriculum>/<me
 a killed benchmark continues with the same command, and the statistics are the report's
 (coher_kit.sweep.stats). An "episode" is one training episode of T steps on any stage (test
 rollouts are not counted); the paper counts the same way (Table 1, Fig. 3/4).
+
+runs/ is not kept by git, so a fresh checkout has none of the run directories behind an existing
+--out file. The runs recorded there (same curriculum file name, same --config overrides, a
+requested method and seed) whose directory is not under --runs-root are carried over into the new
+file and its statistics, marked "recorded_earlier": true; a run directory on disk always replaces
+its earlier record. So `--seeds 2` can add a seed to a file that holds seeds 0 and 1.
 """
 
 from __future__ import annotations
@@ -61,6 +67,8 @@ def main() -> None:
     overrides = load_overrides(args.config) if args.config else {}
 
     budget_and_device = ("max_episodes", "device")
+    earlier = earlier_runs(args.out, args.curriculum.name, overrides, methods, seeds,
+                           on_disk={(r.method, r.seed) for r in runs})
 
     def config_differs(r) -> dict:
         want = comparable_settings(build_config(overrides, method=r.method, seed=r.seed).model_dump(mode="json"),
@@ -71,9 +79,11 @@ def main() -> None:
     result = {
         "benchmark": "bench_sample_efficiency", "curriculum": args.curriculum.name, "max_episodes": args.max_episodes,
         "curriculum_sha256": file_sha,
-        "complete": len(runs) == len(methods) * len(set(seeds)) and not unfinished,
-        "methods": {m: dataclasses.asdict(method_stats(runs, m)) for m in methods},
-        "runs": [{"method": r.method, "seed": r.seed, "status": r.status, "episodes": r.episodes,
+        "config_overrides": overrides,
+        "complete": len(runs) + len(earlier) == len(methods) * len(set(seeds))
+        and not unfinished and all(e["status"] != "running" for _, e in earlier),
+        "methods": {m: dataclasses.asdict(method_stats(runs + [rec for rec, _ in earlier], m)) for m in methods},
+        "runs": sorted([{"method": r.method, "seed": r.seed, "status": r.status, "episodes": r.episodes,
                   "curriculum_sha256": r.task_sha256,
                   # settings of the run (config.yaml + resumes) that differ from --config: [run's, requested]
                   "config_differs": config_differs(r),
@@ -81,7 +91,7 @@ def main() -> None:
                   # episodes spent on each stage passed so far (the paper's Fig. 3c/4c)
                   "episodes_per_stage": r.episodes_per_stage(),
                   "stage": r.curve[-1][2] if r.curve else 0, "last_success": r.curve[-1][1] if r.curve else None}
-                 for r in runs],
+                 for r in runs] + [e for _, e in earlier], key=lambda e: (methods.index(e["method"]), e["seed"])),
         "paper": paper,
         # the issue's targets: first the paper's median, then half of it
         "targets": {m: {"match_paper_median": paper[m]["median"], "goal_half_of_it": paper[m]["median"] / 2}
@@ -96,7 +106,10 @@ def main() -> None:
         line += "; unfinished: " + ", ".join(
             f"{r['method']} seed {r['seed']} at {r['episodes']} episodes (stage {r['stage'] + 1}, shifts {r['shift_episodes']})"
             for r in result["runs"] if r["status"] == "running")
-    other = sorted(f"{r.method} seed {r.seed}" for r in runs if r.task_sha256 != file_sha)
+    if earlier:
+        line += "; recorded earlier (no run directory here): " + ", ".join(
+            f"{e['method']} seed {e['seed']}" for _, e in earlier)
+    other = sorted(f"{r.method} seed {r.seed}" for r in runs + [rec for rec, _ in earlier] if r.task_sha256 != file_sha)
     if other:
         line += f"; WARNING: trained on another version of {args.curriculum.name}: " + ", ".join(other)
     differ = [(f"{r['method']} seed {r['seed']}", r["config_differs"]) for r in result["runs"] if r["config_differs"]]
@@ -106,6 +119,36 @@ def main() -> None:
     print(f"bench_sample_efficiency {args.curriculum.name}: {line} -> {args.out}")
     if interrupted:
         sys.exit("bench_sample_efficiency: interrupted; every run saved a checkpoint, the same command continues")
+
+
+def earlier_runs(out: Path, curriculum_name: str, overrides: dict, methods: list[str], seeds: list[int],
+                 on_disk: set[tuple[str, int]]) -> list:
+    """The runs of an existing results file that this one keeps: (RunRecord for the statistics,
+    its entry marked recorded_earlier). Only from a file of the same curriculum file name and the
+    same --config overrides (files written before the overrides were recorded are taken as they
+    are), for a requested method and seed whose run directory is not on disk."""
+    from coher_kit.sweep.runs import RunRecord
+
+    if not out.is_file():
+        return []
+    try:
+        old = json.loads(out.read_text())
+    except ValueError as e:
+        sys.exit(f"bench_sample_efficiency: {out}: not a results file ({e}); move it away or pick another --out")
+    if old.get("curriculum") != curriculum_name or old.get("config_overrides", overrides) != overrides:
+        return []
+    kept = []
+    for e in old.get("runs", []):
+        if e["method"] not in methods or e["seed"] not in seeds or (e["method"], e["seed"]) in on_disk:
+            continue
+        shifts = tuple(e["shift_episodes"])
+        solved = e["status"] == "passed"
+        rec = RunRecord(path=out, task=curriculum_name, method=e["method"], seed=e["seed"], status=e["status"],
+                        episodes=e["episodes"], episodes_to_solve=(shifts[-1] if shifts else e["episodes"]) if solved else None,
+                        shift_episodes=shifts, curve=((e["episodes"], e["last_success"], e["stage"]),)
+                        if e.get("last_success") is not None else (), task_sha256=e.get("curriculum_sha256"))
+        kept.append((rec, dict(e, recorded_earlier=True)))
+    return kept
 
 
 if __name__ == "__main__":

@@ -1,0 +1,65 @@
+"""benchmarks/bench_sample_efficiency.py: results of runs whose directories are gone are kept."""
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import yaml
+
+from tests.sweep.fixtures import make_run
+
+REPO = Path(__file__).resolve().parents[2]
+SCRIPT = REPO / "benchmarks" / "bench_sample_efficiency.py"
+
+
+def collect(runs_root: Path, out: Path, seeds: str, config: Path) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, str(SCRIPT), "--collect", "--methods", "coher", "--seeds", seeds,
+                           "--config", str(config), "--runs-root", str(runs_root), "--out", str(out)],
+                          capture_output=True, text=True, cwd=REPO, timeout=300)
+
+
+def test_a_seed_added_on_a_fresh_checkout_keeps_the_earlier_seeds(tmp_path):
+    config = tmp_path / "cfg.yaml"
+    config.write_text(yaml.safe_dump({"n_step": 3}))
+    out = tmp_path / "results.json"
+    first = tmp_path / "session_a"
+    make_run(first / "push", "coher", 0, [100, 200, 300, 400])
+    make_run(first / "push", "coher", 1, [100, 200, 300, 600])
+    p = collect(first, out, "0-1", config)
+    assert p.returncode == 0, p.stderr
+    assert json.loads(out.read_text())["methods"]["coher"]["median"] == 500.0
+
+    # next session: runs/ is gone, seed 2 is trained alone into the same file
+    second = tmp_path / "session_b"
+    make_run(second / "push", "coher", 2, [100, 200, 300, 1000])
+    p = collect(second, out, "0-2", config)
+    assert p.returncode == 0, p.stderr
+    d = json.loads(out.read_text())
+    assert [(r["seed"], r["episodes"], r.get("recorded_earlier", False)) for r in d["runs"]] == [
+        (0, 400, True), (1, 600, True), (2, 1000, False)]
+    assert d["methods"]["coher"]["median"] == 600.0 and d["methods"]["coher"]["solved"] == 3
+    assert d["complete"] is True
+    assert "recorded earlier (no run directory here): coher seed 0, coher seed 1" in p.stdout
+
+    # a run directory on disk replaces its earlier record
+    make_run(second / "push", "coher", 0, [100, 200, 300, 350])
+    p = collect(second, out, "0-2", config)
+    d = json.loads(out.read_text())
+    assert [(r["seed"], r["episodes"], r.get("recorded_earlier", False)) for r in d["runs"]] == [
+        (0, 350, False), (1, 600, True), (2, 1000, False)]
+
+
+def test_records_of_other_settings_are_not_carried_over(tmp_path):
+    out = tmp_path / "results.json"
+    a, b = tmp_path / "cfg_a.yaml", tmp_path / "cfg_b.yaml"
+    a.write_text(yaml.safe_dump({"n_step": 3}))
+    b.write_text(yaml.safe_dump({"n_step": 1}))
+    make_run(tmp_path / "one" / "push", "coher", 0, [100, 200, 300, 400])
+    assert collect(tmp_path / "one", out, "0", a).returncode == 0
+    make_run(tmp_path / "two" / "push", "coher", 1, [100, 200, 300, 800])
+    p = collect(tmp_path / "two", out, "0-1", b)
+    assert p.returncode == 0, p.stderr
+    d = json.loads(out.read_text())
+    assert [r["seed"] for r in d["runs"]] == [1] and d["complete"] is False
+    assert d["config_overrides"] == {"n_step": 1}
