@@ -83,6 +83,12 @@ class TrainConfig(BaseModel):
         "stage, the rest from the whole buffer (not in the paper or the code, which draw from the whole buffer: "
         "0). After a shift the new stage's episodes are a small part of the carried-over buffer; a share "
         "makes the learner see them at once (as RLPD's symmetric sampling of online and offline data)")
+    reward_threshold_scale: float = Field(
+        1.0, gt=0, le=1, description="the training reward (HER's recomputed one) counts a goal as reached within "
+        "this fraction of the env's distance threshold; test success and promotion keep the env's threshold "
+        "(not in the paper or the code: 1). Below 1 the learner aims closer than the success radius, for "
+        "policies that stop just outside it. Needs a reward that depends on |achieved - desired| only "
+        "(Fetch-style sparse rewards): the displacement is divided by the scale before the env's compute_reward")
 
     # --- exploration (code: eps_act, std_act, warmup) ---
     random_eps: float = Field(0.3, ge=0, le=1, description="probability of a uniform random action")

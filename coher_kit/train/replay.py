@@ -184,3 +184,17 @@ class EpisodeReplay:
         newest = self.episodes_added - 1  # in slot (next - 1) % capacity
         num = newest - (self.next - 1 - slot) % self.capacity
         return np.where(slot < self.size, num, -1)
+
+
+def scaled_threshold(reward_fn: Callable, scale: float) -> Callable:
+    """reward_fn (a sparse reward of |achieved - desired| against a distance threshold) with that
+    threshold times `scale`: |d + (a - d) / scale - d| > threshold  <=>  |a - d| > scale * threshold."""
+    if scale == 1.0:
+        return reward_fn
+
+    def fn(achieved, desired, info):
+        desired = np.asarray(desired)
+        return reward_fn(desired + (np.asarray(achieved) - desired) / scale, desired, info)
+
+    return fn
+

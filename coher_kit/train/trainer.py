@@ -33,7 +33,7 @@ from coher_kit.train.config import TrainConfig, shifts_stages
 from coher_kit.train.collector import EpisodePolicy, ProcessRollouts
 from coher_kit.train.ddpg import DDPGAgent, DivergedError, PolicySnapshot
 from coher_kit.train.envs import Rollouts, TrainTask
-from coher_kit.train.replay import EpisodeReplay
+from coher_kit.train.replay import EpisodeReplay, scaled_threshold
 from coher_kit.train.rundir import RunDir
 from coher_kit.train.scheduler import SchedulerState, Shift, StageScheduler
 
@@ -144,7 +144,8 @@ class Trainer:
             o, g, a = (obs_space["observation"].shape[0], obs_space["desired_goal"].shape[0], act_space.shape[0])
             self.agent = DDPGAgent(o, g, a, cfg, self.device)
             self.replay = EpisodeReplay(
-                cfg.buffer_episodes, task.episode_steps, o, g, a, self._reward_env.compute_reward,
+                cfg.buffer_episodes, task.episode_steps, o, g, a,
+                scaled_threshold(self._reward_env.compute_reward, cfg.reward_threshold_scale),
                 her_ratio=cfg.her_ratio, prioritization=cfg.prioritization,
                 energy_clip=cfg.energy_clip, energy_dt_s=task.energy_dt_s, n_step=cfg.n_step, gamma=cfg.gamma,
                 current_share=cfg.current_stage_share)

@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from coher_kit.train.replay import EMPTY_MESSAGE, EmptyReplayError, EpisodeReplay, trajectory_energy
+from coher_kit.train.replay import EMPTY_MESSAGE, EmptyReplayError, EpisodeReplay, scaled_threshold, trajectory_energy
 
 T, OBS, GOAL, ACT = 5, 3, 2, 2
 
@@ -236,3 +236,35 @@ def test_episode_numbers_before_the_ring_is_full():
 def test_current_share_outside_zero_one_is_refused():
     with pytest.raises(ValueError, match="current_share"):
         make(current_share=1.5)
+
+
+@pytest.mark.parametrize("scale, reached", [(1.0, [True, True, True, False]), (0.8, [True, True, False, False]),
+                                            (0.5, [True, False, False, False])])
+def test_a_threshold_scale_narrows_the_training_reward_to_that_fraction_of_the_radius(scale, reached):
+    # distances 0.01, 0.035, 0.045, 0.06 in random directions around random goals; radius 0.05
+    rng = np.random.default_rng(3)
+    desired = rng.normal(size=(4, 3))
+    direction = rng.normal(size=(4, 3))
+    direction /= np.linalg.norm(direction, axis=1, keepdims=True)
+    achieved = desired + direction * np.array([0.01, 0.035, 0.045, 0.06])[:, None]
+    r = scaled_threshold(reward_fn, scale)(achieved, desired, None)
+    assert r.tolist() == [0.0 if ok else -1.0 for ok in reached]
+
+
+def test_the_replay_relabels_with_the_scaled_reward():
+    # achieved goals move 0.03 per step along one axis: with radius 0.05 the next step's goal counts as
+    # reached; with scale 0.5 (radius 0.025) only the same position does
+    t = np.arange(T + 1, dtype=np.float32)
+    ag = np.stack([t * 0.03, np.zeros(T + 1)], -1)[None].astype(np.float32)
+    obs = np.zeros((1, T + 1, OBS), np.float32)
+    g = np.full((1, T, GOAL), 9.0, np.float32)
+    act = np.zeros((1, T, ACT), np.float32)
+    for scale in (1.0, 0.5):
+        buf = EpisodeReplay(3, T, OBS, GOAL, ACT, scaled_threshold(reward_fn, scale), her_ratio=1.0)
+        buf.add(obs, ag, g, act)
+        b = buf.sample(2000, np.random.default_rng(0))
+        gap = b["future"] - (b["t"] + 1)  # steps between the achieved goal after the step and the goal
+        assert (b["r"][gap == 0] == 0).all()
+        assert (b["r"][gap >= 2] == -1).all()
+        assert (b["r"][gap == 1] == (0.0 if scale == 1.0 else -1.0)).all() and (gap == 1).any()
+
