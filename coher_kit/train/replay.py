@@ -197,4 +197,3 @@ def scaled_threshold(reward_fn: Callable, scale: float) -> Callable:
         return reward_fn(desired + (np.asarray(achieved) - desired) / scale, desired, info)
 
     return fn
-
