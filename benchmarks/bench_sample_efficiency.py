@@ -69,6 +69,7 @@ def main() -> None:
     budget_and_device = ("max_episodes", "device")
     earlier = earlier_runs(args.out, args.curriculum.name, overrides, methods, seeds,
                            on_disk={(r.method, r.seed) for r in runs})
+    records = runs + [rec for rec, _ in earlier]  # every run of the statistics
 
     def config_differs(r) -> dict:
         want = comparable_settings(build_config(overrides, method=r.method, seed=r.seed).model_dump(mode="json"),
@@ -82,7 +83,7 @@ def main() -> None:
         "config_overrides": overrides,
         "complete": len(runs) + len(earlier) == len(methods) * len(set(seeds))
         and not unfinished and all(e["status"] != "running" for _, e in earlier),
-        "methods": {m: dataclasses.asdict(method_stats(runs + [rec for rec, _ in earlier], m)) for m in methods},
+        "methods": {m: dataclasses.asdict(method_stats(records, m)) for m in methods},
         "runs": sorted([{"method": r.method, "seed": r.seed, "status": r.status, "episodes": r.episodes,
                   "curriculum_sha256": r.task_sha256,
                   # settings of the run (config.yaml + resumes) that differ from --config: [run's, requested]
@@ -109,7 +110,7 @@ def main() -> None:
     if earlier:
         line += "; recorded earlier (no run directory here): " + ", ".join(
             f"{e['method']} seed {e['seed']}" for _, e in earlier)
-    other = sorted(f"{r.method} seed {r.seed}" for r in runs + [rec for rec, _ in earlier] if r.task_sha256 != file_sha)
+    other = sorted(f"{r.method} seed {r.seed}" for r in records if r.task_sha256 != file_sha)
     if other:
         line += f"; WARNING: trained on another version of {args.curriculum.name}: " + ", ".join(other)
     differ = [(f"{r['method']} seed {r['seed']}", r["config_differs"]) for r in result["runs"] if r["config_differs"]]
@@ -127,7 +128,7 @@ def earlier_runs(out: Path, curriculum_name: str, overrides: dict, methods: list
     its entry marked recorded_earlier). Only from a file of the same curriculum file name and the
     same --config overrides (files written before the overrides were recorded are taken as they
     are), for a requested method and seed whose run directory is not on disk."""
-    from coher_kit.sweep.runs import RunRecord
+    from coher_kit.sweep.runs import RunRecord, episodes_to_solve
 
     if not out.is_file():
         return []
@@ -142,9 +143,8 @@ def earlier_runs(out: Path, curriculum_name: str, overrides: dict, methods: list
         if e["method"] not in methods or e["seed"] not in seeds or (e["method"], e["seed"]) in on_disk:
             continue
         shifts = tuple(e["shift_episodes"])
-        solved = e["status"] == "passed"
         rec = RunRecord(path=out, task=curriculum_name, method=e["method"], seed=e["seed"], status=e["status"],
-                        episodes=e["episodes"], episodes_to_solve=(shifts[-1] if shifts else e["episodes"]) if solved else None,
+                        episodes=e["episodes"], episodes_to_solve=episodes_to_solve(e["status"], shifts, e["episodes"]),
                         shift_episodes=shifts, curve=((e["episodes"], e["last_success"], e["stage"]),)
                         if e.get("last_success") is not None else (), task_sha256=e.get("curriculum_sha256"))
         kept.append((rec, dict(e, recorded_earlier=True)))

@@ -43,6 +43,11 @@ class RunRecord:
         return out
 
 
+def episodes_to_solve(status: str, shifts, episodes: int) -> int | None:
+    """Training episodes to pass the last stage (its shift), None for a run that did not pass."""
+    return (shifts[-1] if shifts else episodes) if status == "passed" else None
+
+
 def _json(path: Path) -> dict:
     try:
         return json.loads(path.read_text())
@@ -71,7 +76,6 @@ def read_run(path: str | Path) -> RunRecord:
     else:
         status, episodes = str(summary["result"]), int(summary["episodes"])
         shifts = [int(s["episodes"]) for s in summary.get("shifts", [])]
-    solved = status == "passed"
     config = None
     if (path / "config.yaml").is_file():
         import yaml
@@ -83,7 +87,7 @@ def read_run(path: str | Path) -> RunRecord:
         config = effective_config(stored, events)
     return RunRecord(
         path=path, task=str(ident.get("task", "?")), method=str(ident["method"]), seed=int(ident["seed"]),
-        status=status, episodes=episodes, episodes_to_solve=(shifts[-1] if shifts else episodes) if solved else None,
+        status=status, episodes=episodes, episodes_to_solve=episodes_to_solve(status, shifts, episodes),
         shift_episodes=tuple(shifts), curve=tuple(curve), task_sha256=ident.get("task_sha256"), config=config,
     )
 

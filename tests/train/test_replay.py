@@ -267,4 +267,3 @@ def test_the_replay_relabels_with_the_scaled_reward():
         assert (b["r"][gap == 0] == 0).all()
         assert (b["r"][gap >= 2] == -1).all()
         assert (b["r"][gap == 1] == (0.0 if scale == 1.0 else -1.0)).all() and (gap == 1).any()
-
