@@ -101,8 +101,14 @@ def main() -> None:
         "versions": library_versions(),
     }
     write_atomic(args.out, json.dumps(result, indent=2) + "\n")
-    line = "; ".join(f"{m} median {s['median']} episodes (solved {s['solved']}/{s['runs']})"
-                     for m, s in result["methods"].items())
+    def median_text(s: dict) -> str:
+        if s["solved"] == s["runs"]:
+            return f"median {s['median']} episodes (solved {s['runs']}/{s['runs']})"
+        # the solved runs' median is biased low while the slow runs are still going: say both
+        all_runs = f"{'' if s['median_all_exact'] else '>= '}{s['median_all']}"
+        return f"median of all runs {all_runs} episodes, of the solved ones {s['median']} (solved {s['solved']}/{s['runs']})"
+
+    line = "; ".join(f"{m} {median_text(s)}" for m, s in result["methods"].items())
     if unfinished:
         line += "; unfinished: " + ", ".join(
             f"{r['method']} seed {r['seed']} at {r['episodes']} episodes (stage {r['stage'] + 1}, shifts {r['shift_episodes']})"

@@ -75,6 +75,9 @@ def _report(run_dirs: list[Path], out: Path) -> None:
         raise typer.Exit(1) from None
     for row in doc["table1"]:
         med = "-" if row["median"] is None else f"{row['median']:.0f}"
-        typer.echo(f"{row['method']}: {row['solved']}/{row['runs']} solved, median episodes {med}")
+        line = f"{row['method']}: {row['solved']}/{row['runs']} solved, median episodes {med}"
+        if row["solved"] < row["runs"] and row["median_all"] is not None:  # unsolved runs as lower bounds
+            line += f" (all runs: {'' if row['median_all_exact'] else '>= '}{row['median_all']:.0f})"
+        typer.echo(line)
     for f in doc["files"]:
         typer.echo(f"wrote {f}")

@@ -149,10 +149,11 @@ def build_report(paths, out: str | Path) -> dict:
         "paper": {t: PAPER_TABLE1[t] for t in tasks if t in PAPER_TABLE1},
     }
     write_atomic(out / "stats.json", json.dumps(doc, indent=2) + "\n")
-    csv_lines = ["method,runs,solved,mean,median,std,min,max,unsolved_seeds"]
+    csv_lines = ["method,runs,solved,mean,median,std,min,max,unsolved_seeds,median_all_runs,median_all_runs_exact"]
     csv_lines += [f"{s.method},{s.runs},{s.solved},{_fmt(s.mean, 2).replace(',', '')},{_fmt(s.median, 1).replace(',', '')},"
                   f"{_fmt(s.std, 2).replace(',', '')},{s.min if s.min is not None else '-'},{s.max if s.max is not None else '-'},"
-                  f"{' '.join(map(str, s.unsolved_seeds))}" for s in table]
+                  f"{' '.join(map(str, s.unsolved_seeds))},{_fmt(s.median_all, 1).replace(',', '')},"
+                  f"{str(s.median_all_exact).lower()}" for s in table]
     write_atomic(out / "table1.csv", "\n".join(csv_lines) + "\n")
     figs = plot_success(runs, out) + plot_episodes(runs, out) + plot_stages(runs, out)
     md = _markdown(doc, table, tests, tasks)
@@ -166,12 +167,15 @@ def _markdown(doc, table, tests, tasks) -> str:
     lines = [f"# coher-kit report: {', '.join(tasks)}", "",
              "Episodes are training episodes of T steps over all stages (test rollouts not counted), "
              "until the last stage's test success reached its delta. Runs that never got there are "
-             "counted as unsolved, not dropped.", "",
-             "| method | runs | solved | mean | median | std (ddof=1) | min | max | unsolved seeds |",
-             "|---|---|---|---|---|---|---|---|---|"]
+             "counted as unsolved, not dropped. Mean, median, std, min and max are of the solved runs; "
+             "\"median, all runs\" counts each unsolved run at the episodes it played, a lower bound "
+             "(\"≥\" where the true median depends on how long those runs would still need).", "",
+             "| method | runs | solved | mean | median | std (ddof=1) | min | max | unsolved seeds | median, all runs |",
+             "|---|---|---|---|---|---|---|---|---|---|"]
     for s in table:
+        med_all = _fmt(s.median_all) if s.median_all_exact or s.median_all is None else f"≥ {_fmt(s.median_all)}"
         lines.append(f"| {s.method} | {s.runs} | {s.solved} | {_fmt(s.mean)} | {_fmt(s.median)} | {_fmt(s.std)} | "
-                     f"{_fmt(s.min)} | {_fmt(s.max)} | {', '.join(map(str, s.unsolved_seeds)) or '-'} |")
+                     f"{_fmt(s.min)} | {_fmt(s.max)} | {', '.join(map(str, s.unsolved_seeds)) or '-'} | {med_all} |")
     if tests:
         lines += ["", "Wilcoxon rank-sum (scipy.stats.ranksums) on episodes to solve:", "",
                   "| a | b | runs used | statistic | p (two-sided) | p (a < b) |", "|---|---|---|---|---|---|"]

@@ -38,6 +38,13 @@ class MethodStats:
     min: int | None
     max: int | None
     unsolved_seeds: tuple[int, ...]
+    # The median over every run, not only the solved ones. An unsolved run (unfinished, or stopped at
+    # its budget) needed at least the episodes it has played, so it counts as that lower bound. When
+    # the median stays the same with those runs counted as never solving (infinity), it is exact;
+    # otherwise the true median is at least median_all. A median of solved runs only is biased low
+    # whenever the slow runs are the ones still going.
+    median_all: float | None = None
+    median_all_exact: bool = True
 
 
 def method_stats(runs: list[RunRecord], method: str) -> MethodStats:
@@ -51,7 +58,17 @@ def method_stats(runs: list[RunRecord], method: str) -> MethodStats:
         std=float(done.std(ddof=1)) if n > 1 else None,
         min=int(done.min()) if n else None, max=int(done.max()) if n else None,
         unsolved_seeds=tuple(r.seed for r in mine if not r.solved),
+        **_median_all(mine),
     )
+
+
+def _median_all(mine: list[RunRecord]) -> dict:
+    if not mine:
+        return {"median_all": None, "median_all_exact": True}
+    low = np.array([r.episodes_to_solve if r.solved else r.episodes for r in mine], dtype=float)
+    high = np.array([r.episodes_to_solve if r.solved else np.inf for r in mine], dtype=float)
+    lo, hi = float(np.median(low)), float(np.median(high))
+    return {"median_all": lo, "median_all_exact": lo == hi}
 
 
 @dataclasses.dataclass(frozen=True)

@@ -63,3 +63,19 @@ def test_records_of_other_settings_are_not_carried_over(tmp_path):
     d = json.loads(out.read_text())
     assert [r["seed"] for r in d["runs"]] == [1] and d["complete"] is False
     assert d["config_overrides"] == {"n_step": 1}
+
+
+def test_summary_gives_the_median_of_all_runs_while_slow_runs_are_unfinished(tmp_path):
+    config = tmp_path / "cfg.yaml"
+    config.write_text(yaml.safe_dump({"n_step": 3}))
+    root = tmp_path / "runs"
+    for seed, last in ((0, 400), (1, 500), (2, 600)):
+        make_run(root / "push", "coher", seed, [100, 200, 300, last])
+    for seed, played in ((3, 550), (4, 700)):  # still training: no summary.json yet
+        (make_run(root / "push", "coher", seed, None, episodes=played) / "summary.json").unlink()
+    out = tmp_path / "results.json"
+    p = collect(root, out, "0-4", config)
+    assert p.returncode == 0, p.stderr
+    s = json.loads(out.read_text())["methods"]["coher"]
+    assert (s["median"], s["median_all"], s["median_all_exact"]) == (500.0, 550.0, False)
+    assert "coher median of all runs >= 550.0 episodes, of the solved ones 500.0 (solved 3/5)" in p.stdout

@@ -127,3 +127,38 @@ def test_the_report_flags_runs_of_one_method_trained_with_different_settings(tmp
     (runs_root / "coher" / "seed_1" / "config.yaml").write_text(cfg.format(s=1, n=2, p="false"))
     assert build_report([runs_root], tmp_path / "out2")["setting_differences"] == {}
     assert "not all trained with the same settings" not in (tmp_path / "out2" / "report.md").read_text()
+
+
+def _record(seed: int, solve: int | None, played: int):
+    from coher_kit.sweep.runs import RunRecord
+
+    return RunRecord(path=None, task="push", method="coher", seed=seed, status="passed" if solve else "running",
+                     episodes=solve or played, episodes_to_solve=solve, shift_episodes=(), curve=())
+
+
+def test_median_of_all_runs_counts_unfinished_runs_as_lower_bounds():
+    from coher_kit.sweep.stats import method_stats
+
+    # the slow runs are still going: the solved runs' median (9,600) is biased low
+    runs = [_record(0, 11150, 0), _record(1, 9600, 0), _record(2, 8750, 0), _record(3, None, 11000),
+            _record(4, None, 12300)]
+    s = method_stats(runs, "coher")
+    assert s.median == 9600.0 and s.solved == 3
+    assert s.median_all == 11000.0 and s.median_all_exact is False  # at least 11,000: seed 3 may need more
+    # an unfinished run already past the middle no longer changes the median
+    runs[3] = _record(3, 11950, 0)
+    s = method_stats(runs, "coher")
+    assert s.median_all == 11150.0 and s.median_all_exact is True and s.median == 10375.0
+    # every run solved: the two medians agree
+    s = method_stats(runs[:4], "coher")
+    assert s.median_all == s.median == np.median([11150, 9600, 8750, 11950]) and s.median_all_exact
+
+
+def test_report_shows_the_median_of_all_runs(runs_root, tmp_path):
+    out = tmp_path / "out"
+    doc = build_report([runs_root], out)
+    her = {row["method"]: row for row in doc["table1"]}["her"]
+    # seed 2 stopped at its budget of 1,000 episodes: above both solved runs, so the median is exact
+    assert her["median"] == 525.0 and her["median_all"] == 600.0 and her["median_all_exact"] is True
+    assert "| 450 | 600 | 2 | 600 |" in (out / "report.md").read_text()
+    assert (out / "table1.csv").read_text().splitlines()[0].endswith(",median_all_runs,median_all_runs_exact")
