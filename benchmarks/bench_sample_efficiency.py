@@ -106,7 +106,8 @@ def main() -> None:
             return f"median {s['median']} episodes (solved {s['runs']}/{s['runs']})"
         # the solved runs' median is biased low while the slow runs are still going: say both
         all_runs = f"{'' if s['median_all_exact'] else '>= '}{s['median_all']}"
-        return f"median of all runs {all_runs} episodes, of the solved ones {s['median']} (solved {s['solved']}/{s['runs']})"
+        solved = f"of the solved ones {s['median']}" if s["solved"] else "none solved yet"
+        return f"median of all runs {all_runs} episodes, {solved} (solved {s['solved']}/{s['runs']})"
 
     line = "; ".join(f"{m} {median_text(s)}" for m, s in result["methods"].items())
     if unfinished:
