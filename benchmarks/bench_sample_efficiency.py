@@ -32,7 +32,7 @@ sys.path.insert(0, str(REPO))
 def main() -> None:
     from coher_kit._fs import write_atomic
     from coher_kit.sweep.runs import find_runs
-    from coher_kit.sweep.stats import PAPER_TABLE1, method_stats
+    from coher_kit.sweep.stats import PAPER_TABLE1, median_all_text, method_stats
     from coher_kit.sweep.sweep import parse_seeds, run_sweep
     from coher_kit.train.config import build_config, comparable_settings, load_overrides
     from coher_kit.train.rundir import library_versions, task_sha256
@@ -105,7 +105,7 @@ def main() -> None:
         if s["solved"] == s["runs"]:
             return f"median {s['median']} episodes (solved {s['runs']}/{s['runs']})"
         # the solved runs' median is biased low while the slow runs are still going: say both
-        all_runs = f"{'' if s['median_all_exact'] else '>= '}{s['median_all']}"
+        all_runs = median_all_text(s["median_all"], s["median_all_exact"])
         solved = f"of the solved ones {s['median']}" if s["solved"] else "none solved yet"
         return f"median of all runs {all_runs} episodes, {solved} (solved {s['solved']}/{s['runs']})"
 

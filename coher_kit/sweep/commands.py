@@ -67,6 +67,7 @@ def register(app: typer.Typer) -> None:
 def _report(run_dirs: list[Path], out: Path) -> None:
     from coher_kit.sweep.report import build_report
     from coher_kit.sweep.runs import RunReadError
+    from coher_kit.sweep.stats import median_all_text
 
     try:
         doc = build_report(run_dirs, out)
@@ -76,8 +77,8 @@ def _report(run_dirs: list[Path], out: Path) -> None:
     for row in doc["table1"]:
         med = "-" if row["median"] is None else f"{row['median']:.0f}"
         line = f"{row['method']}: {row['solved']}/{row['runs']} solved, median episodes {med}"
-        if row["solved"] < row["runs"] and row["median_all"] is not None:  # unsolved runs as lower bounds
-            line += f" (all runs: {'' if row['median_all_exact'] else '>= '}{row['median_all']:.0f})"
+        if row["solved"] < row["runs"]:  # unsolved runs as lower bounds
+            line += f" (all runs: {median_all_text(row['median_all'], row['median_all_exact'], '{:.0f}'.format)})"
         typer.echo(line)
     for f in doc["files"]:
         typer.echo(f"wrote {f}")

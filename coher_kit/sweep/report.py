@@ -14,7 +14,7 @@ from pathlib import Path
 
 from coher_kit._fs import write_atomic
 from coher_kit.sweep.runs import RunRecord, find_runs
-from coher_kit.sweep.stats import PAPER_TABLE1, method_stats, rank_sum, setting_differences, stage_means
+from coher_kit.sweep.stats import PAPER_TABLE1, median_all_text, method_stats, rank_sum, setting_differences, stage_means
 
 SHIFT_COLOURS = ("tab:orange", "tab:brown", "tab:purple", "tab:pink", "tab:olive")
 METHOD_ORDER = ("coher", "her", "hgg", "cher")
@@ -173,7 +173,7 @@ def _markdown(doc, table, tests, tasks) -> str:
              "| method | runs | solved | mean | median | std (ddof=1) | min | max | unsolved seeds | median, all runs |",
              "|---|---|---|---|---|---|---|---|---|---|"]
     for s in table:
-        med_all = _fmt(s.median_all) if s.median_all_exact or s.median_all is None else f"≥ {_fmt(s.median_all)}"
+        med_all = median_all_text(s.median_all, s.median_all_exact, _fmt, "≥ ")
         lines.append(f"| {s.method} | {s.runs} | {s.solved} | {_fmt(s.mean)} | {_fmt(s.median)} | {_fmt(s.std)} | "
                      f"{_fmt(s.min)} | {_fmt(s.max)} | {', '.join(map(str, s.unsolved_seeds)) or '-'} | {med_all} |")
     if tests:

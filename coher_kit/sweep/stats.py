@@ -43,8 +43,8 @@ class MethodStats:
     # the median stays the same with those runs counted as never solving (infinity), it is exact;
     # otherwise the true median is at least median_all. A median of solved runs only is biased low
     # whenever the slow runs are the ones still going.
-    median_all: float | None = None
-    median_all_exact: bool = True
+    median_all: float | None
+    median_all_exact: bool
 
 
 def method_stats(runs: list[RunRecord], method: str) -> MethodStats:
@@ -60,6 +60,11 @@ def method_stats(runs: list[RunRecord], method: str) -> MethodStats:
         unsolved_seeds=tuple(r.seed for r in mine if not r.solved),
         **_median_all(mine),
     )
+
+
+def median_all_text(value, exact: bool, fmt=str, ge: str = ">= ") -> str:
+    """A `median_all` as text, with `ge` in front where it is only a lower bound."""
+    return fmt(value) if exact else f"{ge}{fmt(value)}"
 
 
 def _median_all(mine: list[RunRecord]) -> dict:
