@@ -37,7 +37,7 @@ import mujoco  # noqa: E402
 from coher_kit.curriculum.loader import load_curriculum  # noqa: E402
 from coher_kit.sim.env import StageEnv  # noqa: E402
 from coher_kit.sim.vector import StageVecEnv  # noqa: E402
-from coher_kit.train.rundir import library_versions  # noqa: E402
+from coher_kit.train.rundir import library_versions, machine_info  # noqa: E402
 from tests.sim.reference import make_reference  # noqa: E402
 
 CURRICULUM = REPO / "curricula" / "push.yaml"
@@ -188,7 +188,7 @@ def main() -> None:
 
     result = {
         "machine": {"cpus": os.cpu_count(), "python": platform.python_version(), "mujoco": mujoco.__version__,
-                    "platform": platform.platform(), "load_average_1min_at_end": os.getloadavg()[0]},
+                    "platform": platform.platform(), "load_average_1min_at_end": os.getloadavg()[0], **machine_info()},
         "versions": library_versions(),
         "steps_per_round": args.steps,
         "rounds": args.rounds,

@@ -35,7 +35,7 @@ def main() -> None:
     from coher_kit.sweep.stats import PAPER_TABLE1, median_all_text, method_stats
     from coher_kit.sweep.sweep import parse_seeds, run_sweep
     from coher_kit.train.config import build_config, comparable_settings, load_overrides
-    from coher_kit.train.rundir import library_versions, task_sha256
+    from coher_kit.train.rundir import library_versions, machine_info, task_sha256
 
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--curriculum", type=Path, default=REPO / "curricula" / "push.yaml")
@@ -91,7 +91,9 @@ def main() -> None:
                   "shift_episodes": list(r.shift_episodes),
                   # episodes spent on each stage passed so far (the paper's Fig. 3c/4c)
                   "episodes_per_stage": r.episodes_per_stage(),
-                  "stage": r.curve[-1][2] if r.curve else 0, "last_success": r.curve[-1][1] if r.curve else None}
+                  "stage": r.curve[-1][2] if r.curve else 0, "last_success": r.curve[-1][1] if r.curve else None,
+                  # the host it started on (its episodes/s depend on it); None for runs from before machine.json
+                  "machine": run_machine(r.path)}
                  for r in runs] + [e for _, e in earlier], key=lambda e: (methods.index(e["method"]), e["seed"])),
         "paper": paper,
         # the targets: first the paper's median, then half of it
@@ -99,6 +101,8 @@ def main() -> None:
                     for m in methods if m in (paper or {})},
         "episode_counting": "training episodes of T steps, all stages; test rollouts not counted",
         "versions": library_versions(),
+        # the host of this collection; each run's own host is in its run directory (machine.json)
+        "machine": machine_info(),
     }
     write_atomic(args.out, json.dumps(result, indent=2) + "\n")
     def median_text(s: dict) -> str:
@@ -127,6 +131,13 @@ def main() -> None:
     print(f"bench_sample_efficiency {args.curriculum.name}: {line} -> {args.out}")
     if interrupted:
         sys.exit("bench_sample_efficiency: interrupted; every run saved a checkpoint, the same command continues")
+
+
+def run_machine(run_dir: Path) -> dict | None:
+    try:
+        return json.loads((run_dir / "machine.json").read_text())
+    except (OSError, ValueError):
+        return None
 
 
 def earlier_runs(out: Path, curriculum_name: str, overrides: dict, methods: list[str], seeds: list[int],

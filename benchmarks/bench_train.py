@@ -88,7 +88,7 @@ def run_sb3(curriculum: Path, episodes: int, warmup: int, batches: int, threads:
 
 def main() -> None:
     from coher_kit._fs import write_atomic
-    from coher_kit.train.rundir import library_versions
+    from coher_kit.train.rundir import library_versions, machine_info
 
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--curriculum", type=Path, default=REPO / "curricula" / "push.yaml")
@@ -129,8 +129,7 @@ def main() -> None:
         "speedup_thread_collector_vs_sb3": sb3_wall / best["ours_thread_collector"]["wall_s"],
         "speedup_sequential_vs_sb3": sb3_wall / best["ours_sequential"]["wall_s"],
         "speedup_bf16_vs_sb3": sb3_wall / best["ours_bf16"]["wall_s"],
-        "target_speedup": 2.0, "machine": {"python": platform.python_version(), "processor": platform.processor(),
-                                           "cpus": __import__("os").cpu_count()},
+        "target_speedup": 2.0, "machine": {"python": platform.python_version(), **machine_info()},
         "versions": library_versions(),
     }
     write_atomic(args.out, json.dumps(result, indent=2) + "\n")

@@ -9,7 +9,7 @@ import numpy as np
 import yaml
 
 from coher_kit.train.config import METHODS, ConfigError, build_config, load_overrides
-from coher_kit.train.rundir import RunDir, RunDirError, RunIdentity, effective_config, library_versions, task_sha256
+from coher_kit.train.rundir import RunDir, RunDirError, RunIdentity, effective_config, library_versions, machine_info, task_sha256
 
 # Settings that may change when a run is resumed: the budget and the machinery, not the task or the
 # learner. num_envs, test_envs and device do change the numbers from there on (the order of episodes
@@ -69,7 +69,7 @@ def prepare_training(file: Path, method: str | None = None, seed: int | None = N
         if resume:
             trainer.resume()
             rd.append_event({"event": "resumed", "episodes": trainer.state.episodes, "changed": changed,
-                             "versions": library_versions()})
+                             "versions": library_versions(), "machine": machine_info()})
         else:
             stages = [{"index": i, "name": n, "delta": d} for i, (n, d) in enumerate(zip(task.stage_names, task.stage_deltas))]
             resolved = curriculum_resolved(file)

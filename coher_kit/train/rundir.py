@@ -7,9 +7,10 @@ Layout (all paths relative to the run directory):
   curriculum.resolved.json the curriculum with defaults filled in and complete obstacle lists
   stages.json              the resolved stages (name, delta)
   versions.json            library versions and the git revision of coher-kit
+  machine.json             the host: CPU model, logical CPUs, matmul instruction sets (speeds differ)
   metrics.csv, tb/         one row / TensorBoard point per evaluation
   events.jsonl             stage transitions (episode count at each shift); each resume, with the
-                           settings it changed and the library versions and git revision it ran with
+                           settings it changed, the library versions, git revision and host it ran with
   checkpoints/ckpt_<episodes>/{state.pt, replay.npz, manifest.json}, checkpoints/latest
   policy_best.pt, policy_final.pt, summary.json
 Every file is written atomically (temporary file + os.replace), so a kill never leaves a torn file.
@@ -22,6 +23,7 @@ import hashlib
 import io
 import json
 import os
+import platform
 import shutil
 import subprocess
 import sys
@@ -79,6 +81,42 @@ def library_versions() -> dict[str, str | None]:
     except (OSError, subprocess.SubprocessError):
         out["git_revision"] = None
     return out
+
+
+# the CPU features that change how fast a run goes: the matmul paths oneDNN/MKL can take
+# (avx512_bf16 / amx_*: the bf16 path of `precision: bf16`; without them bf16 is emulated)
+SPEED_FLAGS = ("avx2", "avx512f", "avx512_vnni", "avx512_bf16", "amx_tile", "amx_bf16")
+
+
+def cpu_facts(cpuinfo: str) -> dict:
+    """Model name and the SPEED_FLAGS present, from the text of /proc/cpuinfo (first processor)."""
+    model, flags = None, set()
+    for line in cpuinfo.splitlines():
+        key, _, value = line.partition(":")
+        key = key.strip()
+        if key == "model name" and model is None:
+            model = value.strip()
+        elif key == "flags" and not flags:
+            flags = set(value.split())
+    return {"cpu_model": model, "cpu_flags": [f for f in SPEED_FLAGS if f in flags]}
+
+
+def machine_info() -> dict:
+    """The host a run or benchmark ran on. Episodes/s and throughput depend on it: two machines
+    of the same 2-core kind differed 5x in bare MuJoCo steps/s (README, benchmarks), so a rate
+    is only comparable with one measured on the same host."""
+    try:
+        facts = cpu_facts(Path("/proc/cpuinfo").read_text())
+    except OSError:  # not Linux
+        facts = {"cpu_model": platform.processor() or None, "cpu_flags": None}
+    try:
+        import torch
+
+        capability = torch.backends.cpu.get_cpu_capability()
+    except (ImportError, AttributeError):
+        capability = None
+    return {**facts, "logical_cpus": os.cpu_count(), "torch_cpu_capability": capability,
+            "machine": platform.machine(), "system": platform.system()}
 
 
 @dataclass(frozen=True)
@@ -147,6 +185,7 @@ class RunDir:
         if curriculum_resolved is not None:
             write_atomic(self.root / "curriculum.resolved.json", json.dumps(curriculum_resolved, indent=2) + "\n")
         write_atomic(self.root / "versions.json", json.dumps(library_versions(), indent=2) + "\n")
+        write_atomic(self.root / "machine.json", json.dumps(machine_info(), indent=2) + "\n")
 
     # --- metrics and events ---------------------------------------------------------------------
 

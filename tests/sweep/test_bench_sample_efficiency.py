@@ -32,7 +32,8 @@ def test_a_seed_added_on_a_fresh_checkout_keeps_the_earlier_seeds(tmp_path):
 
     # next session: runs/ is gone, seed 2 is trained alone into the same file
     second = tmp_path / "session_b"
-    make_run(second / "push", "coher", 2, [100, 200, 300, 1000])
+    seed2 = make_run(second / "push", "coher", 2, [100, 200, 300, 1000])
+    (seed2 / "machine.json").write_text(json.dumps({"cpu_model": "host B"}))
     p = collect(second, out, "0-2", config)
     assert p.returncode == 0, p.stderr
     d = json.loads(out.read_text())
@@ -40,6 +41,9 @@ def test_a_seed_added_on_a_fresh_checkout_keeps_the_earlier_seeds(tmp_path):
         (0, 400, True), (1, 600, True), (2, 1000, False)]
     assert d["methods"]["coher"]["median"] == 600.0 and d["methods"]["coher"]["solved"] == 3
     assert d["complete"] is True
+    # each run's host (from its run directory; the earlier records kept theirs: none then) and the collector's
+    assert [r["machine"] for r in d["runs"]] == [None, None, {"cpu_model": "host B"}]
+    assert d["machine"]["logical_cpus"] >= 1
     assert "recorded earlier (no run directory here): coher seed 0, coher seed 1" in p.stdout
 
     # a run directory on disk replaces its earlier record

@@ -1,5 +1,6 @@
 """The process collector: the same numbers as playing in this process, and clear failures."""
 
+import os
 from pathlib import Path
 
 import numpy as np
@@ -118,7 +119,7 @@ def test_a_run_may_resume_with_the_other_collector_and_gets_the_same_numbers(tmp
     for root, changed in ((first, budget), (second, {**budget, "collector": ["thread", "process"]})):
         (ev,) = [e for e in RunDir.events_of(root) if e["event"] == "resumed"]
         assert ev["episodes"] == 4 and ev["changed"] == changed and "git_revision" in ev["versions"]
-        assert "torch" in ev["versions"]
+        assert "torch" in ev["versions"] and ev["machine"]["logical_cpus"] == os.cpu_count()
         assert read_run(root).config["collector"] == ("process" if root == second else "thread")
     assert "collector: thread" in (second / "config.yaml").read_text()  # as the run was started
 

@@ -2,6 +2,7 @@
 
 import json
 import os
+import platform
 import signal
 import subprocess
 import sys
@@ -52,6 +53,9 @@ def test_train_writes_a_complete_run_directory(tmp_path):
     assert [s["name"] for s in resolved["stages"]] == ["open", "wall"]
     assert [o["name"] for o in resolved["stages"][1]["obstacles"]] == ["wall"]
     assert json.loads((run / "versions.json").read_text())["mujoco"] == "4.0.1"
+    machine = json.loads((run / "machine.json").read_text())  # the host: rates depend on it
+    assert machine["logical_cpus"] == os.cpu_count() and machine["machine"] == platform.machine()
+    assert machine["torch_cpu_capability"] == torch.backends.cpu.get_cpu_capability()
     r = CliRunner().invoke(app, ["evaluate", str(run), "--stage", "1", "--episodes", "3"])
     assert r.exit_code == 0, r.output
     out = json.loads(r.stdout)

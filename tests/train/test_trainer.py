@@ -282,3 +282,16 @@ def test_the_checkpoint_cadence_does_not_change_the_numbers(tmp_path):
     plain = run(cfg)[1]
     often = run(cfg.model_copy(update={"checkpoint_every_episodes": 3}), RunDir.open(tmp_path / "run", identity(), resume=False))[1]
     assert numbers(often.metrics) == numbers(plain.metrics)
+
+
+def test_cpu_facts_reads_the_model_and_the_matmul_instruction_sets():
+    from coher_kit.train.rundir import cpu_facts
+
+    text = ("processor\t: 0\nmodel name\t: Intel(R) Xeon(R) Processor @ 2.00GHz\n"
+            "flags\t\t: fpu sse avx2 avx512f avx512_bf16 amx_tile amx_bf16 avx512_vnni\n\n"
+            "processor\t: 1\nmodel name\t: Other\nflags\t\t: fpu\n")
+    assert cpu_facts(text) == {"cpu_model": "Intel(R) Xeon(R) Processor @ 2.00GHz",
+                               "cpu_flags": ["avx2", "avx512f", "avx512_vnni", "avx512_bf16", "amx_tile", "amx_bf16"]}
+    # a host without AVX-512 and AMX (bf16 is emulated there), and a /proc/cpuinfo without the fields
+    assert cpu_facts("model name : AMD EPYC\nflags : sse avx avx2\n")["cpu_flags"] == ["avx2"]
+    assert cpu_facts("processor : 0\n") == {"cpu_model": None, "cpu_flags": []}
