@@ -88,6 +88,7 @@ def run_sb3(curriculum: Path, episodes: int, warmup: int, batches: int, threads:
 
 def main() -> None:
     from coher_kit._fs import write_atomic
+    from coher_kit.train.ddpg import cpu_bf16_matmul_active
     from coher_kit.train.rundir import library_versions, machine_info
 
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
@@ -129,7 +130,9 @@ def main() -> None:
         "speedup_thread_collector_vs_sb3": sb3_wall / best["ours_thread_collector"]["wall_s"],
         "speedup_sequential_vs_sb3": sb3_wall / best["ours_sequential"]["wall_s"],
         "speedup_bf16_vs_sb3": sb3_wall / best["ours_bf16"]["wall_s"],
-        "target_speedup": 2.0, "machine": {"python": platform.python_version(), **machine_info()},
+        "target_speedup": 2.0, "machine": {"python": platform.python_version(), **machine_info(),
+                                           # False: ours_bf16 ran fp32 products (no bfloat16 instructions)
+                                           "cpu_bf16_matmul_active": cpu_bf16_matmul_active()},
         "versions": library_versions(),
     }
     write_atomic(args.out, json.dumps(result, indent=2) + "\n")

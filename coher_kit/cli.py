@@ -38,7 +38,15 @@ def _register_all() -> None:
 _register_all()
 
 
+def _one_line_warning(message, category, filename, lineno, line=None) -> str:
+    # a user of the command line gets the message, not this package's file paths and source lines
+    return f"warning: {message}\n"
+
+
 def main() -> None:
+    import warnings
+
+    warnings.formatwarning = _one_line_warning
     app()
 
 

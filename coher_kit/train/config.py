@@ -48,7 +48,8 @@ class TrainConfig(BaseModel):
     action_l2: float = Field(1.0, ge=0, description="weight of mean(pi^2) in the actor loss")
     precision: Literal["fp32", "bf16"] = Field(
         "fp32", description="bf16: matrix products in bfloat16 (on a CPU through oneDNN for the whole "
-        "process, acting included; on a GPU under autocast in the update); weights, losses and Adam stay fp32")
+        "process, acting included, where the CPU has bfloat16 instructions (avx512_bf16 / AMX; elsewhere a warning "
+        "says the products stay fp32); on a GPU under autocast in the update); weights, losses and Adam stay fp32")
     parallel_grads: bool = Field(
         True, description="compute the actor's and the critic's gradients of an update on two threads "
         "(both come from the pre-update networks, so the numbers are the same as one after the other). "

@@ -10,7 +10,9 @@ Actions are in [-1, 1] (the env scales them).
 from __future__ import annotations
 
 import copy
+import functools
 import math
+import warnings
 from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
@@ -31,6 +33,30 @@ def _set_cpu_matmul(precision: str) -> str:
     prior = torch.backends.mkldnn.matmul.fp32_precision
     torch.backends.mkldnn.matmul.fp32_precision = "bf16" if precision == "bf16" else "ieee"
     return prior
+
+
+BF16_INACTIVE_MESSAGE = ("precision bf16 changes nothing on this CPU: it has no bfloat16 matrix instructions "
+                         "(avx512_bf16 / amx_bf16), so oneDNN keeps the products in fp32; use precision fp32")
+
+
+@functools.cache
+def cpu_bf16_matmul_active() -> bool:
+    """Whether `fp32_precision = "bf16"` really runs fp32 matrix products in bfloat16 here. PyTorch
+    takes that path only on CPUs with bfloat16 instructions; elsewhere, AVX-512 CPUs included (whose
+    `torch.ops.mkldnn._is_mkldnn_bf16_supported()` still says True), the products stay fp32 bit for
+    bit (seen on a Xeon with avx512f but neither avx512_bf16 nor AMX). Tried once per process on a
+    256 x 256 product, the networks' size."""
+    g = torch.Generator().manual_seed(0)
+    a, b = torch.randn(256, 256, generator=g), torch.randn(256, 256, generator=g)
+    prior = torch.backends.mkldnn.matmul.fp32_precision
+    try:
+        torch.backends.mkldnn.matmul.fp32_precision = "ieee"
+        exact = a @ b
+        torch.backends.mkldnn.matmul.fp32_precision = "bf16"
+        low = a @ b
+    finally:
+        torch.backends.mkldnn.matmul.fp32_precision = prior
+    return not torch.equal(exact, low)
 
 
 class DivergedError(RuntimeError):
@@ -115,6 +141,8 @@ class DDPGAgent(_Acting):
         self._autocast = cfg.precision == "bf16" and device.type != "cpu"
         self._grad_pool: ThreadPoolExecutor | None = None
         self._prior_cpu_matmul = _set_cpu_matmul(cfg.precision) if device.type == "cpu" else None
+        if cfg.precision == "bf16" and device.type == "cpu" and not cpu_bf16_matmul_active():
+            warnings.warn(BF16_INACTIVE_MESSAGE, RuntimeWarning, stacklevel=2)
         self.clip_low = -1.0 / (1.0 - cfg.gamma) if cfg.clip_return else -math.inf
         self.clip_high = 0.0 if cfg.clip_return else math.inf
         self.updates = 0

@@ -84,7 +84,7 @@ def library_versions() -> dict[str, str | None]:
 
 
 # the CPU features that change how fast a run goes: the matmul paths oneDNN/MKL can take
-# (avx512_bf16 / amx_*: the bf16 path of `precision: bf16`; without them bf16 is emulated)
+# (avx512_bf16 / amx_*: the bf16 path of `precision: bf16`; without them the products stay fp32)
 SPEED_FLAGS = ("avx2", "avx512f", "avx512_vnni", "avx512_bf16", "amx_tile", "amx_bf16")
 
 

@@ -1,4 +1,5 @@
 import math
+import warnings
 
 import numpy as np
 import pytest
@@ -136,14 +137,23 @@ def test_parallel_gradients_give_the_same_update_as_sequential_ones():
 
 
 def test_bf16_update_stays_close_to_fp32_and_restores_the_matmul_setting():
+    from coher_kit.train.ddpg import BF16_INACTIVE_MESSAGE, cpu_bf16_matmul_active
+
     before = torch.backends.mkldnn.matmul.fp32_precision
-    lo, s_lo = _trained(TrainConfig(hidden_sizes=(64, 64), precision="bf16"), steps=1)
+    active = cpu_bf16_matmul_active()
+    assert torch.backends.mkldnn.matmul.fp32_precision == before
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        lo, s_lo = _trained(TrainConfig(hidden_sizes=(64, 64), precision="bf16"), steps=1)
     hi, s_hi = _trained(TrainConfig(hidden_sizes=(64, 64)), steps=1)
     assert torch.backends.mkldnn.matmul.fp32_precision == before
     for k in ("critic_loss", "actor_loss", "q_mean"):
         assert s_lo[0][k] == pytest.approx(s_hi[0][k], rel=0.05, abs=1e-3)
-    if torch.ops.mkldnn._is_mkldnn_bf16_supported():  # else oneDNN keeps fp32 products
-        assert s_lo != s_hi  # the products really ran in bfloat16
+    said = [str(w.message) for w in caught if issubclass(w.category, RuntimeWarning)]
+    if active:
+        assert s_lo != s_hi and BF16_INACTIVE_MESSAGE not in said  # the products really ran in bfloat16
+    else:  # a CPU without bfloat16 instructions: fp32 bit for bit, and the user is told
+        assert s_lo == s_hi and said.count(BF16_INACTIVE_MESSAGE) == 1
 
 
 def test_in_place_relu_networks_match_plain_sequential_bit_for_bit():

@@ -292,6 +292,6 @@ def test_cpu_facts_reads_the_model_and_the_matmul_instruction_sets():
             "processor\t: 1\nmodel name\t: Other\nflags\t\t: fpu\n")
     assert cpu_facts(text) == {"cpu_model": "Intel(R) Xeon(R) Processor @ 2.00GHz",
                                "cpu_flags": ["avx2", "avx512f", "avx512_vnni", "avx512_bf16", "amx_tile", "amx_bf16"]}
-    # a host without AVX-512 and AMX (bf16 is emulated there), and a /proc/cpuinfo without the fields
+    # a host without AVX-512 and AMX (no bf16 products there), and a /proc/cpuinfo without the fields
     assert cpu_facts("model name : AMD EPYC\nflags : sse avx avx2\n")["cpu_flags"] == ["avx2"]
     assert cpu_facts("processor : 0\n") == {"cpu_model": None, "cpu_flags": []}
