@@ -48,11 +48,10 @@ def cpu_bf16_matmul_active() -> bool:
     256 x 256 product, the networks' size."""
     g = torch.Generator().manual_seed(0)
     a, b = torch.randn(256, 256, generator=g), torch.randn(256, 256, generator=g)
-    prior = torch.backends.mkldnn.matmul.fp32_precision
+    prior = _set_cpu_matmul("fp32")
     try:
-        torch.backends.mkldnn.matmul.fp32_precision = "ieee"
         exact = a @ b
-        torch.backends.mkldnn.matmul.fp32_precision = "bf16"
+        _set_cpu_matmul("bf16")
         low = a @ b
     finally:
         torch.backends.mkldnn.matmul.fp32_precision = prior
@@ -140,9 +139,11 @@ class DDPGAgent(_Acting):
         self.critic_opt = torch.optim.Adam(self.critic.parameters(), lr=cfg.critic_lr, fused=True)
         self._autocast = cfg.precision == "bf16" and device.type != "cpu"
         self._grad_pool: ThreadPoolExecutor | None = None
-        self._prior_cpu_matmul = _set_cpu_matmul(cfg.precision) if device.type == "cpu" else None
-        if cfg.precision == "bf16" and device.type == "cpu" and not cpu_bf16_matmul_active():
-            warnings.warn(BF16_INACTIVE_MESSAGE, RuntimeWarning, stacklevel=2)
+        self._prior_cpu_matmul = None
+        if device.type == "cpu":
+            self._prior_cpu_matmul = _set_cpu_matmul(cfg.precision)
+            if cfg.precision == "bf16" and not cpu_bf16_matmul_active():
+                warnings.warn(BF16_INACTIVE_MESSAGE, RuntimeWarning, stacklevel=2)
         self.clip_low = -1.0 / (1.0 - cfg.gamma) if cfg.clip_return else -math.inf
         self.clip_high = 0.0 if cfg.clip_return else math.inf
         self.updates = 0
