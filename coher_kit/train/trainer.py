@@ -75,10 +75,18 @@ def set_seeds(seed: int, threads: int | None) -> np.random.Generator:
 
 
 class _StopFlag:
-    """First Ctrl-C asks the loop to stop at the next safe point; a second one aborts at once."""
+    """First Ctrl-C asks the loop to stop at the next safe point; a second one aborts at once.
 
-    def __init__(self) -> None:
+    A second SIGINT within `grace_s` of the first is the same request delivered twice, not a second
+    Ctrl-C: a sweep forwards SIGINT to its runs, and `pkill -INT -f` or a signal to the process group
+    can reach a run directly as well. Counting that as "abort" lost the runs' last checkpoints."""
+
+    GRACE_S = 1.0
+
+    def __init__(self, grace_s: float = GRACE_S, clock: Callable[[], float] = time.monotonic) -> None:
         self.requested = False
+        self.grace_s, self._clock = grace_s, clock
+        self._first = 0.0
         self._old = None
 
     def __enter__(self) -> _StopFlag:
@@ -87,9 +95,11 @@ class _StopFlag:
         return self
 
     def _handle(self, signum, frame) -> None:
-        if self.requested:
+        now = self._clock()
+        if not self.requested:
+            self.requested, self._first = True, now
+        elif now - self._first >= self.grace_s:
             raise KeyboardInterrupt
-        self.requested = True
 
     def __exit__(self, *exc) -> None:
         if self._old is not None:

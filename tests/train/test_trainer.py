@@ -2,6 +2,7 @@
 
 import os
 import signal
+import time
 
 import numpy as np
 import pytest
@@ -207,12 +208,15 @@ def test_the_current_stage_share_changes_nothing_before_the_first_shift():
     assert not a.shifts and numbers(a.metrics) == numbers(b.metrics)
 
 
-def _stop_at(episodes: int):
-    """A reporter that sends this process the Ctrl-C of a user once `episodes` are played."""
+def _stop_at(episodes: int, deliveries: int = 1):
+    """A reporter that sends this process the Ctrl-C of a user once `episodes` are played
+    (`deliveries` times in a row, each handled before the next is sent)."""
 
     def report(msg: dict) -> None:
         if msg["kind"] == "round" and msg["episodes"] == episodes:
-            os.kill(os.getpid(), signal.SIGINT)
+            for _ in range(deliveries):
+                os.kill(os.getpid(), signal.SIGINT)
+                time.sleep(0.01)  # the handler runs here; two pending SIGINTs would merge into one
 
     return report
 
@@ -295,3 +299,31 @@ def test_cpu_facts_reads_the_model_and_the_matmul_instruction_sets():
     # a host without AVX-512 and AMX (no bf16 products there), and a /proc/cpuinfo without the fields
     assert cpu_facts("model name : AMD EPYC\nflags : sse avx avx2\n")["cpu_flags"] == ["avx2"]
     assert cpu_facts("processor : 0\n") == {"cpu_model": None, "cpu_flags": []}
+
+
+def test_a_second_sigint_aborts_only_when_it_is_a_second_ctrl_c():
+    from coher_kit.train.trainer import _StopFlag
+
+    now = [100.0]
+    flag = _StopFlag(grace_s=1.0, clock=lambda: now[0])
+    flag._handle(signal.SIGINT, None)
+    assert flag.requested
+    now[0] += 0.01  # the same request again (forwarded by a sweep, or pkill -f matched this run too)
+    flag._handle(signal.SIGINT, None)
+    now[0] += 1.0  # a person pressed Ctrl-C again
+    with pytest.raises(KeyboardInterrupt):
+        flag._handle(signal.SIGINT, None)
+
+
+def test_one_sigint_delivered_twice_still_saves_a_checkpoint(tmp_path):
+    # a sweep forwards Ctrl-C to its runs, and `pkill -INT -f` can match a run as well as its sweep:
+    # the run sees two SIGINTs milliseconds apart, which must not count as "abort without saving"
+    cfg = TrainConfig(**FAST, num_envs=1, max_episodes=24, checkpoint_every_episodes=100)
+    tr = Trainer(toy_task(eval_every=4, test_rollouts=4), cfg, RunDir.open(tmp_path / "run", identity(), resume=False),
+                 _stop_at(10, deliveries=2))
+    try:
+        res = tr.run()
+    finally:
+        tr.close()
+    assert res.interrupted and res.state.episodes == 10
+    assert (tmp_path / "run" / "checkpoints" / "latest").read_text().strip() == "ckpt_000000010"
