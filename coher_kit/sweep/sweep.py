@@ -208,21 +208,21 @@ def _finish(spec: RunSpec, rc: int, out: Path, prog: Progress, result: dict, ech
 
 
 def _sweep_local(curriculum, todo, out, workers, extra, budget, prog, result, echo) -> None:
-    """One `coher-kit train` process per run, `workers` at a time. Ctrl-C stops starting runs
-    and forwards SIGINT to the running ones (each saves a checkpoint), then raises KeyboardInterrupt."""
+    """One `coher-kit train` process per run, `workers` at a time. Ctrl-C or SIGTERM stops starting
+    runs and sends SIGINT to the running ones (each saves a checkpoint), then raises KeyboardInterrupt."""
     from concurrent.futures import FIRST_COMPLETED, ThreadPoolExecutor, wait
 
     procs: dict = {}
     lock = threading.Lock()
     stop = threading.Event()
 
-    def on_sigint(signum, frame):
+    def on_stop(signum, frame):  # Ctrl-C, or SIGTERM (a batch scheduler, a service manager)
         stop.set()
         with lock:
             for p in procs.values():
                 p.send_signal(signal.SIGINT)
 
-    old = signal.signal(signal.SIGINT, on_sigint)
+    old = {sig: signal.signal(sig, on_stop) for sig in (signal.SIGINT, signal.SIGTERM)}
     pending: dict = {}
     queue = list(todo)
     try:
@@ -240,7 +240,8 @@ def _sweep_local(curriculum, todo, out, workers, extra, budget, prog, result, ec
                         continue
                     _finish(spec, fut.result(), out, prog, result, echo, budget)
     finally:
-        signal.signal(signal.SIGINT, old)
+        for sig, handler in old.items():
+            signal.signal(sig, handler)
     if stop.is_set():
         echo("sweep: interrupted; running runs saved a checkpoint; run the same command again to continue")
         raise KeyboardInterrupt

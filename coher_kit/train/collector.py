@@ -32,7 +32,8 @@ class CollectorError(RuntimeError):
 
 
 def _serve(conn, make_env: Callable[[], StagedGoalEnv], num_envs: int, episode_steps: int) -> None:
-    signal.signal(signal.SIGINT, signal.SIG_IGN)  # the trainer decides when to stop, and closes us
+    for sig in (signal.SIGINT, signal.SIGTERM):  # the trainer decides when to stop (its checkpoint
+        signal.signal(sig, signal.SIG_IGN)  # asks us for the envs' state), and closes us
     import torch
 
     from coher_kit.train.ddpg import PolicySnapshot

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import signal
 from pathlib import Path
 from typing import Annotated, Optional
 
@@ -61,7 +62,7 @@ def register(app: typer.Typer) -> None:
         from coher_kit.train.api import prepare_training
         from coher_kit.train.config import ConfigError
         from coher_kit.train.rundir import RunDirError
-        from coher_kit.train.trainer import INTERRUPTED_MESSAGE, TrainingError
+        from coher_kit.train.trainer import INTERRUPTED_MESSAGE, TERMINATED_MESSAGE, TrainingError
 
         if device is not None and device not in ("cpu", "cuda"):
             _fail(f"--device: unknown device '{device}' (cpu or cuda)")
@@ -94,8 +95,10 @@ def register(app: typer.Typer) -> None:
         finally:
             trainer.close()
         if result.interrupted:
-            typer.echo(INTERRUPTED_MESSAGE.format(episodes=result.state.episodes), err=True)
-            raise typer.Exit(130)
+            term = result.stop_signal == signal.SIGTERM
+            typer.echo((TERMINATED_MESSAGE if term else INTERRUPTED_MESSAGE).format(episodes=result.state.episodes),
+                       err=True)
+            raise typer.Exit(128 + (signal.SIGTERM if term else signal.SIGINT))
         s = result.state
         shifts = ", ".join(str(x.episodes) for x in result.shifts) or "none"
         verdict = "passed every stage" if result.solved else f"stopped at the budget on stage {s.stage + 1}"

@@ -64,9 +64,10 @@ def _with_task_options(make_env: Callable[[], StagedGoalEnv]):
 
 
 def _worker_env(make_env: Callable[[], StagedGoalEnv]) -> StagedGoalEnv:
-    # Ctrl-C goes to the whole process group; the trainer (parent) decides when to stop and
-    # closes the workers itself, so they must not die halfway through a step.
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    # Ctrl-C (and a service manager's SIGTERM) goes to the whole process group; the trainer (parent)
+    # decides when to stop and closes the workers itself, so they must not die halfway through a step.
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(sig, signal.SIG_IGN)
     return _with_task_options(make_env)
 
 

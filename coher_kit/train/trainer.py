@@ -38,6 +38,8 @@ from coher_kit.train.rundir import RunDir
 from coher_kit.train.scheduler import SchedulerState, Shift, StageScheduler
 
 INTERRUPTED_MESSAGE = "interrupted: saved a checkpoint at episode {episodes}; continue with --resume"
+TERMINATED_MESSAGE = "terminated (SIGTERM): saved a checkpoint at episode {episodes}; continue with --resume"
+STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM)
 
 
 class TrainingError(RuntimeError):
@@ -52,6 +54,7 @@ class TrainResult:
     metrics: list[dict]
     interrupted: bool = False
     wall_s: float = 0.0
+    stop_signal: int = 0  # the signal that stopped an interrupted run (SIGINT or SIGTERM)
 
     @property
     def solved(self) -> bool:
@@ -75,9 +78,10 @@ def set_seeds(seed: int, threads: int | None) -> np.random.Generator:
 
 
 class _StopFlag:
-    """First Ctrl-C asks the loop to stop at the next safe point; a second one aborts at once.
+    """First Ctrl-C (or SIGTERM: a batch scheduler's preemption, a service manager, `kill`) asks the
+    loop to stop at the next safe point and save; a second one aborts at once.
 
-    A second SIGINT within `grace_s` of the first is the same request delivered twice, not a second
+    A second signal within `grace_s` of the first is the same request delivered twice, not a second
     Ctrl-C: a sweep forwards SIGINT to its runs, and `pkill -INT -f` or a signal to the process group
     can reach a run directly as well. Counting that as "abort" lost the runs' last checkpoints."""
 
@@ -85,25 +89,26 @@ class _StopFlag:
 
     def __init__(self, grace_s: float = GRACE_S, clock: Callable[[], float] = time.monotonic) -> None:
         self.requested = False
+        self.signum = 0
         self.grace_s, self._clock = grace_s, clock
         self._first = 0.0
-        self._old = None
+        self._old: dict = {}
 
     def __enter__(self) -> _StopFlag:
         if threading.current_thread() is threading.main_thread():
-            self._old = signal.signal(signal.SIGINT, self._handle)
+            self._old = {sig: signal.signal(sig, self._handle) for sig in STOP_SIGNALS}
         return self
 
     def _handle(self, signum, frame) -> None:
         now = self._clock()
         if not self.requested:
-            self.requested, self._first = True, now
+            self.requested, self.signum, self._first = True, int(signum), now
         elif now - self._first >= self.grace_s:
             raise KeyboardInterrupt
 
     def __exit__(self, *exc) -> None:
-        if self._old is not None:
-            signal.signal(signal.SIGINT, self._old)
+        for sig, old in self._old.items():
+            signal.signal(sig, old)
 
 
 @dataclass
@@ -326,7 +331,7 @@ class Trainer:
     def run(self) -> TrainResult:
         """Train until the last stage is passed or the budget is spent (or Ctrl-C)."""
         self._t0 = time.perf_counter()
-        interrupted = False
+        interrupted, stop_signal = False, 0
         self.rollouts.seed(self.cfg.seed + 7919 * self.state.episodes)
         self.rollouts.set_stage(self.state.stage)
         if self._test is not None:  # its own stream of test tasks (copy i gets seed + i)
@@ -355,7 +360,7 @@ class Trainer:
                             self.state.episodes - self._last_ckpt_episodes >= self.cfg.checkpoint_every_episodes):
                         self.checkpoint()
                     if stop.requested:
-                        interrupted = True
+                        interrupted, stop_signal = True, stop.signum
                         break
             except DivergedError as e:
                 where = f"; the last good checkpoint is {self._ckpt_good}" if self._ckpt_good else ""
@@ -366,7 +371,7 @@ class Trainer:
                 self.run_dir.save_policy("policy_final.pt", self._policy_file(self.state.stage, None))
                 self.run_dir.write_summary(self.summary())
         return TrainResult(self.state, self.env_steps, list(self.shifts), list(self.metrics), interrupted,
-                           self.wall_s())
+                           self.wall_s(), stop_signal)
 
     def summary(self) -> dict:
         return {"task": self.task.name, "method": self.cfg.method, "seed": self.cfg.seed,

@@ -72,7 +72,8 @@ def test_local_sweep_runs_every_pair_then_skips_them(tmp_path, tiny_config):
     assert {r["method"] for r in doc["table1"]} == {"coher", "her"}
 
 
-def test_interrupted_sweep_resumes_unfinished_runs(tmp_path, tiny_config):
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM], ids=["ctrl-c", "sigterm"])
+def test_interrupted_sweep_resumes_unfinished_runs(tmp_path, tiny_config, sig):
     out = tmp_path / "sweep"
     cmd = [sys.executable, "-m", "coher_kit.cli", "sweep", str(CURRICULUM), "--methods", "coher", "--seeds", "0-1",
            "--workers", "2", "--max-episodes", "60", "--config", str(tiny_config), "--out", str(out)]
@@ -83,7 +84,7 @@ def test_interrupted_sweep_resumes_unfinished_runs(tmp_path, tiny_config):
         assert proc.poll() is None, proc.stdout.read()
         assert time.monotonic() < deadline, "runs never wrote a checkpoint"
         time.sleep(0.2)
-    proc.send_signal(signal.SIGINT)
+    proc.send_signal(sig)
     text, _ = proc.communicate(timeout=120)
     assert proc.returncode == 130, text
     assert "interrupted" in text

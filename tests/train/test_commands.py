@@ -219,6 +219,31 @@ def test_ctrl_c_saves_a_checkpoint_and_exits_cleanly(tmp_path):
     assert r.exit_code == 0 and f"after {episodes + 4} episodes" in r.stdout, r.output
 
 
+@pytest.mark.parametrize("collector", ["thread", "process"])
+def test_sigterm_to_the_process_group_saves_a_checkpoint_like_ctrl_c(tmp_path, collector):
+    # a batch scheduler's preemption or a service manager stops the whole group with SIGTERM: the
+    # env workers or the collector process must outlive it, since the checkpoint asks them for state
+    config = tmp_path / "config.yaml"
+    config.write_text(TINY.read_text() + f"collector: {collector}\n")
+    run = tmp_path / "run"
+    cmd = [sys.executable, "-m", "coher_kit.cli", "train", str(CURRICULUM), "--config", str(config),
+           "--run-dir", str(run), "--max-episodes", "400", "--no-progress"]
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            env={**os.environ, "PYTHONUNBUFFERED": "1"}, start_new_session=True)
+    _wait_for_checkpoint(run, "ckpt_000000004", proc)
+    os.killpg(proc.pid, signal.SIGTERM)
+    out, err = proc.communicate(timeout=60)
+    assert proc.returncode == 128 + signal.SIGTERM, (out, err)
+    assert "Traceback" not in err
+    last = err.strip().splitlines()[-1]
+    assert last.startswith("terminated (SIGTERM): saved a checkpoint at episode "), err
+    episodes = int(last.split("episode ")[1].split(";")[0])
+    assert (run / "checkpoints" / "latest").read_text().strip() == f"ckpt_{episodes:09d}"
+    r = CliRunner().invoke(app, ["train", str(CURRICULUM), "--config", str(config), "--no-progress", "--run-dir",
+                                 str(run), "--resume", "--max-episodes", str(episodes + 2)])
+    assert r.exit_code == 0 and f"after {episodes + 2} episodes" in r.stdout, r.output
+
+
 def test_missing_or_invalid_curriculum_gives_one_line(tmp_path):
     r = CliRunner().invoke(app, ["train", str(tmp_path / "nope.yaml"), "--run-dir", str(tmp_path / "run")])
     one_line_error(r, "nope.yaml: No such file or directory")
