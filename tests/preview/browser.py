@@ -117,15 +117,19 @@ class PreviewProcess:
         return self.proc.returncode
 
 
+SCREENSHOT_TIMEOUT_MS = 180_000
+
+
 def launch(playwright):
     return playwright.chromium.launch(executable_path=shutil.which("chromium"), args=CHROMIUM_ARGS, headless=True)
 
 
 def screenshot(page) -> np.ndarray:
-    """(h, w, 3) uint8 RGB of the page as shown."""
+    """(h, w, 3) uint8 RGB of the page as shown. WebGL runs on the CPU here (SwiftShader): with both
+    cores busy (training runs beside the tests) one screenshot took longer than Playwright's 30 s."""
     from PIL import Image
 
-    return np.asarray(Image.open(io.BytesIO(page.screenshot())).convert("RGB"))
+    return np.asarray(Image.open(io.BytesIO(page.screenshot(timeout=SCREENSHOT_TIMEOUT_MS))).convert("RGB"))
 
 
 def view_of(img: np.ndarray) -> np.ndarray:
