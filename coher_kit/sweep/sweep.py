@@ -22,6 +22,8 @@ import threading
 import time
 from pathlib import Path
 
+from coher_kit.train.envs import STOP_SIGNALS
+
 
 class SweepError(ValueError):
     """Bad sweep arguments; the message names the argument."""
@@ -222,7 +224,7 @@ def _sweep_local(curriculum, todo, out, workers, extra, budget, prog, result, ec
             for p in procs.values():
                 p.send_signal(signal.SIGINT)
 
-    old = {sig: signal.signal(sig, on_stop) for sig in (signal.SIGINT, signal.SIGTERM)}
+    old = {sig: signal.signal(sig, on_stop) for sig in STOP_SIGNALS}
     pending: dict = {}
     queue = list(todo)
     try:

@@ -18,13 +18,12 @@ thread collector's worker processes (num_envs > 1) step them side by side instea
 from __future__ import annotations
 
 import multiprocessing as mp
-import signal
 import traceback
 from typing import Any, Callable
 
 import numpy as np
 
-from coher_kit.train.envs import Rollouts, StagedGoalEnv, generator_of
+from coher_kit.train.envs import Rollouts, StagedGoalEnv, generator_of, ignore_stop_signals
 
 
 class CollectorError(RuntimeError):
@@ -32,8 +31,7 @@ class CollectorError(RuntimeError):
 
 
 def _serve(conn, make_env: Callable[[], StagedGoalEnv], num_envs: int, episode_steps: int) -> None:
-    for sig in (signal.SIGINT, signal.SIGTERM):  # the trainer decides when to stop (its checkpoint
-        signal.signal(sig, signal.SIG_IGN)  # asks us for the envs' state), and closes us
+    ignore_stop_signals()
     import torch
 
     from coher_kit.train.ddpg import PolicySnapshot

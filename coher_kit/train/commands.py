@@ -95,10 +95,9 @@ def register(app: typer.Typer) -> None:
         finally:
             trainer.close()
         if result.interrupted:
-            term = result.stop_signal == signal.SIGTERM
-            typer.echo((TERMINATED_MESSAGE if term else INTERRUPTED_MESSAGE).format(episodes=result.state.episodes),
-                       err=True)
-            raise typer.Exit(128 + (signal.SIGTERM if term else signal.SIGINT))
+            message = TERMINATED_MESSAGE if result.stop_signal == signal.SIGTERM else INTERRUPTED_MESSAGE
+            typer.echo(message.format(episodes=result.state.episodes), err=True)
+            raise typer.Exit(128 + result.stop_signal)
         s = result.state
         shifts = ", ".join(str(x.episodes) for x in result.shifts) or "none"
         verdict = "passed every stage" if result.solved else f"stopped at the budget on stage {s.stage + 1}"

@@ -17,6 +17,8 @@ from typing import Any, Callable, Protocol, runtime_checkable
 
 import numpy as np
 
+STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM)  # each asks a training run to save and stop
+
 
 @runtime_checkable
 class StagedGoalEnv(Protocol):
@@ -63,11 +65,17 @@ def _with_task_options(make_env: Callable[[], StagedGoalEnv]):
     return TaskOptions(make_env())
 
 
-def _worker_env(make_env: Callable[[], StagedGoalEnv]) -> StagedGoalEnv:
-    # Ctrl-C (and a service manager's SIGTERM) goes to the whole process group; the trainer (parent)
-    # decides when to stop and closes the workers itself, so they must not die halfway through a step.
-    for sig in (signal.SIGINT, signal.SIGTERM):
+def ignore_stop_signals() -> None:
+    """For the trainer's child processes (env workers, the collector). Ctrl-C (and a service
+    manager's SIGTERM) goes to the whole process group; the trainer decides when to stop, asks its
+    children for the envs' state for the checkpoint and closes them itself, so they must not die
+    halfway through a step."""
+    for sig in STOP_SIGNALS:
         signal.signal(sig, signal.SIG_IGN)
+
+
+def _worker_env(make_env: Callable[[], StagedGoalEnv]) -> StagedGoalEnv:
+    ignore_stop_signals()
     return _with_task_options(make_env)
 
 

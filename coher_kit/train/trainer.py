@@ -32,14 +32,13 @@ import torch
 from coher_kit.train.config import TrainConfig, shifts_stages
 from coher_kit.train.collector import EpisodePolicy, ProcessRollouts
 from coher_kit.train.ddpg import DDPGAgent, DivergedError, PolicySnapshot
-from coher_kit.train.envs import Rollouts, TrainTask
+from coher_kit.train.envs import STOP_SIGNALS, Rollouts, TrainTask
 from coher_kit.train.replay import EpisodeReplay, scaled_threshold
 from coher_kit.train.rundir import RunDir
 from coher_kit.train.scheduler import SchedulerState, Shift, StageScheduler
 
 INTERRUPTED_MESSAGE = "interrupted: saved a checkpoint at episode {episodes}; continue with --resume"
 TERMINATED_MESSAGE = "terminated (SIGTERM): saved a checkpoint at episode {episodes}; continue with --resume"
-STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM)
 
 
 class TrainingError(RuntimeError):
@@ -52,9 +51,12 @@ class TrainResult:
     env_steps: int
     shifts: list[Shift]
     metrics: list[dict]
-    interrupted: bool = False
     wall_s: float = 0.0
-    stop_signal: int = 0  # the signal that stopped an interrupted run (SIGINT or SIGTERM)
+    stop_signal: int = 0  # the signal that stopped the run early (SIGINT or SIGTERM), 0 if none
+
+    @property
+    def interrupted(self) -> bool:
+        return self.stop_signal != 0
 
     @property
     def solved(self) -> bool:
@@ -331,7 +333,7 @@ class Trainer:
     def run(self) -> TrainResult:
         """Train until the last stage is passed or the budget is spent (or Ctrl-C)."""
         self._t0 = time.perf_counter()
-        interrupted, stop_signal = False, 0
+        stop_signal = 0
         self.rollouts.seed(self.cfg.seed + 7919 * self.state.episodes)
         self.rollouts.set_stage(self.state.stage)
         if self._test is not None:  # its own stream of test tasks (copy i gets seed + i)
@@ -360,18 +362,18 @@ class Trainer:
                             self.state.episodes - self._last_ckpt_episodes >= self.cfg.checkpoint_every_episodes):
                         self.checkpoint()
                     if stop.requested:
-                        interrupted, stop_signal = True, stop.signum
+                        stop_signal = stop.signum
                         break
             except DivergedError as e:
                 where = f"; the last good checkpoint is {self._ckpt_good}" if self._ckpt_good else ""
                 raise TrainingError(f"{e} (episode {self.state.episodes}){where}") from None
         if self.run_dir is not None:
             self.checkpoint()
-            if not interrupted:
+            if not stop_signal:
                 self.run_dir.save_policy("policy_final.pt", self._policy_file(self.state.stage, None))
                 self.run_dir.write_summary(self.summary())
-        return TrainResult(self.state, self.env_steps, list(self.shifts), list(self.metrics), interrupted,
-                           self.wall_s(), stop_signal)
+        return TrainResult(self.state, self.env_steps, list(self.shifts), list(self.metrics), self.wall_s(),
+                           stop_signal)
 
     def summary(self) -> dict:
         return {"task": self.task.name, "method": self.cfg.method, "seed": self.cfg.seed,
