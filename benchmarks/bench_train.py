@@ -17,6 +17,11 @@ authors' order (batches after each episode, gradients one after the other); "our
 with precision=bf16. SB3 runs with 1 and with 2 torch threads and the
 speed-up is taken against the faster of the two. Our one deterministic test round at the end is
 included in our time. Rates: env steps/s and gradient updates/s over the whole run.
+cpu_s: the CPU time (user + system, every thread, the collector process included) spent inside
+the timed run. Our best round's cpu_s divided by the number of cores is the least wall time this
+work could take here however well it overlapped; `speedup_ceiling_vs_sb3` is SB3's wall time over
+that, the most that more overlap alone could give (only less CPU work per update or per step can
+go beyond it).
 Each learner's best round is kept (other load on a shared machine only slows rounds down); the
 speed-up is also given as the median over rounds of the ratio within each round (SB3's faster
 setting of that round over ours), which a changing load mostly cancels.
@@ -26,6 +31,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import platform
 import statistics
 import sys
@@ -34,6 +40,20 @@ from pathlib import Path
 
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
+
+
+def cpu_seconds(pid: int) -> float | None:
+    """User + system CPU time of a process, all its threads, from /proc (None where there is no /proc)."""
+    try:
+        fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+    except OSError:
+        return None
+    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")  # utime, stime (fields 14, 15)
+
+
+def _cpu_total(pids: list[int]) -> float | None:
+    times = [cpu_seconds(p) for p in pids]
+    return None if None in times else sum(times)
 
 
 def run_ours(curriculum: Path, episodes: int, warmup: int, batches: int, num_envs: int, overlap: bool,
@@ -52,12 +72,17 @@ def run_ours(curriculum: Path, episodes: int, warmup: int, batches: int, num_env
                       eval_every_episodes=10**9, test_rollouts=1, device="cpu", **extra)
     tr = Trainer(task, cfg)
     try:
+        # the collector process (collector=process) started in Trainer(); its start-up is not counted
+        pids = [os.getpid()] + ([tr.rollouts._proc.pid] if collector == "process" else [])
+        cpu0 = _cpu_total(pids)
         t = time.perf_counter()
         res = tr.run()
         wall = time.perf_counter() - t
+        cpu1 = _cpu_total(pids)
     finally:
         tr.close()
-    return {"wall_s": wall, "env_steps": res.env_steps, "updates": tr.agent.updates}
+    return {"wall_s": wall, "env_steps": res.env_steps, "updates": tr.agent.updates,
+            "cpu_s": None if cpu0 is None or cpu1 is None else cpu1 - cpu0}
 
 
 def run_sb3(curriculum: Path, episodes: int, warmup: int, batches: int, threads: int = 1) -> dict:
@@ -80,10 +105,13 @@ def run_sb3(curriculum: Path, episodes: int, warmup: int, batches: int, threads:
                  tau=0.05, gamma=0.98, train_freq=(1, "episode"), gradient_steps=batches,
                  action_noise=NormalActionNoise(np.zeros(4), 0.2 * np.ones(4)),
                  policy_kwargs=dict(net_arch=[256, 256, 256]), device="cpu", seed=0, verbose=0)
+    cpu0 = cpu_seconds(os.getpid())
     t = time.perf_counter()
     model.learn(total_timesteps=total)
     wall = time.perf_counter() - t
-    return {"wall_s": wall, "env_steps": int(model.num_timesteps), "updates": int(model._n_updates)}
+    cpu1 = cpu_seconds(os.getpid())
+    return {"wall_s": wall, "env_steps": int(model.num_timesteps), "updates": int(model._n_updates),
+            "cpu_s": None if cpu0 is None or cpu1 is None else cpu1 - cpu0}
 
 
 def main() -> None:
@@ -120,12 +148,17 @@ def main() -> None:
     ratio = sb3_wall / best["ours"]["wall_s"]
     per_round = [min(a["wall_s"], b["wall_s"]) / o["wall_s"]
                  for o, a, b in zip(rounds["ours"], rounds["sb3"], rounds["sb3_2threads"])]
+    # our CPU work spread perfectly over every core is the least wall time this code could take
+    # here; SB3's wall time over it bounds the speed-up that better overlap alone could reach
+    ours_cpu, ncpu = best["ours"].get("cpu_s"), os.cpu_count()
+    ceiling = sb3_wall / (ours_cpu / ncpu) if ours_cpu else None
     result = {
         "benchmark": "bench_train", "curriculum": str(args.curriculum.relative_to(REPO)) if args.curriculum.is_relative_to(REPO) else str(args.curriculum),
         "workload": {"warmup_steps": args.warmup, "episodes": args.episodes, "batches_per_episode": args.batches,
                      "batch_size": 256, "hidden": [256, 256, 256]},
         "best": best, "rounds": rounds, "sb3_reference": sb3_key, "speedup_vs_sb3": ratio,
         "speedup_vs_sb3_per_round": per_round, "speedup_vs_sb3_median_of_rounds": statistics.median(per_round),
+        "speedup_ceiling_vs_sb3": ceiling,
         "speedup_no_yield_vs_sb3": sb3_wall / best["ours_no_yield"]["wall_s"],
         "speedup_thread_collector_vs_sb3": sb3_wall / best["ours_thread_collector"]["wall_s"],
         "speedup_sequential_vs_sb3": sb3_wall / best["ours_sequential"]["wall_s"],
@@ -139,7 +172,8 @@ def main() -> None:
     o, s = best["ours"], best[sb3_key]
     print(f"bench_train: ours {o['env_steps_per_s']:.0f} steps/s {o['updates_per_s']:.1f} updates/s | "
           f"{sb3_key} {s['env_steps_per_s']:.0f} steps/s {s['updates_per_s']:.1f} updates/s | speed-up {ratio:.2f}x "
-          f"(median of rounds {result['speedup_vs_sb3_median_of_rounds']:.2f}x) "
+          f"(median of rounds {result['speedup_vs_sb3_median_of_rounds']:.2f}x; ceiling on {ncpu} cores "
+          f"{'-' if ceiling is None else format(ceiling, '.2f')}x) "
           f"(two gradient threads throughout: {result['speedup_no_yield_vs_sb3']:.2f}x; thread collector: {result['speedup_thread_collector_vs_sb3']:.2f}x; sequential: "
           f"{result['speedup_sequential_vs_sb3']:.2f}x; bf16: {result['speedup_bf16_vs_sb3']:.2f}x; "
           f"target 2x) -> {args.out}")

@@ -1,0 +1,49 @@
+"""benchmarks/bench_train.py: the CPU time behind the two-core ceiling it reports."""
+
+import importlib.util
+import os
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+SCRIPT = Path(__file__).resolve().parents[2] / "benchmarks" / "bench_train.py"
+spec = importlib.util.spec_from_file_location("bench_train", SCRIPT)
+bench_train = importlib.util.module_from_spec(spec)
+spec.loader.exec_module(bench_train)
+
+pytestmark = pytest.mark.skipif(not Path("/proc/self/stat").exists(), reason="needs Linux /proc")
+
+
+def spin(cpu_seconds: float) -> None:
+    """Busy until this process has used `cpu_seconds` more CPU (whatever else the machine runs)."""
+    end = time.process_time() + cpu_seconds
+    while time.process_time() < end:
+        pass
+
+
+def test_cpu_seconds_counts_this_process_busy_but_not_asleep():
+    before = bench_train.cpu_seconds(os.getpid())
+    spin(0.4)
+    busy = bench_train.cpu_seconds(os.getpid()) - before
+    time.sleep(0.4)
+    asleep = bench_train.cpu_seconds(os.getpid()) - before - busy
+    assert 0.38 <= busy <= 0.6
+    assert asleep < 0.05
+
+
+def test_cpu_seconds_of_another_process_and_of_a_missing_one():
+    code = ("import time\nend = time.process_time() + 0.5\nwhile time.process_time() < end: pass\n"
+            "print('spun', flush=True)\ninput()")
+    child = subprocess.Popen([sys.executable, "-c", code], stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True)
+    try:
+        assert child.stdout.readline() == "spun\n"  # 0.5 s of CPU used; now it waits on its stdin
+        used = bench_train.cpu_seconds(child.pid)
+        assert 0.48 <= used <= 2.0  # the loop plus the interpreter's start-up
+        assert bench_train._cpu_total([os.getpid(), child.pid]) >= used
+    finally:
+        child.communicate("\n", timeout=10)
+    assert bench_train.cpu_seconds(child.pid) is None  # reaped: no /proc entry
+    assert bench_train._cpu_total([os.getpid(), child.pid]) is None
