@@ -37,6 +37,7 @@ import statistics
 import sys
 import time
 from pathlib import Path
+from typing import Callable
 
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
@@ -56,6 +57,17 @@ def _cpu_total(pids: list[int]) -> float | None:
     return None if None in times else sum(times)
 
 
+def cpu_meter(pids: list[int]) -> Callable[[], float | None]:
+    """Starts counting the processes' CPU time; the returned function gives what they used since."""
+    start = _cpu_total(pids)
+
+    def used() -> float | None:
+        end = _cpu_total(pids)
+        return None if start is None or end is None else end - start
+
+    return used
+
+
 def run_ours(curriculum: Path, episodes: int, warmup: int, batches: int, num_envs: int, overlap: bool,
              precision: str = "fp32", parallel_grads: bool = True, collector: str = "thread", **extra) -> dict:
     from coher_kit.train.config import TrainConfig
@@ -73,16 +85,14 @@ def run_ours(curriculum: Path, episodes: int, warmup: int, batches: int, num_env
     tr = Trainer(task, cfg)
     try:
         # the collector process (collector=process) started in Trainer(); its start-up is not counted
-        pids = [os.getpid()] + ([tr.rollouts._proc.pid] if collector == "process" else [])
-        cpu0 = _cpu_total(pids)
+        cpu_used = cpu_meter([os.getpid()] + ([tr.rollouts._proc.pid] if collector == "process" else []))
         t = time.perf_counter()
         res = tr.run()
         wall = time.perf_counter() - t
-        cpu1 = _cpu_total(pids)
+        cpu_s = cpu_used()
     finally:
         tr.close()
-    return {"wall_s": wall, "env_steps": res.env_steps, "updates": tr.agent.updates,
-            "cpu_s": None if cpu0 is None or cpu1 is None else cpu1 - cpu0}
+    return {"wall_s": wall, "env_steps": res.env_steps, "updates": tr.agent.updates, "cpu_s": cpu_s}
 
 
 def run_sb3(curriculum: Path, episodes: int, warmup: int, batches: int, threads: int = 1) -> dict:
@@ -105,13 +115,12 @@ def run_sb3(curriculum: Path, episodes: int, warmup: int, batches: int, threads:
                  tau=0.05, gamma=0.98, train_freq=(1, "episode"), gradient_steps=batches,
                  action_noise=NormalActionNoise(np.zeros(4), 0.2 * np.ones(4)),
                  policy_kwargs=dict(net_arch=[256, 256, 256]), device="cpu", seed=0, verbose=0)
-    cpu0 = cpu_seconds(os.getpid())
+    cpu_used = cpu_meter([os.getpid()])
     t = time.perf_counter()
     model.learn(total_timesteps=total)
     wall = time.perf_counter() - t
-    cpu1 = cpu_seconds(os.getpid())
     return {"wall_s": wall, "env_steps": int(model.num_timesteps), "updates": int(model._n_updates),
-            "cpu_s": None if cpu0 is None or cpu1 is None else cpu1 - cpu0}
+            "cpu_s": cpu_used()}
 
 
 def main() -> None:

@@ -26,11 +26,14 @@ def spin(cpu_seconds: float) -> None:
 
 def test_cpu_seconds_counts_this_process_busy_but_not_asleep():
     before = bench_train.cpu_seconds(os.getpid())
+    used = bench_train.cpu_meter([os.getpid()])
     spin(0.4)
     busy = bench_train.cpu_seconds(os.getpid()) - before
+    busy_meter = used()
     time.sleep(0.4)
     asleep = bench_train.cpu_seconds(os.getpid()) - before - busy
     assert 0.38 <= busy <= 0.6
+    assert 0.38 <= busy_meter <= 0.6
     assert asleep < 0.05
 
 
@@ -47,3 +50,7 @@ def test_cpu_seconds_of_another_process_and_of_a_missing_one():
         child.communicate("\n", timeout=10)
     assert bench_train.cpu_seconds(child.pid) is None  # reaped: no /proc entry
     assert bench_train._cpu_total([os.getpid(), child.pid]) is None
+
+
+def test_cpu_meter_gives_none_when_a_process_is_missing():
+    assert bench_train.cpu_meter([os.getpid(), 2**22 + 12345])() is None
