@@ -58,6 +58,53 @@ def cpu_bf16_matmul_active() -> bool:
     return not torch.equal(exact, low)
 
 
+class FusedAdamStep:
+    """`opt.step()` of a `torch.optim.Adam(fused=True)` without its per-call Python bookkeeping.
+
+    The optimiser's own step re-groups the tensors by device and dtype, runs its hooks and checks
+    its state at every call: about 130 of its 240 us per step on a CPU here, for these networks
+    (3 x 256). Once the optimiser has made its first step (which creates the state), this calls the
+    same `torch._fused_adam_` kernel on the optimiser's own state tensors, with the same step
+    counter increment, so the numbers and the state dict are the optimiser's (tested bit for bit).
+    Any other set-up (several parameter groups, amsgrad, maximize, a tensor learning rate, a
+    parameter without a gradient, a state replaced by `load_state_dict`) takes `opt.step()`.
+    """
+
+    def __init__(self, opt: torch.optim.Adam):
+        self.opt = opt
+        self._state = None  # the opt.state the cached lists were read from
+        self._lists: tuple[list[torch.Tensor], ...] = ()
+
+    def _direct(self) -> bool:
+        opt = self.opt
+        if len(opt.param_groups) != 1:
+            return False
+        group = opt.param_groups[0]
+        if (not group.get("fused") or group["amsgrad"] or group["maximize"] or group.get("decoupled_weight_decay")
+                or isinstance(group["lr"], torch.Tensor) or any(p.grad is None for p in group["params"])):
+            return False
+        if self._state is not opt.state:
+            if any(p not in opt.state for p in group["params"]):
+                return False
+            st = [opt.state[p] for p in group["params"]]
+            self._lists = ([s["exp_avg"] for s in st], [s["exp_avg_sq"] for s in st], [s["step"] for s in st])
+            self._state = opt.state
+        return True
+
+    def step(self) -> None:
+        if not self._direct():
+            self.opt.step()
+            return
+        group = self.opt.param_groups[0]
+        params = group["params"]
+        exp_avgs, exp_avg_sqs, steps = self._lists
+        beta1, beta2 = group["betas"]
+        torch._foreach_add_(steps, 1)
+        torch._fused_adam_(params, [p.grad for p in params], exp_avgs, exp_avg_sqs, [], steps, amsgrad=False,
+                           lr=group["lr"], beta1=beta1, beta2=beta2, weight_decay=group["weight_decay"],
+                           eps=group["eps"], maximize=False)
+
+
 class DivergedError(RuntimeError):
     """A loss or Q value became NaN/inf."""
 
@@ -137,6 +184,7 @@ class DDPGAgent(_Acting):
         # fused: one kernel per step instead of ~10 small ops per tensor (2.4x faster on a CPU)
         self.actor_opt = torch.optim.Adam(self.actor.parameters(), lr=cfg.actor_lr, fused=True)
         self.critic_opt = torch.optim.Adam(self.critic.parameters(), lr=cfg.critic_lr, fused=True)
+        self._actor_step, self._critic_step = FusedAdamStep(self.actor_opt), FusedAdamStep(self.critic_opt)
         self._autocast = cfg.precision == "bf16" and device.type != "cpu"
         self._grad_pool: ThreadPoolExecutor | None = None
         self._prior_cpu_matmul = None
@@ -188,8 +236,8 @@ class DDPGAgent(_Acting):
             p.grad = gr
         for p, gr in zip(self.actor.parameters(), actor_grads):
             p.grad = gr
-        self.critic_opt.step()
-        self.actor_opt.step()
+        self._critic_step.step()
+        self._actor_step.step()
         return stats
 
     def _critic_grads(self, x, x2, a, r, disc=None, one=None) -> tuple[torch.Tensor, tuple[torch.Tensor, ...]]:

@@ -1,3 +1,4 @@
+import copy
 import math
 import warnings
 
@@ -222,3 +223,74 @@ def test_n_step_max_takes_the_larger_of_the_n_step_and_the_one_step_target():
     plain._target = lambda *args: seen.append(args[3]) or DDPGAgent._target(plain, *args)
     plain.update(b)
     assert seen[1] is None
+
+
+def _adam_pair(seed=0):
+    torch.manual_seed(seed)
+    nets = [torch.nn.Sequential(torch.nn.Linear(5, 7), torch.nn.ReLU(), torch.nn.Linear(7, 2)) for _ in range(2)]
+    nets[1].load_state_dict(nets[0].state_dict())
+    return nets, [torch.optim.Adam(n.parameters(), lr=3e-3, fused=True) for n in nets]
+
+
+def _grads(net, x):
+    for p, g in zip(net.parameters(), torch.autograd.grad(net(x).pow(2).mean(), list(net.parameters()))):
+        p.grad = g
+
+
+def test_fused_adam_step_matches_the_optimiser_bit_for_bit_and_skips_its_step():
+    from coher_kit.train.ddpg import FusedAdamStep
+
+    (ref, net), (ref_opt, opt) = _adam_pair()
+    fast = FusedAdamStep(opt)
+    calls = []
+    real_step = opt.step
+    opt.step = lambda *a, **k: (calls.append(1), real_step(*a, **k))
+    xs = torch.randn(6, 4, 5, generator=torch.Generator().manual_seed(1))
+    for x in xs:
+        for n in (ref, net):
+            _grads(n, x)
+        ref_opt.step()
+        fast.step()
+    assert len(calls) == 1  # only the first step (it creates the state) went through opt.step
+    for a, b in zip(ref.parameters(), net.parameters()):
+        assert torch.equal(a, b)
+    for a, b in zip(ref_opt.state.values(), opt.state.values()):
+        assert all(torch.equal(a[k], b[k]) for k in ("exp_avg", "exp_avg_sq", "step"))
+    assert float(next(iter(opt.state.values()))["step"]) == 6
+
+    # a loaded state brings new tensors: the steps after it move those (not the ones read before);
+    # the state loaded is one step further than opt's own
+    _grads(ref, xs[0])
+    ref_opt.step()
+    with torch.no_grad():
+        for a, b in zip(ref.parameters(), net.parameters()):
+            b.copy_(a)
+    opt.load_state_dict(copy.deepcopy(ref_opt.state_dict()))
+    for x in xs[:3]:
+        for n in (ref, net):
+            _grads(n, x)
+        ref_opt.step()
+        fast.step()
+    assert len(calls) == 1
+    for a, b in zip(ref.parameters(), net.parameters()):
+        assert torch.equal(a, b)
+    for a, b in zip(ref_opt.state.values(), opt.state.values()):
+        assert all(torch.equal(a[k], b[k]) for k in ("exp_avg", "exp_avg_sq", "step"))
+    assert float(next(iter(opt.state.values()))["step"]) == 10
+
+
+def test_fused_adam_step_falls_back_to_the_optimiser_where_it_does_not_apply():
+    from coher_kit.train.ddpg import FusedAdamStep
+
+    (ref, net), _ = _adam_pair()
+    opt = torch.optim.Adam(net.parameters(), lr=1e-3, fused=True, amsgrad=True)
+    ref_opt = torch.optim.Adam(ref.parameters(), lr=1e-3, fused=True, amsgrad=True)
+    fast = FusedAdamStep(opt)
+    x = torch.randn(4, 5)
+    for _ in range(3):
+        for n in (ref, net):
+            _grads(n, x)
+        ref_opt.step()
+        fast.step()
+    for a, b in zip(ref.parameters(), net.parameters()):
+        assert torch.equal(a, b)
