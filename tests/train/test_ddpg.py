@@ -158,8 +158,8 @@ def test_bf16_update_stays_close_to_fp32_and_restores_the_matmul_setting():
 
 
 def test_in_place_relu_networks_match_plain_sequential_bit_for_bit():
-    """The MLP's in-place ReLUs give the same outputs and gradients as nn.Sequential with nn.ReLU,
-    and the same state-dict keys (checkpoints of either load into the other)."""
+    """The MLP's in-place ReLUs and F.linear calls give the same outputs and gradients as
+    nn.Sequential with nn.ReLU, and the same state-dict keys (checkpoints of either load into the other)."""
     from coher_kit.train.networks import Critic
 
     torch.manual_seed(0)
@@ -178,6 +178,11 @@ def test_in_place_relu_networks_match_plain_sequential_bit_for_bit():
     before = inp.clone()
     assert torch.equal(critic.net(inp), plain(inp))
     assert torch.equal(inp, before)  # the network's input itself is not rectified in place
+    from coher_kit.train.networks import Actor
+
+    actor = Actor(5, 2, (32, 32, 32))  # ends in a tanh layer
+    with torch.no_grad():
+        assert torch.equal(actor(x), torch.nn.Sequential(*actor.net)(x))
 
 
 def test_a_per_sample_discount_replaces_gamma_in_the_critic_target():
