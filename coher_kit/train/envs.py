@@ -86,6 +86,72 @@ def generator_of(state: dict) -> np.random.Generator:
     return gen
 
 
+class LocalCopies:
+    """Env copies in this process, stepped one after the other, with the part of gymnasium's
+    `SyncVectorEnv` interface that `Rollouts` and the trainer use: `reset` (copy i gets seed + i),
+    `step`, `call` / `get_attr` / `set_attr` on every copy, the single spaces and `close`.
+
+    It leaves out what `Rollouts` never needs, which SyncVectorEnv does at every step: the
+    autoreset bookkeeping (an episode here always starts with `reset` and never steps past its
+    end), the merging of every info key and the deep copy of the batched observations (they are
+    new arrays at every step here). That was 0.07 ms of every env step on push.yaml's stage 0 on a
+    2-core EPYC (1.10 vs 1.17 ms, alternating A/B beside a training run). The
+    observations, rewards and flags are the same values with the same dtypes (tested against
+    SyncVectorEnv); the info dict holds the keys that every copy returned, as arrays.
+    """
+
+    def __init__(self, env_fns: list[Callable[[], Any]]):
+        self.envs = [fn() for fn in env_fns]
+        self.num_envs = len(self.envs)
+        self.single_observation_space = self.envs[0].observation_space
+        self.single_action_space = self.envs[0].action_space
+        self._obs_dtypes = {k: space.dtype for k, space in self.single_observation_space.spaces.items()}
+
+    def _batch(self, observations) -> dict[str, np.ndarray]:
+        return {k: np.stack([o[k] for o in observations]).astype(dtype, copy=False) for k, dtype in self._obs_dtypes.items()}
+
+    def reset(self, *, seed: int | list[int | None] | None = None, options: dict | None = None):
+        seeds = ([None] * self.num_envs if seed is None else
+                 [seed + i for i in range(self.num_envs)] if isinstance(seed, int) else list(seed))
+        if len(seeds) != self.num_envs:
+            raise ValueError(f"{len(seeds)} seeds for {self.num_envs} env copies")
+        results = [env.reset(seed=s, options=options) for env, s in zip(self.envs, seeds)]
+        return self._batch([r[0] for r in results]), self._infos([r[1] for r in results])
+
+    def step(self, actions: np.ndarray):
+        results = [env.step(a) for env, a in zip(self.envs, actions, strict=True)]
+        obs, rewards, terminated, truncated, infos = zip(*results)
+        return (self._batch(obs), np.array(rewards, dtype=np.float64), np.array(terminated, dtype=np.bool_),
+                np.array(truncated, dtype=np.bool_), self._infos(infos))
+
+    @staticmethod
+    def _infos(infos) -> dict[str, np.ndarray]:
+        keys = set(infos[0]).intersection(*infos[1:])
+        return {k: np.array([info[k] for info in infos]) for k in infos[0] if k in keys}
+
+    def call(self, name: str, *args, **kwargs) -> tuple:
+        results = []
+        for env in self.envs:
+            attr = env.get_wrapper_attr(name)
+            results.append(attr(*args, **kwargs) if callable(attr) else attr)
+        return tuple(results)
+
+    def get_attr(self, name: str) -> tuple:
+        return self.call(name)
+
+    def set_attr(self, name: str, values) -> None:
+        if not isinstance(values, (list, tuple)):
+            values = [values] * self.num_envs
+        if len(values) != self.num_envs:
+            raise ValueError(f"{len(values)} values of {name!r} for {self.num_envs} env copies")
+        for env, value in zip(self.envs, values):
+            env.set_wrapper_attr(name, value)
+
+    def close(self) -> None:
+        for env in self.envs:
+            env.close()
+
+
 class Rollouts:
     """`num_envs` copies of the env, stepped together. Episodes have exactly `episode_steps` steps."""
 
@@ -106,7 +172,7 @@ class Rollouts:
             context = "fork" if "fork" in mp.get_all_start_methods() else "spawn"
             self.vec = gym.vector.AsyncVectorEnv(fns, context=context)
         else:
-            self.vec = gym.vector.SyncVectorEnv([functools.partial(_with_task_options, make_env)] * num_envs)
+            self.vec = LocalCopies([functools.partial(_with_task_options, make_env)] * num_envs)
         self._seed: int | None = None
         self._seeded = False
 

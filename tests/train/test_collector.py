@@ -150,3 +150,49 @@ def test_busy_says_whether_the_episode_in_flight_is_still_being_played():
         assert ep["obs"].shape[0] == 1 and not tr.rollouts.busy()
     finally:
         tr.close()
+
+
+@pytest.mark.parametrize("make_task", [lambda: toy_task(), lambda: curriculum_task(REACH_WALL)], ids=["toy", "reach_wall"])
+def test_local_copies_step_like_gymnasiums_sync_vector_env(make_task):
+    """Rollouts' in-process copies (LocalCopies) give SyncVectorEnv's observations, rewards, flags
+    and is_success, with the same dtypes, and set/get attributes on every copy the same way."""
+    import copy
+    import functools
+
+    import gymnasium as gym
+
+    from coher_kit.train.envs import LocalCopies, _with_task_options
+
+    task = make_task()
+    fns = [functools.partial(_with_task_options, task.make_env)] * 2
+    ours, ref = LocalCopies(fns), gym.vector.SyncVectorEnv(fns)
+    try:
+        assert ours.single_observation_space == ref.single_observation_space
+        assert ours.single_action_space == ref.single_action_space
+        rng = np.random.default_rng(0)
+
+        def same(a, b):
+            assert a.keys() == b.keys()
+            for k in a:
+                assert a[k].dtype == b[k].dtype and np.array_equal(a[k], b[k]), k
+
+        for episode, seed in enumerate([5, None]):
+            same(ours.reset(seed=seed)[0], ref.reset(seed=seed)[0])
+            for t in range(task.episode_steps):
+                a = rng.uniform(-1, 1, (2, *ours.single_action_space.shape)).astype(np.float32)
+                o1, r1, te1, tr1, i1 = ours.step(a)
+                o2, r2, te2, tr2, i2 = ref.step(a)
+                same(o1, o2)
+                for x, y in ((r1, r2), (te1, te2), (tr1, tr2), (i1["is_success"], i2["is_success"])):
+                    assert x.dtype == y.dtype and np.array_equal(x, y)
+            assert tr1.all()  # the episode's last step
+            # the streams already match; copies of ref's generators keep them so through set_attr
+            ours.set_attr("np_random", [copy.deepcopy(g) for g in ref.get_attr("np_random")])
+        ours.set_attr("pending_options", [{"goal": 1}, None])
+        assert ours.get_attr("pending_options") == ({"goal": 1}, None)
+        assert ours.call("accepts_task_options") == ref.call("accepts_task_options")
+        with pytest.raises(ValueError, match="3 values of 'pending_options' for 2 env copies"):
+            ours.set_attr("pending_options", [None] * 3)
+    finally:
+        ours.close()
+        ref.close()
