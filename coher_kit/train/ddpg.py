@@ -66,8 +66,10 @@ class FusedAdamStep:
     (3 x 256). Once the optimiser has made its first step (which creates the state), this calls the
     same `torch._fused_adam_` kernel on the optimiser's own state tensors, with the same step
     counter increment, so the numbers and the state dict are the optimiser's (tested bit for bit).
-    Any other set-up (several parameter groups, amsgrad, maximize, a tensor learning rate, a
-    parameter without a gradient, a state replaced by `load_state_dict`) takes `opt.step()`.
+    A state replaced by `load_state_dict` is read again at the next step. Any other set-up (several
+    parameter groups, amsgrad, maximize, a tensor learning rate, a parameter without a gradient, a
+    parameter not yet in the state) takes `opt.step()`. Optimiser hooks would be skipped: the
+    agent registers none.
     """
 
     def __init__(self, opt: torch.optim.Adam):
