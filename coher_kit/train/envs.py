@@ -94,8 +94,8 @@ class LocalCopies:
     It leaves out what `Rollouts` never needs, which SyncVectorEnv does at every step: the
     autoreset bookkeeping (an episode here always starts with `reset` and never steps past its
     end), the merging of every info key and the deep copy of the batched observations (they are
-    new arrays at every step here). That was 0.07 ms of every env step on push.yaml's stage 0 on a
-    2-core EPYC (1.10 vs 1.17 ms, alternating A/B beside a training run). The
+    new arrays at every step here). That was 4-5% of an env step on push.yaml's stage 0 on a
+    2-core EPYC (benchmarks/bench_overheads.py: 0.709 vs 0.743 ms). The
     observations, rewards and flags are the same values with the same dtypes (tested against
     SyncVectorEnv); the info dict holds the keys that every copy returned, as arrays.
     """

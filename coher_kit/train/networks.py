@@ -16,8 +16,8 @@ class MLP(nn.Sequential):
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         # F.linear on the layer's own parameters: the kernel `layer(x)` runs, without the module
-        # call's hook machinery (alternating A/B on a 2-core EPYC: an explorative act 177 vs
-        # 239 us, an update 15.8 vs 16.4 ms)
+        # call's hook machinery (benchmarks/bench_overheads.py on a 2-core EPYC: an explorative
+        # batch-of-one act 1.10x faster, an update about 1%)
         for layer in self:
             if isinstance(layer, nn.Linear):
                 x = F.linear(x, layer.weight, layer.bias)
