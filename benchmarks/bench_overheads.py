@@ -19,6 +19,7 @@ changing load mostly cancels. CPU only.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import functools
 import itertools
 import json
@@ -45,6 +46,19 @@ def module_call_forward(self, x):
     for layer in self:
         x = x.relu_() if isinstance(layer, nn.ReLU) else layer(x)
     return x
+
+
+@contextlib.contextmanager
+def module_call_forwards():
+    """MLP.forward is the module-call one inside the block, and the library's again after it."""
+    from coher_kit.train import networks
+
+    new_forward = networks.MLP.forward
+    networks.MLP.forward = module_call_forward
+    try:
+        yield
+    finally:
+        networks.MLP.forward = new_forward
 
 
 class _TorchStep:
@@ -90,7 +104,6 @@ def same_numbers() -> dict[str, bool]:
     import gymnasium as gym
     import torch
 
-    from coher_kit.train import networks
     from coher_kit.train.envs import LocalCopies, _with_task_options, curriculum_task
 
     out = {}
@@ -102,14 +115,10 @@ def same_numbers() -> dict[str, bool]:
     out["adam"] = all(torch.equal(p, q) for net in ("actor", "critic")
                       for p, q in zip(getattr(fast, net).parameters(), getattr(slow, net).parameters()))
     x = torch.randn(3, OBS + GOAL)
-    new_forward = networks.MLP.forward
     with torch.no_grad():
         a_new = fast.actor(x)
-        networks.MLP.forward = module_call_forward
-        try:
+        with module_call_forwards():
             a_old = fast.actor(x)
-        finally:
-            networks.MLP.forward = new_forward
     out["linear"] = bool(torch.equal(a_new, a_old))
     fns = [functools.partial(_with_task_options, curriculum_task(CURRICULUM).make_env)]
     ours, ref = LocalCopies(fns), gym.vector.SyncVectorEnv(fns)
@@ -130,7 +139,6 @@ def run(rounds: int, updates: int = 10, acts: int = 300, steps: int = 100) -> di
     import gymnasium as gym
     import torch
 
-    from coher_kit.train import networks
     from coher_kit.train.envs import LocalCopies, _with_task_options, curriculum_task
 
     torch.set_num_threads(1)
@@ -142,7 +150,6 @@ def run(rounds: int, updates: int = 10, acts: int = 300, steps: int = 100) -> di
     fns = [functools.partial(_with_task_options, curriculum_task(CURRICULUM).make_env)]
     vecs = {"new": LocalCopies(fns), "old": gym.vector.SyncVectorEnv(fns)}
     env_actions = np.random.default_rng(2).uniform(-1, 1, (steps, 1, ACT)).astype(np.float32)
-    new_forward = networks.MLP.forward
     resets = itertools.count()
 
     def updates_block():
@@ -168,15 +175,13 @@ def run(rounds: int, updates: int = 10, acts: int = 300, steps: int = 100) -> di
                 times[f"adam_{side}_ms"].append(_timed(updates_block, 1) / updates * 1e3)
             agent._actor_step, agent._critic_step = fused
             for side in ("new", "old"):
-                networks.MLP.forward = new_forward if side == "new" else module_call_forward
-                times[f"linear_act_{side}_us"].append(
-                    _timed(lambda: agent.act(o, g, rng, explore=True), acts) * 1e6)
-                times[f"linear_update_{side}_ms"].append(_timed(updates_block, 1) / updates * 1e3)
-            networks.MLP.forward = new_forward
+                with module_call_forwards() if side == "old" else contextlib.nullcontext():
+                    times[f"linear_act_{side}_us"].append(
+                        _timed(lambda: agent.act(o, g, rng, explore=True), acts) * 1e6)
+                    times[f"linear_update_{side}_ms"].append(_timed(updates_block, 1) / updates * 1e3)
             for side in ("new", "old"):
                 times[f"env_copies_{side}_ms"].append(env_block(vecs[side]) * 1e3)
     finally:
-        networks.MLP.forward = new_forward
         for v in vecs.values():
             v.close()
         agent.close()

@@ -20,13 +20,15 @@ def test_one_round_checks_every_pair_and_writes_the_medians(tmp_path, capsys):
     assert "bench_overheads: old/new" in capsys.readouterr().out
 
 
-def test_the_reference_forward_is_the_module_call_one():
-    """The 'old' side really is the other code path: MLP.forward is swapped back after timing."""
+def test_timing_the_old_forward_puts_the_library_forward_back():
     from coher_kit.train import networks
 
-    assert networks.MLP.forward is not bench_overheads.module_call_forward
+    library_forward = networks.MLP.forward
+    with bench_overheads.module_call_forwards():
+        assert networks.MLP.forward is bench_overheads.module_call_forward
+    assert networks.MLP.forward is library_forward
     bench_overheads.run(1, updates=1, acts=2, steps=2)
-    assert networks.MLP.forward is not bench_overheads.module_call_forward
+    assert networks.MLP.forward is library_forward
 
 
 def test_a_pair_that_differs_is_caught_before_timing(monkeypatch):
