@@ -83,7 +83,6 @@ def test_policy_of_a_missing_run_is_one_line(app, tmp_path):
 def test_registered_in_the_coher_kit_cli():
     from coher_kit import cli
 
-    if "coher_kit.preview.commands" not in cli._COMMAND_MODULES:
-        pytest.skip("coher_kit/cli.py does not list coher_kit.preview.commands yet (cli.py is the lead's file)")
+    assert "coher_kit.preview.commands" in cli._COMMAND_MODULES
     r = CliRunner().invoke(cli.app, ["preview", "--help"])
     assert r.exit_code == 0 and "--html" in r.output and "--policy" in r.output

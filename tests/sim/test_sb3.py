@@ -7,9 +7,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-sb3 = pytest.importorskip("stable_baselines3")
-
-from coher_kit.sim.env import StageEnv  # noqa: E402
+from coher_kit.sim.env import StageEnv
 
 REPO = Path(__file__).resolve().parents[2]
 

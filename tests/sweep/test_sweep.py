@@ -101,7 +101,7 @@ def test_interrupted_sweep_resumes_unfinished_runs(tmp_path, tiny_config, sig):
 
 
 def test_ray_sweep_gathers_runs(tmp_path, tiny_config):
-    ray = pytest.importorskip("ray")
+    import ray  # a test extra: missing means a broken install, not a skip
     out = tmp_path / "sweep"
     extra = ["--max-episodes", "4", "--config", str(tiny_config)]
     try:

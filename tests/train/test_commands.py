@@ -61,7 +61,6 @@ def test_train_writes_a_complete_run_directory(tmp_path):
     out = json.loads(r.stdout)
     assert out["stage"] == 1 and out["stage_name"] == "wall" and out["episodes"] == 3 and 0 <= out["success"] <= 1
     evaluate_bad_input(run)
-    pytest.importorskip("imageio_ffmpeg")
     import imageio.v2 as imageio
 
     video = tmp_path / "out" / "rollout.mp4"
