@@ -112,12 +112,15 @@ class HGGGoals:
             self.pool.admit(ag, obs[0], self.cfg.min_move_m)
 
     def state_dict(self) -> dict:
-        return {"pool": self.pool.state(), "queue": list(self.queue), "max_dis": self.max_dis}
+        return {"pool": self.pool.state(), "queue": list(self.queue), "max_dis": self.max_dis,
+                "rng": self.rng.bit_generator.state}  # the goal noise continues where it stopped
 
     def load_state_dict(self, state: dict) -> None:
         self.pool.load(state["pool"])
         self.queue = deque(state["queue"])
         self.max_dis = float(state["max_dis"])
+        if "rng" in state:  # checkpoints before session 19 lack it: their noise restarts on resume
+            self.rng.bit_generator.state = state["rng"]
 
 
 class CHERBatches:

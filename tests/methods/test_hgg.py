@@ -78,3 +78,26 @@ def test_empty_pool_explores_the_desired_goals_and_noise_is_xy_only():
     assert np.array_equal(out, des)
     noisy = add_xy_noise(np.zeros((1000, 3)), 0.05, np.random.default_rng(0))
     assert np.all(noisy[:, 2] == 0) and noisy[:, :2].std() == pytest.approx(0.05, rel=0.1)
+
+
+def test_goal_noise_continues_after_a_checkpoint_round_trip():
+    """A resumed HGG run draws the noise an uninterrupted one would, not the stream's start again."""
+    import copy
+
+    from coher_kit.methods.plugins import HGGGoals
+
+    def tasks(n):
+        return {"ag": np.tile([1.3, 0.7, 0.42], (n, 1)), "g": np.tile([1.4, 0.8, 0.42], (n, 1))}
+
+    def make():
+        return HGGGoals(HGGConfig(goals_per_cycle=3), 0.98, tasks, lambda o, t: np.zeros(len(t)),
+                        {"distance_threshold": 0.05, "has_object": True}, np.random.default_rng(0))
+
+    a = make()
+    first = a.options(3)  # one cycle: the queue is empty again
+    saved = copy.deepcopy(a.state_dict())
+    want = a.options(3)
+    assert want != first  # fresh noise per cycle (else the comparison below proves nothing)
+    b = make()
+    b.load_state_dict(saved)
+    assert b.options(3) == want
