@@ -20,6 +20,7 @@ class SchedulerState:
     stage: int
     episodes: int = 0
     evaluations: int = 0
+    evaluated_at: int = 0  # episodes at the last evaluation (0 before the first)
     finished: bool = False
     reason: str = ""  # "passed" (last stage passed) or "budget"
 
@@ -64,8 +65,11 @@ class StageScheduler:
         return state
 
     def evaluation_due(self, state: SchedulerState) -> bool:
-        """True when the episodes since the start reached the next multiple of eval_every."""
-        return state.episodes >= (state.evaluations + 1) * self.eval_every
+        """True when the episodes crossed a multiple of eval_every since the last evaluation.
+
+        Counted from the episodes, not the number of evaluations: an extra evaluation (the one at a
+        budget, before a resume with a larger one) does not push the later ones back."""
+        return state.episodes // self.eval_every > state.evaluated_at // self.eval_every
 
     def passes(self, success: float, stage: int) -> bool:
         delta = self.deltas[stage]
@@ -73,7 +77,7 @@ class StageScheduler:
 
     def record(self, state: SchedulerState, success: float) -> tuple[SchedulerState, Shift | None]:
         """Apply one evaluation's success rate (0..1) on the current stage."""
-        state = replace(state, evaluations=state.evaluations + 1)
+        state = replace(state, evaluations=state.evaluations + 1, evaluated_at=state.episodes)
         if not self.passes(success, state.stage):
             return state, None
         last = len(self.deltas) - 1

@@ -421,7 +421,10 @@ class Trainer:
 
     def load_state_dict(self, state: dict, replay: dict[str, np.ndarray]) -> None:
         self.agent.load_state_dict(state["agent"])
-        self.state = SchedulerState(**state["scheduler"])
+        sched = dict(state["scheduler"])
+        # checkpoints before session 19 lack it: the last evaluation's episodes, kept beside
+        sched.setdefault("evaluated_at", max(0, int(state["last_eval_episodes"])))
+        self.state = SchedulerState(**sched)
         self.replay.load_state_dict(replay, stages=self._stages_of(state["shifts"]))
         self.env_steps, self.wall_offset_s = int(state["env_steps"]), float(state["wall_s"])
         self._t0 = time.perf_counter()

@@ -17,7 +17,7 @@ def test_promotes_at_exact_threshold_with_paper_rule_and_not_with_strict_rule():
 def test_below_threshold_stays():
     sch = StageScheduler(deltas=(0.7, 0.7), eval_every=10)
     s, shift = sch.record(sch.add_episodes(sch.start(), 10), 0.6999)
-    assert s == SchedulerState(stage=0, episodes=10, evaluations=1) and shift is None
+    assert s == SchedulerState(stage=0, episodes=10, evaluations=1, evaluated_at=10) and shift is None
 
 
 def test_passing_the_last_stage_finishes():
@@ -62,6 +62,28 @@ def test_evaluation_cadence_counts_episodes_in_steps_of_several():
         if due[-1]:
             s, _ = sch.record(s, 0.0)
     assert due == [False, False, True, False, True, False]
+
+
+def test_an_evaluation_at_the_budget_does_not_push_the_later_ones_back():
+    # a run stopped at its budget (10) and resumed with a larger one (14) evaluates at 12 as well,
+    # as a run started with 14 does: the cadence counts episodes, not evaluations
+    from dataclasses import replace
+
+    sch = StageScheduler(deltas=(0.9,), eval_every=4, max_episodes=10)
+    s, at = sch.start(), []
+
+    def play(sch, s):
+        while not s.finished:
+            s = sch.add_episodes(s, 1)
+            if sch.evaluation_due(s) or (s.finished and at[-1:] != [s.episodes]):
+                s, _ = sch.record(s, 0.0)
+                at.append(s.episodes)
+        return s
+
+    s = play(sch, s)
+    assert at == [4, 8, 10] and s.evaluated_at == 10
+    s = play(replace(sch, max_episodes=14), replace(s, finished=False, reason=""))
+    assert at == [4, 8, 10, 12, 14]
 
 
 def test_bad_arguments():

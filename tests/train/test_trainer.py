@@ -277,7 +277,8 @@ def test_a_checkpoint_of_an_older_version_still_resumes(tmp_path):
         res = tr.run()
     finally:
         tr.close()
-    assert res.state.episodes == 14 and [m["episodes"] for m in res.metrics] == [4, 8, 10, 14]
+    # 10: the budget's evaluation before the resume; 12 on the cadence of 4 as in a run started with 14
+    assert res.state.episodes == 14 and [m["episodes"] for m in res.metrics] == [4, 8, 10, 12, 14]
 
 
 def test_the_checkpoint_cadence_does_not_change_the_numbers(tmp_path):
