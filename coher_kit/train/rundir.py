@@ -283,10 +283,18 @@ class RunDir:
             write_atomic(tmp / fname, data)
         manifest = {"format": FORMAT, "episodes": episodes, "sha256": {k: sha256_bytes(v) for k, v in files.items()}}
         write_atomic(tmp / "manifest.json", json.dumps(manifest, indent=2) + "\n")
+        # a checkpoint of the same episode count (the last one of a run, or one right after Ctrl-C)
+        # is moved aside, not deleted, until the new one is in place: latest_checkpoint() finds it
+        # should the process die between the two renames
+        aside = self.ckpt_root / f".{name}.old"
+        if aside.exists():
+            shutil.rmtree(aside)
         if final.exists():
-            shutil.rmtree(final)
+            os.replace(final, aside)
         os.replace(tmp, final)
         write_atomic(self.ckpt_root / "latest", name + "\n")
+        if aside.exists():
+            shutil.rmtree(aside)
         kept = {f"ckpt_{e:09d}" for e in protect}
         for old in sorted(p for p in self.ckpt_root.glob("ckpt_*") if p.is_dir())[:-keep]:
             if old.name not in kept:
@@ -294,10 +302,18 @@ class RunDir:
         return final
 
     def latest_checkpoint(self) -> Path | None:
+        """The checkpoint `latest` names; where that directory is gone, the copy a same-count save
+        moved aside, else the newest one left (after a corrupt one was deleted, as advised)."""
         pointer = self.ckpt_root / "latest"
         if not pointer.exists():
             return None
-        return self.ckpt_root / pointer.read_text().strip()
+        name = pointer.read_text().strip()
+        if (self.ckpt_root / name).is_dir():
+            return self.ckpt_root / name
+        if (self.ckpt_root / f".{name}.old").is_dir():
+            return self.ckpt_root / f".{name}.old"
+        left = sorted(p for p in self.ckpt_root.glob("ckpt_*") if p.is_dir())
+        return left[-1] if left else None
 
     def load_checkpoint(self, path: Path | None = None) -> tuple[dict, dict[str, np.ndarray], Path]:
         """Read and verify a checkpoint (the latest by default). Raises RunDirError when corrupt."""
