@@ -11,7 +11,7 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Literal
 
-from pydantic import BaseModel, ConfigDict, Field, ValidationError
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, ValidationInfo, field_validator
 
 METHODS = ("coher", "her", "hgg", "cher")
 # Fields that never change a run's numbers (each is tested to give the same numbers either way) and
@@ -126,6 +126,14 @@ class TrainConfig(BaseModel):
                                "batch_size still sizes the normaliser batches)")
     cher_lambda_rate: float = Field(1e-4, ge=0, description="CHER: lambda = (1 + rate)^batches")
 
+    @field_validator("cher_selected")
+    @classmethod
+    def _selected_from_the_candidates(cls, v: int, info: ValidationInfo) -> int:
+        cand = info.data.get("cher_candidates")  # absent when it failed its own check
+        if cand is not None and v > cand:
+            raise ValueError(f"must not exceed cher_candidates ({cand}): CHER selects from them")
+        return v
+
     # --- machinery ---
     num_envs: int = Field(2, gt=0, description="env copies stepped together (worker processes when > 1)")
     overlap_updates: bool = Field(
@@ -172,7 +180,7 @@ def build_config(overrides: dict | None = None, source: str = "config", **cli: o
         if err["type"] == "extra_forbidden":
             known = ", ".join(TrainConfig.model_fields)
             raise ConfigError(f"{source}: unknown key '{key}' (known: {known})") from None
-        raise ConfigError(f"{source}: {key}: {err['msg']}") from None
+        raise ConfigError(f"{source}: {key}: {err['msg'].removeprefix('Value error, ')}") from None
 
 
 def comparable_settings(config: dict, leave_out: tuple[str, ...] = ()) -> dict:

@@ -98,6 +98,8 @@ def test_her_trains_directly_on_the_last_stage(tmp_path):
     (["--config", FIXTURES / "unknown_key.yaml"], "unknown_key.yaml: unknown key 'learning_rate' (known: method,"),
     (["--config", FIXTURES / "bad_value.yaml"], "bad_value.yaml: gamma: Input should be less than 1"),
     (["--config", FIXTURES / "not_a_mapping.yaml"], "not_a_mapping.yaml: an override file must be a mapping"),
+    (["--config", FIXTURES / "cher_too_many.yaml"],
+     "cher_too_many.yaml: cher_selected: must not exceed cher_candidates (128): CHER selects from them"),
     (["--config", FIXTURES / "missing.yaml"], "missing.yaml: cannot read override file"),
     (["--device", "tpu"], "--device: unknown device 'tpu' (cpu or cuda)"),
     pytest.param(["--device", "cuda"], "--device cuda: no CUDA device is available to torch here",
