@@ -162,6 +162,7 @@ def evaluate_run(root: Path, stage: int | None = None, episodes: int = 100, vide
 
 def write_video(path: Path, frames: list[np.ndarray], fps: int) -> None:
     """mp4 through imageio's ffmpeg plug-in (package imageio-ffmpeg); written atomically."""
+    import contextlib
     import os
 
     try:
@@ -169,9 +170,14 @@ def write_video(path: Path, frames: list[np.ndarray], fps: int) -> None:
         import imageio_ffmpeg  # noqa: F401
     except ImportError:
         raise PolicyError("--video needs the imageio-ffmpeg package: pip install imageio-ffmpeg") from None
-    path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_name(f".{path.stem}.tmp{os.getpid()}{path.suffix}")
-    with imageio.get_writer(tmp, fps=fps, macro_block_size=1) as w:
-        for f in frames:
-            w.append_data(f)
-    os.replace(tmp, path)
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        with imageio.get_writer(tmp, fps=fps, macro_block_size=1) as w:
+            for f in frames:
+                w.append_data(f)
+        os.replace(tmp, path)
+    except (OSError, RuntimeError, ValueError) as e:
+        with contextlib.suppress(OSError):  # NotADirectoryError too, where the parent is a file
+            tmp.unlink()
+        raise PolicyError(f"--video {path}: cannot write the video: {e}") from None

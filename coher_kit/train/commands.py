@@ -125,6 +125,10 @@ def register(app: typer.Typer) -> None:
             _fail(f"--episodes: must be positive, got {episodes}")
         if not run.is_dir():
             _fail(f"{run}: no such run directory")
+        if video is not None and video.suffix.lower() != ".mp4":  # checked before the rollouts are played
+            _fail(f"--video {video}: the video is an mp4; give a file name ending in .mp4")
+        if video is not None and video.is_dir():
+            _fail(f"--video {video}: is a directory; give a file name ending in .mp4")
         try:
             out = evaluate_run(run, stage, episodes, video, policy)
         except (PolicyError, CurriculumError) as e:

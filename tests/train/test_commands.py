@@ -82,6 +82,14 @@ def evaluate_bad_input(run: Path):
     (bad / "curriculum.yaml").write_text(CURRICULUM.read_text())
     (bad / "policy_final.pt").write_bytes(b"not a policy")
     one_line_error(ev(bad), "policy_final.pt: unreadable policy")
+    out = run.parent / "out"
+    out.mkdir()
+    one_line_error(ev(run, "--video", out / "v.txt"), "v.txt: the video is an mp4; give a file name ending in .mp4")
+    (out / "d.mp4").mkdir()
+    one_line_error(ev(run, "--video", out / "d.mp4"), "d.mp4: is a directory")
+    (out / "notes").write_text("mine")
+    one_line_error(ev(run, "--episodes", 1, "--video", out / "notes" / "v.mp4"), "v.mp4: cannot write the video: ")
+    assert sorted(p.name for p in out.iterdir()) == ["d.mp4", "notes"]  # nothing left behind
 
 
 def test_her_trains_directly_on_the_last_stage(tmp_path):
