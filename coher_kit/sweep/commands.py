@@ -40,6 +40,12 @@ def register(app: typer.Typer) -> None:
             typer.echo(str(e), err=True)
             raise typer.Exit(1) from None
         out = out or Path("runs") / f"sweep_{cur.name}"
+        if out.exists() and not out.is_dir():
+            typer.echo(f"--out {out}: is a file, not a sweep directory", err=True)
+            raise typer.Exit(1)
+        if report and (out / "report").exists() and not (out / "report").is_dir():
+            typer.echo(f"{out / 'report'}: is a file, not a report directory", err=True)
+            raise typer.Exit(1)
         extra = (["--max-episodes", str(max_episodes)] if max_episodes else []) + (["--config", str(config.resolve())] if config else [])
         try:
             result = run_sweep(file.resolve(), method_list, seed_list, out, workers, ray_address, extra, echo=typer.echo)
@@ -69,10 +75,16 @@ def _report(run_dirs: list[Path], out: Path) -> None:
     from coher_kit.sweep.runs import RunReadError
     from coher_kit.sweep.stats import median_all_text
 
+    if out.exists() and not out.is_dir():
+        typer.echo(f"--out {out}: is a file, not a report directory", err=True)
+        raise typer.Exit(1)
     try:
         doc = build_report(run_dirs, out)
     except RunReadError as e:
         typer.echo(str(e), err=True)
+        raise typer.Exit(1) from None
+    except OSError as e:  # e.g. a report directory that cannot be created or written
+        typer.echo(f"--out {out}: cannot write the report: {e.strerror or e}", err=True)
         raise typer.Exit(1) from None
     for row in doc["table1"]:
         med = "-" if row["median"] is None else f"{row['median']:.0f}"

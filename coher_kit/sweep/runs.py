@@ -50,9 +50,12 @@ def episodes_to_solve(status: str, shifts, episodes: int) -> int | None:
 
 def _json(path: Path) -> dict:
     try:
-        return json.loads(path.read_text())
+        data = json.loads(path.read_text())
     except (OSError, ValueError) as e:
         raise RunReadError(f"{path}: unreadable ({e})") from None
+    if not isinstance(data, dict):
+        raise RunReadError(f"{path}: not a JSON object")
+    return data
 
 
 def read_run(path: str | Path) -> RunRecord:
@@ -74,8 +77,15 @@ def read_run(path: str | Path) -> RunRecord:
         shifts = [int(ev["episodes"]) for ev in events if ev.get("event") == "shift"]
         status, episodes = "running", (curve[-1][0] if curve else 0)
     else:
-        status, episodes = str(summary["result"]), int(summary["episodes"])
-        shifts = [int(s["episodes"]) for s in summary.get("shifts", [])]
+        try:
+            status, episodes = str(summary["result"]), int(summary["episodes"])
+            shifts = [int(s["episodes"]) for s in summary.get("shifts", [])]
+        except (KeyError, TypeError, ValueError, AttributeError) as e:
+            raise RunReadError(f"{path / 'summary.json'}: not a run summary (bad or missing {e})") from None
+    try:
+        method, seed = str(ident["method"]), int(ident["seed"])
+    except (KeyError, TypeError, ValueError) as e:
+        raise RunReadError(f"{path / 'run.json'}: not a run record (bad or missing {e})") from None
     config = None
     if (path / "config.yaml").is_file():
         import yaml
@@ -86,7 +96,7 @@ def read_run(path: str | Path) -> RunRecord:
             raise RunReadError(f"{path / 'config.yaml'}: unreadable ({e})") from None
         config = effective_config(stored, events)
     return RunRecord(
-        path=path, task=str(ident.get("task", "?")), method=str(ident["method"]), seed=int(ident["seed"]),
+        path=path, task=str(ident.get("task", "?")), method=method, seed=seed,
         status=status, episodes=episodes, episodes_to_solve=episodes_to_solve(status, shifts, episodes),
         shift_episodes=tuple(shifts), curve=tuple(curve), task_sha256=ident.get("task_sha256"), config=config,
     )

@@ -76,6 +76,23 @@ def test_report_command_and_bad_input(runs_root, tmp_path):
     assert result.exit_code == 1 and f"{empty}: holds no coher-kit run" in result.output
     with pytest.raises(RunReadError, match="no such directory"):
         find_runs([tmp_path / "missing"])
+    (tmp_path / "o3").write_text("mine")
+    result = runner.invoke(app, ["report", str(runs_root), "--out", str(tmp_path / "o3")])
+    assert result.exit_code == 1 and f"--out {tmp_path / 'o3'}: is a file, not a report directory" in result.output
+    assert (tmp_path / "o3").read_text() == "mine"
+
+
+@pytest.mark.parametrize("name, text, message", [
+    ("summary.json", '{"episodes": 5}', "summary.json: not a run summary (bad or missing 'result')"),
+    ("summary.json", '[1, 2]', "summary.json: not a JSON object"),
+    ("run.json", '{"task": "push", "method": "coher"}', "run.json: not a run record (bad or missing 'seed')"),
+])
+def test_a_run_file_with_missing_fields_is_one_line(runs_root, tmp_path, name, text, message):
+    run = runs_root / "coher" / "seed_0"
+    (run / name).write_text(text)
+    result = CliRunner().invoke(app, ["report", str(runs_root), "--out", str(tmp_path / "o")])
+    assert result.exit_code == 1 and isinstance(result.exception, SystemExit), result.output
+    assert message in result.output and len(result.output.strip().splitlines()) == 1, result.output
 
 
 def test_an_unfinished_run_reports_the_shifts_it_made_so_far(tmp_path):

@@ -126,6 +126,11 @@ def test_sweep_command_bad_input(tmp_path):
     assert r.exit_code == 1 and "--methods: unknown method 'ppo'" in r.output
     r = CliRunner().invoke(app, ["sweep", str(CURRICULUM), "--seeds", "3-1", "--out", str(tmp_path)])
     assert r.exit_code == 1 and "runs backwards" in r.output
+    (tmp_path / "file").write_text("mine")
+    r = CliRunner().invoke(app, ["sweep", str(CURRICULUM), "--out", str(tmp_path / "file")])
+    assert r.exit_code == 1 and isinstance(r.exception, SystemExit)
+    assert f"--out {tmp_path / 'file'}: is a file, not a sweep directory" in r.output
+    assert (tmp_path / "file").read_text() == "mine"
 
 
 @pytest.mark.slow
