@@ -115,7 +115,9 @@ def find_runs(paths) -> list[RunRecord]:
     for p in map(Path, paths):
         if not p.exists():
             raise RunReadError(f"{p}: no such directory")
-        candidates = [p] if (p / "run.json").is_file() else sorted(q.parent for q in p.rglob("run.json"))
+        # below a sweep directory, dot-directories (a gather's scratch copies) are not runs
+        candidates = [p] if (p / "run.json").is_file() else sorted(
+            q.parent for q in p.rglob("run.json") if not any(part.startswith(".") for part in q.relative_to(p).parts))
         if not candidates:
             raise RunReadError(f"{p}: holds no coher-kit run (no run.json below it)")
         for c in candidates:

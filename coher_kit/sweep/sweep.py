@@ -148,14 +148,14 @@ def _tar_dir(path: Path) -> bytes | None:
 
 def _untar_into(blob: bytes, dest: Path) -> None:
     """Replace dest by the tarred run, never leaving a half-extracted directory in its place."""
+    # one fresh scratch directory holds the new copy and, for a moment, the old one: a gather
+    # stopped half-way leaves only dot-directories, which find_runs does not read
     tmp = Path(tempfile.mkdtemp(prefix=".gather-", dir=dest.parent))
     with tarfile.open(fileobj=io.BytesIO(blob), mode="r:gz") as tar:
         tar.extractall(tmp, filter="data")
-    old = dest.with_name(dest.name + ".old")
     if dest.exists():
-        os.replace(dest, old)
+        os.replace(dest, tmp / "old")
     os.replace(tmp / "run", dest)
-    shutil.rmtree(old, ignore_errors=True)
     shutil.rmtree(tmp, ignore_errors=True)
 
 

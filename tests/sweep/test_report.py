@@ -95,6 +95,16 @@ def test_a_run_file_with_missing_fields_is_one_line(runs_root, tmp_path, name, t
     assert message in result.output and len(result.output.strip().splitlines()) == 1, result.output
 
 
+def test_copies_in_dot_directories_of_a_sweep_are_not_runs(runs_root):
+    # what a gather of Ray results stopped half-way leaves beside the runs
+    make_run(runs_root / ".gather-x1" / "old", "coher", 0, [10, 20, 30, 40])
+    make_run(runs_root / "coher" / ".gather-x2", "coher", 1, [10, 20, 30, 40])
+    runs = find_runs([runs_root])
+    assert sorted((r.method, r.seed) for r in runs) == [("coher", 0), ("coher", 1), ("coher", 2),
+                                                        ("her", 0), ("her", 1), ("her", 2)]
+    assert not any(part.startswith(".") for r in runs for part in r.path.relative_to(runs_root).parts)
+
+
 def test_an_unfinished_run_reports_the_shifts_it_made_so_far(tmp_path):
     d = make_run(tmp_path, "coher", 7, [400, 900, 1500, 2600])
     (d / "summary.json").unlink()  # still training (or killed): no summary yet

@@ -156,3 +156,21 @@ def test_one_command_sweeps_the_demo_curriculum_and_writes_the_report(tmp_path):
     for name in ("report.md", "report.html", "table1.csv", "fig_success.png", "fig_episodes.svg", "fig_stages.png"):
         assert (out / "report" / name).stat().st_size > 0
     assert "coher:" in proc.stdout and "wrote" in proc.stdout
+
+
+def test_gathering_a_run_replaces_it_whole_even_beside_leftovers(tmp_path):
+    from coher_kit.sweep.sweep import _tar_dir, _untar_into
+
+    src = tmp_path / "remote" / "seed_0"
+    src.mkdir(parents=True)
+    (src / "run.json").write_text('{"new": true}')
+    dest = tmp_path / "sweep" / "coher" / "seed_0"
+    dest.mkdir(parents=True)
+    (dest / "run.json").write_text('{"new": false}')
+    (dest / "stale.txt").write_text("from the earlier copy")
+    (dest.parent / "seed_0.old").mkdir()  # left by an older version's gather that was stopped
+    (dest.parent / "seed_0.old" / "x").write_text("x")
+    _untar_into(_tar_dir(src), dest)
+    assert sorted(p.name for p in dest.iterdir()) == ["run.json"] and json.loads((dest / "run.json").read_text())["new"]
+    _untar_into(_tar_dir(src), dest)  # a second gather of the same run
+    assert sorted(p.name for p in dest.parent.iterdir()) == ["seed_0", "seed_0.old"]  # no scratch left
