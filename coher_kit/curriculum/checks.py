@@ -101,6 +101,40 @@ def _outside_table(region: Region, half: np.ndarray) -> tuple[float, float]:
     return max(abs(region.x_m[0]), abs(region.x_m[1])) - half[0], max(abs(region.y_m[0]), abs(region.y_m[1])) - half[1]
 
 
+def _sampler_probe(cur: Curriculum, stage) -> list[tuple[str, str]]:
+    """(label, message) for each region where the env's rejection sampler finds no place for the
+    cube or the goal of `stage` (the same samplers and heights as coher_kit.sim.env builds, which
+    would raise SamplingError when the env is made)."""
+    from coher_kit.frames import FETCH_WORLD_FROM_TABLE_M
+    from coher_kit.sim.sampling import (
+        BATCH, CONTACT_MARGIN_M, MAX_BATCHES, REACH_GOAL_CLEARANCE_M, Boxes, PointSampler, SamplingError, describe,
+    )
+
+    boxes = Boxes.of_stage(stage)
+    if not boxes.names:
+        return []
+    top = FETCH_WORLD_FROM_TABLE_M[2]
+    ctx = {"index": stage.index, "stage": stage.name}
+    samplers = []
+    if cur.task != "reach":
+        half = cur.object.half_size_m
+        samplers.append(("object region", "cube", PointSampler(
+            cur.object.region, top + half, half, boxes, dict(ctx, what="object", region=describe(cur.object.region, "object.region")))))
+    clearance = cur.object.half_size_m if cur.task != "reach" else REACH_GOAL_CLEARANCE_M
+    samplers.append(("goal region", "goal", PointSampler(
+        cur.goal.region, top + clearance, clearance, boxes, dict(ctx, what="goal", region=describe(cur.goal.region, "goal.region")),
+        cur.goal.air_probability, cur.goal.air_height_m)))
+    out = []
+    for label, what, sampler in samplers:
+        try:
+            sampler.sample(np.random.default_rng(0))
+        except SamplingError:
+            out.append((label, f"the env finds no place for the {what} in the {label} clear of the obstacles "
+                        f"({', '.join(boxes.names)}; {MAX_BATCHES * BATCH} random tries, {CONTACT_MARGIN_M * 1000:g} mm "
+                        "clearance); enlarge the region or move the obstacles"))
+    return out
+
+
 def check_curriculum(cur: Curriculum) -> list[Check]:
     """Every consistency and geometry problem of a schema-valid curriculum."""
     resolved, name_problems = resolve_stage_problems(cur.stages, cur.object)
@@ -138,6 +172,7 @@ def check_curriculum(cur: Curriculum) -> list[Check]:
             out.append((path, f"parts are {far:.3f} m from the Fetch shoulder, beyond its {FETCH_REACH_M} m reach", "warning"))
 
     grip = np.asarray(cur.gripper.start_m, dtype=float)
+    covered: set[tuple[int, str]] = set()  # (stage, region label) that one of its own obstacles covers
     for i, st in enumerate(cur.stages):
         key, items = ("obstacles", st.obstacles) if st.obstacles is not None else ("add", st.add)
         for j, ob in enumerate(items):
@@ -158,15 +193,23 @@ def check_curriculum(cur: Curriculum) -> list[Check]:
                 frac = covered_fraction(ob, region)
                 if frac >= 1 - 1e-9:
                     out.append((p, f"'{ob.name}' covers the whole {label}", "error"))
+                    covered.add((i, label))
                 elif frac > 0:
                     out.append((p, f"'{ob.name}' covers {frac:.0%} of the {label}", "warning"))
 
     for i, rs in enumerate(resolved):
+        blocked = {label for k, label in covered if k == i}  # said already, for this stage
         for path, label, region, rest in regions:
             if label == "goal region" and (region.z_m is not None or cur.goal.air_probability >= 1):
                 continue  # goals in the air can pass over obstacles
             if free_fraction(rs.obstacles, region, cube_h, rest + cube_h) == 0.0:
                 out.append((f"stages[{i}]", f"obstacles leave no free place in the {label}", "error"))
+                blocked.add(label)
+        # the env's own samplers, as it probes them when it is built: the exact 3-D test with its
+        # contact margin, which the grid above (resting heights only) can miss
+        for label, message in _sampler_probe(cur, rs):
+            if label not in blocked:
+                out.append((f"stages[{i}]", message, "error"))
         if i > 0 and rs.model_copy(update={"index": i - 1, "name": resolved[i - 1].name}) == resolved[i - 1]:
             out.append((f"stages[{i}]", f"stage '{rs.name}' is identical to the previous stage", "warning"))
     return out

@@ -28,6 +28,7 @@ def register(app: typer.Typer) -> None:
         from coher_kit.preview.policy import PolicyError
         from coher_kit.preview.server import PreviewError
         from coher_kit.sim.compiler import CompileError, check_stage_index
+        from coher_kit.sim.sampling import SamplingError
 
         try:
             if html is not None or png is not None:
@@ -43,7 +44,7 @@ def register(app: typer.Typer) -> None:
                         typer.echo(f"wrote {path}")
                 return
             _serve(file, host, port, stage, policy)
-        except (CurriculumError, CompileError, PolicyError, PreviewError) as e:
+        except (CurriculumError, CompileError, PolicyError, PreviewError, SamplingError) as e:
             typer.echo(f"{file}: {e}" if isinstance(e, CompileError) else str(e), err=True)
             raise typer.Exit(1) from None
         except OSError as e:

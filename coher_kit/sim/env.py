@@ -28,7 +28,7 @@ from coher_kit.curriculum.models import Curriculum
 from coher_kit.frames import FETCH_WORLD_FROM_TABLE_M, table_to_fetch_world
 from coher_kit.sim.compiler import check_stage_index, compile_stage
 from coher_kit.sim.export import SCENE_FILE, load_scene, model_from_root, stage_dir
-from coher_kit.sim.sampling import Boxes, PointSampler, describe
+from coher_kit.sim.sampling import REACH_GOAL_CLEARANCE_M, Boxes, PointSampler, describe
 
 SUBSTEPS = 20
 ACTION_SCALE_M = 0.05  # Fetch's "limit maximum change in position"
@@ -40,8 +40,6 @@ SLIDE_JOINTS = ("robot0:slide0", "robot0:slide1", "robot0:slide2")
 # Fetch starts the cube at world (1.25, 0.53, 0.4) during set-up: table frame (-0.05, -0.22, 0).
 SETTLE_OBJECT_TABLE_M = (-0.05, -0.22, 0.0)
 FINGER_JOINTS = ("robot0:l_gripper_finger_joint", "robot0:r_gripper_finger_joint")
-# Reach has no cube; its goals keep a cube of this half edge clear of obstacles (room for the fingers).
-REACH_GOAL_CLEARANCE_M = 0.025
 _EPS4 = 4.0 * float(np.finfo(np.float64).eps)  # gymnasium_robotics.utils.rotations
 OPTION_KEYS = ("object_pos", "goal")
 DEFAULT_SIZE = 480

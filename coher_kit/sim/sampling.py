@@ -16,6 +16,8 @@ from coher_kit.frames import FETCH_WORLD_FROM_TABLE_M
 
 # "Touching" counts as blocked: a cube closer than this to an obstacle face is rejected.
 CONTACT_MARGIN_M = 0.001
+# Reach has no cube; its goals keep a cube of this half edge clear of obstacles (room for the fingers).
+REACH_GOAL_CLEARANCE_M = 0.025
 BATCH = 64  # candidates drawn per numpy call
 MAX_BATCHES = 64  # 4,096 tries in all, then SamplingError (never a hang)
 

@@ -71,6 +71,12 @@ EXPECTED = {
     ],
     "stage_object_reach.yaml": ["14: stages[1].object: this curriculum has no object (cube) to set contacts for"],
     "both_obstacles_and_add.yaml": ["11: stages[0]: give either 'obstacles' or 'add'/'remove', not both"],
+    "no_place.yaml": [
+        "14: stages[0]: the env finds no place for the cube in the object region clear of the obstacles (shelf, block; "
+        "4096 random tries, 1 mm clearance); enlarge the region or move the obstacles",
+        "14: stages[0]: the env finds no place for the goal in the goal region clear of the obstacles (shelf, block; "
+        "4096 random tries, 1 mm clearance); enlarge the region or move the obstacles",
+    ],
 }
 
 
