@@ -101,6 +101,16 @@ def _outside_table(region: Region, half: np.ndarray) -> tuple[float, float]:
     return max(abs(region.x_m[0]), abs(region.x_m[1])) - half[0], max(abs(region.y_m[0]), abs(region.y_m[1])) - half[1]
 
 
+def _scene_names(task: str) -> frozenset[str]:
+    """The Fetch scene's body/geom/site names; none where its assets are missing (compiling says so)."""
+    from coher_kit.sim import fetch_assets
+
+    try:
+        return fetch_assets.scene_names(task)
+    except (ModuleNotFoundError, FileNotFoundError):
+        return frozenset()
+
+
 def _sampler_probe(cur: Curriculum, stage) -> list[tuple[str, str]]:
     """(label, message) for each region where the env's rejection sampler finds no place for the
     cube or the goal of `stage` (the same samplers and heights as coher_kit.sim.env builds, which
@@ -172,11 +182,14 @@ def check_curriculum(cur: Curriculum) -> list[Check]:
             out.append((path, f"parts are {far:.3f} m from the Fetch shoulder, beyond its {FETCH_REACH_M} m reach", "warning"))
 
     grip = np.asarray(cur.gripper.start_m, dtype=float)
+    reserved = _scene_names(cur.task)
     covered: set[tuple[int, str]] = set()  # (stage, region label) that one of its own obstacles covers
     for i, st in enumerate(cur.stages):
         key, items = ("obstacles", st.obstacles) if st.obstacles is not None else ("add", st.add)
         for j, ob in enumerate(items):
             p = f"stages[{i}].{key}[{j}]"
+            if ob.name in reserved:
+                out.append((p + ".name", f"obstacle name '{ob.name}' is used by the Fetch scene; pick another", "error"))
             corners = box_footprint_xy(ob.center_m[:2], ob.size_m[:2], ob.yaw_deg)
             over = float(np.max(np.abs(corners) - half))
             if over > EPS:

@@ -74,10 +74,6 @@ def goal_z_range(curriculum: Curriculum) -> tuple[float, float]:
     return lo, hi
 
 
-def _names(root: mjcf.RootElement) -> set[str]:
-    return {el.name for el in root.find_all("body") + root.find_all("geom") + root.find_all("site") if el.name}
-
-
 def _set_contact(geom, condim: int | None, friction: tuple[float, float, float] | None) -> None:
     """Write the curriculum's contact settings; None keeps what the scene (or MuJoCo) has."""
     if condim is not None:
@@ -94,7 +90,7 @@ def compile_stage(curriculum: Curriculum, index: int) -> mjcf.RootElement:
         fetch_assets.inlined_xml(curriculum.task), model_dir=str(fetch_assets.fetch_dir())
     )
     root.model = f"{curriculum.name}_stage_{index}"
-    reserved = _names(root)
+    reserved = fetch_assets.scene_names(curriculum.task)
 
     # Table: top face stays at table-frame z = 0 (Fetch world z = 0.4) whatever its size.
     w, d, h = curriculum.table.size_m

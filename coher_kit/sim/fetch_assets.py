@@ -7,6 +7,7 @@ Splicing the included files' children in place before parsing gives one self-con
 
 from __future__ import annotations
 
+import functools
 import importlib.util
 from pathlib import Path
 
@@ -55,3 +56,11 @@ def inlined_xml(task: str) -> bytes:
     _inline(tree.getroot(), base)
     etree.strip_tags(tree.getroot(), etree.Comment)
     return etree.tostring(tree.getroot())
+
+
+@functools.lru_cache(maxsize=None)
+def scene_names(task: str) -> frozenset[str]:
+    """Names of the bodies, geoms and sites of the task's Fetch scene: an obstacle may not reuse
+    one (the compiler refuses it; `validate` says so first). Read with lxml, no MuJoCo import."""
+    root = etree.fromstring(inlined_xml(task))
+    return frozenset(el.get("name") for tag in ("body", "geom", "site") for el in root.iter(tag) if el.get("name"))

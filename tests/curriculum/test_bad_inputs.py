@@ -71,6 +71,10 @@ EXPECTED = {
     ],
     "stage_object_reach.yaml": ["14: stages[1].object: this curriculum has no object (cube) to set contacts for"],
     "both_obstacles_and_add.yaml": ["11: stages[0]: give either 'obstacles' or 'add'/'remove', not both"],
+    "reserved_name.yaml": [
+        "15: stages[0].add[0].name: obstacle name 'table0' is used by the Fetch scene; pick another",
+        "20: stages[1].add[0].name: obstacle name 'floor0' is used by the Fetch scene; pick another",
+    ],
     "no_place.yaml": [
         "14: stages[0]: the env finds no place for the cube in the object region clear of the obstacles (shelf, block; "
         "4096 random tries, 1 mm clearance); enlarge the region or move the obstacles",

@@ -117,6 +117,18 @@ def test_reserved_name_is_refused(push):
         compile_stage(cur, 0)
 
 
+@pytest.mark.parametrize("task", ["push", "pick_and_place", "reach"])
+def test_the_reserved_names_are_those_of_the_parsed_scene(task):
+    # validate reads them with lxml (no MuJoCo import); they must be what dm_control.mjcf sees
+    from dm_control import mjcf
+
+    from coher_kit.sim import fetch_assets
+
+    root = mjcf.from_xml_string(fetch_assets.inlined_xml(task), model_dir=str(fetch_assets.fetch_dir()))
+    parsed = {el.name for el in root.find_all("body") + root.find_all("geom") + root.find_all("site") if el.name}
+    assert fetch_assets.scene_names(task) == parsed and {"table0", "robot0:grip"} <= parsed
+
+
 def test_scene_of_an_edited_curriculum_is_refused(push, tmp_path):
     (path,) = write_scenes(push, tmp_path, [1])
     assert load_scene(path, push, 1).nbody > 0
