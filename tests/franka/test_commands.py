@@ -42,7 +42,7 @@ def test_bad_inputs_one_line_exit_1(tmp_path):
     ]
     for args, start in cases:
         res = runner.invoke(app, args)
-        assert res.exit_code == 1, (args, res.output)
+        assert res.exit_code == 1 and isinstance(res.exception, SystemExit), (args, res.output, res.exception)
         assert start in res.stderr
         assert len(res.stderr.strip().splitlines()) == 1 and "Traceback" not in res.output
     assert not (tmp_path / "layout.json").exists()

@@ -31,7 +31,7 @@ def run(app, *args):
 
 
 def one_error_line(r) -> str:
-    assert r.exit_code == 1, r.output
+    assert r.exit_code == 1 and isinstance(r.exception, SystemExit), (r.output, r.exception)
     assert "Traceback" not in r.output
     lines = [ln for ln in r.output.splitlines() if ln.strip()]
     assert len(lines) == 1, r.output

@@ -29,7 +29,7 @@ def train(*args):
 
 
 def one_line_error(result, contains):
-    assert result.exit_code == 1, result.output
+    assert result.exit_code == 1 and isinstance(result.exception, SystemExit), (result.output, result.exception)
     lines = result.stderr.strip().splitlines()
     assert len(lines) == 1 and contains in lines[0], result.stderr
     assert "Traceback" not in result.output
