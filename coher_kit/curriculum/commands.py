@@ -57,4 +57,11 @@ def register(app: typer.Typer) -> None:
                 raise typer.Exit(1)
             typer.echo(f"{path}: up to date")
             return
-        typer.echo(f"wrote {write_schema(path)}")
+        if path.is_dir():
+            typer.echo(f"{path}: is a directory; give the schema file's name", err=True)
+            raise typer.Exit(1)
+        try:
+            typer.echo(f"wrote {write_schema(path)}")
+        except OSError as e:
+            typer.echo(f"{path}: cannot write the schema: {e.strerror or e}", err=True)
+            raise typer.Exit(1) from None
