@@ -116,8 +116,8 @@ def import_layout(doc: LayoutDoc) -> tuple[Curriculum, dict, list[str]]:
     warnings = _derived_warnings(doc)
     mount = doc.table_mounting()
     m0 = doc.mounting
-    moved = math.dist((mount.x_m, mount.y_m, mount.z_m), (float(m0["x_m"]), float(m0["y_m"]), float(m0["z_m"])))
-    turned = abs(mount.yaw_to_table(-float(m0["yaw_deg"])))  # wrapped difference of the two yaws
+    moved = math.dist((mount.x_m, mount.y_m, mount.z_m), (m0.x_m, m0.y_m, m0.z_m))
+    turned = abs(mount.yaw_to_table(-m0.yaw_deg))  # wrapped difference of the two yaws
     if moved > MOVED_TOL_M or turned > MOVED_TOL_DEG:
         warnings.append(WARN_TABLE_MOVED.format(dist_mm=moved * 1e3, yaw=turned, mount=mount.as_mount_string()))
     s = doc.settings

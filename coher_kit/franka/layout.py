@@ -117,12 +117,23 @@ class Settings(_Model):
     stage_delta: float
 
 
+class MountingRecord(_Model):
+    """Where the Franka base stood when the layout was made (import-franka compares the table with it)."""
+
+    convention: str
+    x_m: float
+    y_m: float
+    z_m: float
+    yaw_deg: float
+    mount_option: str
+
+
 class LayoutDoc(_Model):
     format: Literal["coher-kit/franka-layout"] = LAYOUT_FORMAT
     version: Literal[1] = LAYOUT_VERSION
     units: dict[str, str] = {"length": "m", "angle": "deg"}
     frame: dict[str, str] = {"name": BASE_FRAME, "definition": BASE_FRAME_DEFINITION}
-    mounting: dict[str, float | str]
+    mounting: MountingRecord
     transform: dict[str, str | list[list[float]]]
     source: Source
     reach: dict[str, float | str | list[float]]
@@ -270,11 +281,11 @@ def build_layout(
     """The layout document of one stage for a Franka mounted at `mount`."""
     items = layout_items(cur, stage, mount)
     return LayoutDoc(
-        mounting={
-            "convention": MOUNTING_CONVENTION,
-            "x_m": _r(mount.x_m), "y_m": _r(mount.y_m), "z_m": _r(mount.z_m), "yaw_deg": _r(mount.yaw_deg),
-            "mount_option": mount.as_mount_string(),
-        },
+        mounting=MountingRecord(
+            convention=MOUNTING_CONVENTION,
+            x_m=_r(mount.x_m), y_m=_r(mount.y_m), z_m=_r(mount.z_m), yaw_deg=_r(mount.yaw_deg),
+            mount_option=mount.as_mount_string(),
+        ),
         transform={
             "description": "p_base = table_to_base @ [p_table, 1]; p_table = base_to_table @ [p_base, 1]",
             "table_to_base": _matrix(mount.table_to_base),

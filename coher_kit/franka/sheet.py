@@ -226,8 +226,8 @@ def sheet_figure(doc: LayoutDoc):
         f"Source: {src.curriculum_path}",
         f"sha256 {src.curriculum_sha256}",
         f"Frame {BASE_FRAME}: {doc.frame['definition']}.",
-        f"Mounting (Franka base in the table frame): x={m['x_m']}, y={m['y_m']}, z={m['z_m']}, "
-        f"yaw={m['yaw_deg']} deg  (--mount {m['mount_option']}).",
+        f"Mounting (Franka base in the table frame): x={m.x_m}, y={m.y_m}, z={m.z_m}, "
+        f"yaw={m.yaw_deg} deg  (--mount {m.mount_option}).",
         "Table frame: origin at the centre of the table top, +x away from the robot, +y to its left.",
     ]
     notes += ["", "WARNINGS:" if doc.warnings else "No warnings (reach, below the table)."]

@@ -139,6 +139,8 @@ def test_a_moved_table_redefines_the_frame(stage4_export, tmp_path):
         (lambda d: _item(d, "obstacle0").update(center_m=[0.5, 0.1]), "items[1].center_m"),
         (lambda d: _item(d, "obstacle0").update(colour="red"), "items[1].colour: Extra inputs are not permitted"),
         (lambda d: d.update(version=2), "version: Input should be 1"),
+        (lambda d: d["mounting"].update(x_m="abc"), "mounting.x_m: Input should be a valid number"),
+        (lambda d: d["mounting"].pop("yaw_deg"), "mounting.yaw_deg: Field required"),
     ],
 )
 def test_bad_layouts_give_one_line(stage4_export, tmp_path, edit, message):
