@@ -212,8 +212,22 @@ def _region_box(region: Region, rest_z: float) -> tuple[np.ndarray, np.ndarray]:
     return (lo + hi) / 2.0, hi - lo
 
 
+# The layout's own item names, and the stem of the combined meshes (meshes/scene.stl, .glb): an
+# obstacle of the same name would overwrite that mesh and give MoveIt two objects of one id.
+ITEM_NAMES = ("table", "object_region", "goal_region", "goal_air_volume", "gripper_start", "scene")
+ERR_ITEM_NAME = ("stage {index} '{stage}': obstacle name '{name}' is also a name of the layout's own items "
+                 "({names}); rename the obstacle to export this stage")
+
+
 def layout_items(cur: Curriculum, stage: ResolvedStage, mount: Mounting) -> list[LayoutItem]:
-    """Table, obstacles, regions and gripper start of one stage, in the base frame."""
+    """Table, obstacles, regions and gripper start of one stage, in the base frame (StageError
+    when an obstacle's name is one of ITEM_NAMES)."""
+    from coher_kit.franka._io import StageError
+
+    for ob in stage.obstacles:
+        if ob.name in ITEM_NAMES:
+            raise StageError(ERR_ITEM_NAME.format(index=stage.index, stage=stage.name, name=ob.name,
+                                                  names=", ".join(ITEM_NAMES)))
     top = mount.table_top_z_base_m
     yaw0 = mount.yaw_to_base(0.0)
     w, d, h = cur.table.size_m

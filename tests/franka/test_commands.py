@@ -34,7 +34,11 @@ def test_export_then_import(tmp_path):
 
 
 def test_bad_inputs_one_line_exit_1(tmp_path):
+    clash = tmp_path / "clash.yaml"  # an obstacle named like the layout's table item (meshes/table.stl)
+    clash.write_text((PICK_AND_PLACE.parent / "reach_wall.yaml").read_text().replace("name: wall,", "name: table,"))
     cases = [
+        (["export-franka", str(clash), "--out", str(tmp_path)],
+         "stage 1 'wall': obstacle name 'table' is also a name of the layout's own items"),
         (["export-franka", str(PICK_AND_PLACE), "--stage", "4", "--out", str(tmp_path)], "--stage 4: curriculum"),
         (["export-franka", str(PICK_AND_PLACE), "--mount", "pitch=3", "--out", str(tmp_path)], "--mount: unknown key"),
         (["export-franka", str(tmp_path / "none.yaml"), "--out", str(tmp_path)], "none.yaml:1: <file>: "),
