@@ -189,23 +189,23 @@ def test_resume_after_a_kill_continues_from_the_last_checkpoint(tmp_path):
     _wait_for_checkpoint(run, "ckpt_000000008", proc)
     os.killpg(proc.pid, signal.SIGKILL)  # no chance to clean up: the worst case
     proc.wait()
-    trainer = prepare_training(CURRICULUM, run_dir=run, resume=True, max_episodes=14)
+    ck = run / "checkpoints" / (run / "checkpoints" / "latest").read_text().strip()
+    at = int(ck.name.split("_")[1])
+    # a budget beyond wherever the kill landed: the resumed run always trains on
+    trainer = prepare_training(CURRICULUM, run_dir=run, resume=True, max_episodes=at + 6)
     try:
-        ck = run / "checkpoints" / (run / "checkpoints" / "latest").read_text().strip()
-        at = int(ck.name.split("_")[1])
         assert at >= 8 and trainer.state.episodes == at and trainer.state.stage == 0
         assert trainer.replay.episodes_added == at and trainer.env_steps == at * 50
         with np.load(ck / "replay.npz") as z:
             assert np.array_equal(trainer.replay.obs[: trainer.replay.size], z["obs"])
         assert trainer.cfg.hidden_sizes == (32, 32)  # the run's own config, not the defaults
         assert [int(r["episodes"]) for r in trainer.run_dir.read_metrics()] == list(range(2, at + 1, 2))
-        if at < 14:
-            res = trainer.run()
-            assert res.state.episodes == 14
+        res = trainer.run()
+        assert res.state.episodes == at + 6
     finally:
         trainer.close()
     eps = [int(r["episodes"]) for r in trainer.run_dir.read_metrics()]
-    assert eps == sorted(set(eps)) and eps[-1] == max(14, at)
+    assert eps == sorted(set(eps)) and eps[-1] == at + 6
 
 
 def test_ctrl_c_saves_a_checkpoint_and_exits_cleanly(tmp_path):
