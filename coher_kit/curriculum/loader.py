@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import difflib
 import os
+import re
 import types
 import typing
 from typing import Annotated, Union
@@ -68,7 +69,25 @@ def _message(err: dict) -> str:
         msg += f"; did you mean '{close[0]}'?" if close else ""
     if kind in ("finite_number", "float_type", "int_type", "string_type", "tuple_type", "model_type", "dict_type"):
         msg += f" (got {err.get('input')!r:.40})"
+        msg += _yaml11_hint(err.get("input")) if kind == "float_type" else ""
     return msg
+
+
+_SCIENTIFIC = re.compile(r"[-+]?(\d+\.?\d*|\.\d+)[eE][-+]?\d+")
+
+
+def _yaml11_hint(value) -> str:
+    """YAML 1.1 (PyYAML) reads 1e-3 or 1.5e3 as text: its floats need a dot and a signed exponent."""
+    if not isinstance(value, str) or not _SCIENTIFIC.fullmatch(value.strip()):
+        return ""
+    mantissa, exponent = value.strip().lower().split("e")
+    if "." not in mantissa:
+        mantissa += ".0"
+    elif mantissa.endswith("."):
+        mantissa += "0"
+    if exponent[0] not in "+-":
+        exponent = "+" + exponent
+    return f"; YAML reads {value.strip()} as text, write {mantissa}e{exponent}"
 
 
 def _problems_from_validation(file: str, src: YamlSource, exc: pydantic.ValidationError) -> list[Problem]:

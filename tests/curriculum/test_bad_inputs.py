@@ -75,6 +75,10 @@ EXPECTED = {
         "15: stages[0].add[0].name: obstacle name 'table0' is used by the Fetch scene; pick another",
         "20: stages[1].add[0].name: obstacle name 'floor0' is used by the Fetch scene; pick another",
     ],
+    "yaml11_numbers.yaml": [
+        "5: distance_threshold_m: Input should be a valid number (got '5e-2'); YAML reads 5e-2 as text, write 5.0e-2",
+        "14: stages[0].delta: Input should be a valid number (got '0.9e0'); YAML reads 0.9e0 as text, write 0.9e+0",
+    ],
     "no_place.yaml": [
         "14: stages[0]: the env finds no place for the cube in the object region clear of the obstacles (shelf, block; "
         "4096 random tries, 1 mm clearance); enlarge the region or move the obstacles",
