@@ -81,16 +81,33 @@ def train_command(curriculum: Path, spec: RunSpec, run_dir: Path, resume: bool, 
     return cmd + (["--resume"] if resume else [])
 
 
-def _budget(extra: list[str]) -> int | None:
-    """The per-run episode budget among the `train` arguments (`--max-episodes N` or `=N`)."""
+def _option(extra: list[str], name: str) -> str | None:
+    """The value of `--name V` or `--name=V` among the `train` arguments."""
     for i, arg in enumerate(extra):
-        if arg == "--max-episodes" or arg.startswith("--max-episodes="):
-            value = arg.partition("=")[2] if "=" in arg else (extra[i + 1] if i + 1 < len(extra) else "")
-            try:
-                return int(value)
-            except ValueError:
-                raise SweepError(f"--max-episodes: expected a whole number of episodes, got '{value}'") from None
+        if arg == name or arg.startswith(name + "="):
+            return arg.partition("=")[2] if "=" in arg else (extra[i + 1] if i + 1 < len(extra) else "")
     return None
+
+
+def _budget(extra: list[str]) -> int | None:
+    """The per-run episode budget the `train` arguments give: `--max-episodes N` (or `=N`), else
+    `max_episodes` of the `--config` file, as `coher-kit train` reads them."""
+    value = _option(extra, "--max-episodes")
+    if value is None and _option(extra, "--config"):
+        from coher_kit.train.config import ConfigError, load_overrides
+
+        try:
+            value = load_overrides(Path(_option(extra, "--config"))).get("max_episodes")
+        except ConfigError as e:
+            raise SweepError(str(e)) from None
+        if value is None:
+            return None
+    if value is None:
+        return None
+    try:
+        return int(value)
+    except (TypeError, ValueError):
+        raise SweepError(f"--max-episodes: expected a whole number of episodes, got '{value}'") from None
 
 
 def _prepare(run_dir: Path, extra: list[str]) -> bool:
@@ -176,12 +193,32 @@ def ray_train(curriculum_name: str, curriculum_text: str, spec: RunSpec, run_blo
         return p.returncode, _tar_dir(run_dir), p.stdout + p.stderr
 
 
+def _check_same_curriculum(curriculum: Path, run_dirs: list[Path]) -> None:
+    """SweepError when a run already in the sweep directory was trained on another version of the
+    curriculum file: it would be skipped as done (or refused on resume) and reported as a result
+    of this one."""
+    import json
+
+    from coher_kit.train.rundir import task_sha256
+
+    want = task_sha256(curriculum.read_text())
+    for d in run_dirs:
+        try:
+            have = json.loads((d / "run.json").read_text()).get("task_sha256")
+        except (OSError, ValueError, AttributeError):
+            continue  # no run yet, or not readable: _prepare and the train command decide
+        if have is not None and have != want:
+            raise SweepError(f"{d}: trained on another version of {curriculum.name} (the file changed since); "
+                             "sweep into another --out, or restore the file")
+
+
 def run_sweep(curriculum: Path, methods: list[str], seeds: list[int], out: Path, workers: int | None = None,
               ray_address: str | None = None, extra: list[str] | None = None, echo=print) -> dict:
     """Run (or continue) every (method, seed). Returns {'done': [...], 'failed': [...], 'skipped': [...]}."""
     curriculum, out, extra = Path(curriculum), Path(out), list(extra or [])
     (out / "logs").mkdir(parents=True, exist_ok=True)
     specs = [RunSpec(m, s) for m in methods for s in seeds]
+    _check_same_curriculum(curriculum, [s.run_dir(out) for s in specs])
     budget = _budget(extra)
     todo = [s for s in specs if run_state(s.run_dir(out), budget) != "done"]
     prog = Progress(total=len(specs), skipped=len(specs) - len(todo))

@@ -36,10 +36,17 @@ def test_parse_seeds():
         parse_seeds("5-2")
 
 
-def test_the_episode_budget_is_read_from_the_train_arguments_in_either_spelling():
-    assert _budget(["--config", "c.yaml", "--max-episodes", "40"]) == 40
-    assert _budget(["--max-episodes=40", "--config", "c.yaml"]) == 40
-    assert _budget(["--config", "c.yaml"]) is None
+def test_the_episode_budget_is_read_from_the_train_arguments_in_either_spelling(tmp_path):
+    plain, budget = tmp_path / "plain.yaml", tmp_path / "budget.yaml"
+    plain.write_text("batch_size: 64\n")
+    budget.write_text("batch_size: 64\nmax_episodes: 30\n")
+    assert _budget(["--config", str(budget), "--max-episodes", "40"]) == 40  # the command line wins, as in train
+    assert _budget(["--max-episodes=40", "--config", str(plain)]) == 40
+    assert _budget(["--config", str(plain)]) is None
+    assert _budget([f"--config={budget}"]) == 30
+    assert _budget([]) is None
+    with pytest.raises(SweepError, match="missing.yaml: cannot read override file"):
+        _budget(["--config", str(tmp_path / "missing.yaml")])
     with pytest.raises(SweepError, match="--max-episodes: expected a whole number of episodes, got 'x'"):
         _budget(["--max-episodes", "x"])
     with pytest.raises(SweepError, match="got ''"):
@@ -68,6 +75,17 @@ def test_local_sweep_runs_every_pair_then_skips_them(tmp_path, tiny_config):
     assert json.loads((out / "her" / "seed_1" / "summary.json").read_text())["episodes"] == 6
     assert (out / "her" / "seed_1" / "run.json").read_text() == ident
     assert "resuming" in (out / "logs" / "her_seed_1.log").read_text()
+    # ... and so does a larger budget given in the --config file
+    bigger = tmp_path / "bigger.yaml"
+    bigger.write_text(json.dumps({**TINY, "max_episodes": 8}))
+    grown = run_sweep(CURRICULUM, ["her"], [1], out, workers=1, extra=["--config", str(bigger)], echo=lines.append)
+    assert grown["done"] == ["her_seed_1"] and json.loads((out / "her" / "seed_1" / "summary.json").read_text())["episodes"] == 8
+    # runs of another version of the curriculum file are not taken for this one's
+    edited = tmp_path / "edited" / CURRICULUM.name
+    edited.parent.mkdir()
+    edited.write_text(CURRICULUM.read_text().replace("delta: 0.8", "delta: 0.7"))
+    with pytest.raises(SweepError, match=f"seed_0: trained on another version of {CURRICULUM.name}"):
+        run_sweep(edited, ["coher"], [0], out, workers=1, extra=extra, echo=lines.append)
     doc = build_report([out], tmp_path / "report")  # the report reads what the sweep wrote
     assert {r["method"] for r in doc["table1"]} == {"coher", "her"}
 
