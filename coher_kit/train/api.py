@@ -8,7 +8,7 @@ from typing import Callable
 import numpy as np
 import yaml
 
-from coher_kit.train.config import METHODS, ConfigError, build_config, load_overrides
+from coher_kit.train.config import METHODS, ConfigError, TrainConfig, build_config, load_overrides
 from coher_kit.train.rundir import RunDir, RunDirError, RunIdentity, effective_config, library_versions, machine_info, task_sha256
 
 # Settings that may change when a run is resumed: the budget and the machinery, not the task or the
@@ -50,9 +50,13 @@ def prepare_training(file: Path, method: str | None = None, seed: int | None = N
         stored = _stored_config(root) if (root / "config.yaml").exists() else {}
         requested = {**overrides, **{k: v for k, v in cli.items() if v is not None}}
         wanted = build_config(requested, src).model_dump(mode="json")  # checks keys and values
+        defaults = TrainConfig().model_dump(mode="json")
         for k in requested:
-            if k not in RESUMABLE_OVERRIDES and k in stored and stored[k] != wanted[k]:
-                raise ConfigError(f"{src}: '{k}' differs from the run being resumed ({stored[k]!r}); "
+            # a key the run's config.yaml lacks (written before the key existed) resumes at its default
+            before = stored[k] if k in stored else defaults[k]
+            if stored and k not in RESUMABLE_OVERRIDES and before != wanted[k]:
+                was = repr(before) if k in stored else f"{before!r}, the default: its config.yaml predates '{k}'"
+                raise ConfigError(f"{src}: '{k}' differs from the run being resumed ({was}); "
                                   f"only {', '.join(RESUMABLE_OVERRIDES)} may change on --resume")
         values = {**stored, **{k: v for k, v in requested.items() if k in RESUMABLE_OVERRIDES}}
         cfg = build_config(values, str(root / "config.yaml"))

@@ -129,6 +129,15 @@ def test_a_run_directory_holding_another_run_is_refused(tmp_path):
     changed.write_text(CURRICULUM.read_text().replace("delta: 0.8", "delta: 0.7"))
     r = CliRunner().invoke(app, ["train", str(changed), "--run-dir", str(run), "--resume", "--no-progress"])
     one_line_error(r, "the curriculum file differs from the one this run was started with")
+    # a config.yaml of an older version, without a key that came later: asking for another value
+    # than the default it resumes with is refused too, not ignored
+    cfg_text = (run / "config.yaml").read_text()
+    (run / "config.yaml").write_text("".join(ln for ln in cfg_text.splitlines(True) if not ln.startswith("n_step:")))
+    (tmp_path / "n3.yaml").write_text(TINY.read_text() + "\nn_step: 3\n")
+    r = CliRunner().invoke(app, ["train", str(CURRICULUM), "--config", str(tmp_path / "n3.yaml"), "--run-dir", str(run),
+                                 "--resume", "--no-progress"])
+    one_line_error(r, "'n_step' differs from the run being resumed (1, the default: its config.yaml predates 'n_step')")
+    (run / "config.yaml").write_text(cfg_text)
     (tmp_path / "other").mkdir()
     (tmp_path / "other" / "notes.txt").write_text("mine")
     one_line_error(train("--run-dir", tmp_path / "other"), "directory is not empty and holds no coher-kit run")
