@@ -182,6 +182,12 @@ def check_curriculum(cur: Curriculum) -> list[Check]:
             out.append((path, f"parts are {far:.3f} m from the Fetch shoulder, beyond its {FETCH_REACH_M} m reach", "warning"))
 
     grip = np.asarray(cur.gripper.start_m, dtype=float)
+    far = math.dist(cur.gripper.start_m, FETCH_SHOULDER_TABLE_M)
+    if not far <= 10 * FETCH_REACH_M:  # inf and nan too
+        out.append(("gripper.start_m", f"is {far:.3g} m from the Fetch shoulder: not a place by the table", "error"))
+    elif far > FETCH_REACH_M:
+        out.append(("gripper.start_m", f"is {far:.3f} m from the Fetch shoulder, beyond its {FETCH_REACH_M} m reach "
+                    "(the arm stops short of it)", "warning"))
     reserved = _scene_names(cur.task)
     covered: set[tuple[int, str]] = set()  # (stage, region label) that one of its own obstacles covers
     for i, st in enumerate(cur.stages):
@@ -197,7 +203,7 @@ def check_curriculum(cur: Curriculum) -> list[Check]:
             bottom = ob.center_m[2] - ob.size_m[2] / 2
             if bottom < -EPS:
                 out.append((p + ".pos_m", f"bottom of '{ob.name}' is {-bottom:.3f} m below the table top", "error"))
-            if _point_box_distance(ob, grip) < GRIPPER_CLEARANCE_M:
+            if far <= 10 * FETCH_REACH_M and _point_box_distance(ob, grip) < GRIPPER_CLEARANCE_M:
                 out.append((p, f"'{ob.name}' overlaps the gripper start {list(cur.gripper.start_m)} "
                             f"(keep {GRIPPER_CLEARANCE_M} m clear)", "error"))
             for _, label, region, rest in regions:

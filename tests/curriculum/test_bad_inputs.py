@@ -79,6 +79,7 @@ EXPECTED = {
         "5: distance_threshold_m: Input should be a valid number (got '5e-2'); YAML reads 5e-2 as text, write 5.0e-2",
         "14: stages[0].delta: Input should be a valid number (got '0.9e0'); YAML reads 0.9e0 as text, write 0.9e+0",
     ],
+    "gripper_far.yaml": ["18: gripper.start_m: is 1.73e+308 m from the Fetch shoulder: not a place by the table"],
     "no_place.yaml": [
         "14: stages[0]: the env finds no place for the cube in the object region clear of the obstacles (shelf, block; "
         "4096 random tries, 1 mm clearance); enlarge the region or move the obstacles",
@@ -115,6 +116,16 @@ def test_geometry_warnings_carry_fractions():
     out = runner.invoke(app, ["validate", file]).output
     assert f"{file}:15: stages[0].add[1]: warning: 'partial' covers 17% of the goal region" in out
     assert f"{file}:18: stages[1]: warning: stage 'same' is identical to the previous stage" in out
+
+
+def test_a_gripper_start_out_of_reach_is_a_warning(tmp_path):
+    src = (BAD.parents[2] / "curricula" / "reach_wall.yaml").read_text()
+    f = tmp_path / "far.yaml"
+    f.write_text(src.replace("start_m: [0.0418, -0.0009, 0.155]", "start_m: [0.0, -0.9, 0.5]"))
+    r = runner.invoke(app, ["validate", str(f)])
+    assert r.exit_code == 0, r.output
+    assert (f"{f}:17: gripper.start_m: warning: is 1.012 m from the Fetch shoulder, beyond its 0.998 m reach "
+            "(the arm stops short of it)") in r.output
 
 
 def test_missing_file_and_directory(tmp_path):
