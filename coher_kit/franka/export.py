@@ -49,9 +49,37 @@ def export_franka(
     st = select_stage(cur, stage)
     doc = build_layout(cur, st, mount, os.fspath(curriculum_path), sha256_of(curriculum_path))
     out = Path(out_dir)
+    before = _previous_export(out)
     files = [*write_layout(doc, out), *write_sheet(doc, out), *write_meshes(doc, out / "meshes")]
     files += write_moveit(doc, out / "moveit")
+    # the files of an earlier export into DIR that this one does not write (an obstacle's mesh, the
+    # .scene of another stage) go: a folder never mixes two layouts
+    for stale in sorted(before - set(files)):
+        stale.unlink(missing_ok=True)
     return ExportResult(doc, tuple(files))
+
+
+def export_paths(doc: LayoutDoc, out: Path) -> set[Path]:
+    """Every file an export of `doc` into `out` writes (what a later export replaces)."""
+    from coher_kit.franka.meshes import MESH_KINDS, SCENE_GLB, SCENE_STL
+    from coher_kit.franka.moveit import SCENE_YAML, scene_name
+
+    meshes = out / "meshes"
+    return {out / "layout.json", out / "layout.csv", out / "sheet.svg", out / "sheet.pdf",
+            meshes / SCENE_STL, meshes / SCENE_GLB, out / "moveit" / SCENE_YAML,
+            out / "moveit" / f"{scene_name(doc)}.scene",
+            *(meshes / f"{it.name}.stl" for it in doc.items if it.kind in MESH_KINDS)}
+
+
+def _previous_export(out: Path) -> set[Path]:
+    """The files of the export whose layout.json is in `out` (none when there is none, or it is unreadable:
+    then nothing is removed)."""
+    if not (out / "layout.json").is_file():
+        return set()
+    try:
+        return export_paths(load_layout_file(out / "layout.json"), out)
+    except (LayoutImportError, ValueError):
+        return set()
 
 
 def load_layout_file(path: str | os.PathLike) -> LayoutDoc:

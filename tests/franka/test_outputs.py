@@ -133,3 +133,19 @@ def test_moveit_yawed_box_quaternion(tmp_path, pick_and_place):
     q = planning_scene_msg(doc)["world"]["collision_objects"][1]["pose"]["orientation"]
     assert math.degrees(2 * math.atan2(q["z"], q["w"])) == pytest.approx(-40.0)
     assert q["x"] == q["y"] == 0.0
+
+
+def test_a_second_export_into_the_folder_leaves_no_file_of_the_first(tmp_path):
+    from coher_kit.franka.export import export_franka, export_paths
+    from coher_kit.franka.mounting import DEFAULT_MOUNTING
+
+    from tests.franka.conftest import PICK_AND_PLACE
+
+    first = export_franka(PICK_AND_PLACE, 3, tmp_path, DEFAULT_MOUNTING)
+    assert export_paths(first.layout, tmp_path) == set(first.files)  # the list matches the writers
+    (tmp_path / "notes.txt").write_text("measured on Monday")  # not the export's: stays
+    second = export_franka(PICK_AND_PLACE, 0, tmp_path, DEFAULT_MOUNTING)
+    gone = set(first.files) - set(second.files)
+    assert any(p.suffix == ".scene" for p in gone) and any(p.suffix == ".stl" for p in gone)  # stage 3's own
+    left = {p for p in tmp_path.rglob("*") if p.is_file()}
+    assert left == set(second.files) | {tmp_path / "notes.txt"}
