@@ -154,6 +154,17 @@ def test_bad_layouts_give_one_line(stage4_export, tmp_path, edit, message):
     assert str(e.value).startswith(str(layout))
 
 
+def test_edited_source_fields_stay_in_the_header_comment(stage4_export, tmp_path):
+    _, out = stage4_export
+    layout = tmp_path / "layout.json"
+    layout.write_text((out / "layout.json").read_text())
+    _edit(layout, lambda d: d["source"].update(curriculum_path="x.yaml\nname: injected\r\ntask: reach"))
+    path, _ = import_franka(layout)
+    cur = load_curriculum(path)
+    assert cur.name != "injected" and cur.task == "pick_and_place"
+    assert "x.yaml name: injected task: reach" in path.read_text().splitlines()[1]
+
+
 def test_load_layout_file_reports_json_line(tmp_path):
     bad = tmp_path / "layout.json"
     bad.write_text('{\n  "format": \n}')
