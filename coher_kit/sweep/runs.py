@@ -65,13 +65,15 @@ def read_run(path: str | Path) -> RunRecord:
     ident = _json(path / "run.json")
     summary = _json(path / "summary.json") if (path / "summary.json").is_file() else None
     curve = []
-    if (path / "metrics.csv").is_file():
-        with open(path / "metrics.csv", newline="") as f:
-            for row in csv.DictReader(f):
-                try:
-                    curve.append((int(row["episodes"]), float(row["success"]), int(row["stage"])))
-                except (KeyError, ValueError):
-                    raise RunReadError(f"{path / 'metrics.csv'}: malformed row {row}") from None
+    try:
+        rows = RunDir.metrics_of(path)
+    except (OSError, UnicodeDecodeError, csv.Error) as e:
+        raise RunReadError(f"{path / 'metrics.csv'}: unreadable ({e})") from None
+    for row in rows:
+        try:
+            curve.append((int(row["episodes"]), float(row["success"]), int(row["stage"])))
+        except (KeyError, ValueError, TypeError):
+            raise RunReadError(f"{path / 'metrics.csv'}: malformed row {row}") from None
     events = _events(path)
     if summary is None:  # unfinished (running or stopped): the shifts it made so far
         shifts = [int(ev["episodes"]) for ev in events if ev.get("event") == "shift"]

@@ -13,7 +13,9 @@ Layout (all paths relative to the run directory):
                            settings it changed, the library versions, git revision and host it ran with
   checkpoints/ckpt_<episodes>/{state.pt, replay.npz, manifest.json}, checkpoints/latest
   policy_best.pt, policy_final.pt, summary.json
-Every file is written atomically (temporary file + os.replace), so a kill never leaves a torn file.
+Every file is written atomically (temporary file + os.replace), so a kill never leaves a torn file,
+except metrics.csv and events.jsonl: they grow a line at a time, and a kill in mid-append can leave
+a last line without its newline, which the readers here drop (a resume then rewrites both files).
 """
 
 from __future__ import annotations
@@ -218,11 +220,19 @@ class RunDir:
             f.write(json.dumps(event) + "\n")
 
     def read_metrics(self) -> list[dict]:
-        path = self.root / "metrics.csv"
-        if not path.exists():
+        return self.metrics_of(self.root)
+
+    @staticmethod
+    def metrics_of(root: Path) -> list[dict]:
+        """The rows of `root`/metrics.csv (none when it is missing), a torn last row dropped (the
+        trainer's resume and the report read metrics through here)."""
+        path = Path(root) / "metrics.csv"
+        if not path.is_file():
             return []
-        with open(path, newline="") as f:
-            return list(csv.DictReader(f))
+        text = path.read_text()
+        if text and not text.endswith("\n"):  # a torn last row (a kill in mid-append)
+            text = text[: text.rfind("\n") + 1]
+        return list(csv.DictReader(io.StringIO(text, newline="")))
 
     def read_events(self) -> list[dict]:
         return self.events_of(self.root)
@@ -236,7 +246,10 @@ class RunDir:
         if not path.is_file():
             return []
         out = []
-        for n, line in enumerate(path.read_text().splitlines(), 1):
+        text = path.read_text()
+        if text and not text.endswith("\n"):  # a torn last line (a kill in mid-append)
+            text = text[: text.rfind("\n") + 1]
+        for n, line in enumerate(text.splitlines(), 1):
             if line.strip():
                 try:
                     out.append(json.loads(line))

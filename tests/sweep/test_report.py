@@ -95,6 +95,16 @@ def test_a_run_file_with_missing_fields_is_one_line(runs_root, tmp_path, name, t
     assert message in result.output and len(result.output.strip().splitlines()) == 1, result.output
 
 
+def test_a_torn_last_metrics_row_is_dropped_and_a_short_row_is_named(runs_root, tmp_path):
+    metrics = runs_root / "coher" / "seed_0" / "metrics.csv"
+    rows = metrics.read_text()
+    metrics.write_text(rows + "1000,50000,3")  # a kill in mid-append: no newline
+    assert len(build_report([runs_root], tmp_path / "a")["table1"]) == 2
+    metrics.write_text(rows + "1000,50000,3\n")  # a whole row with fields missing
+    with pytest.raises(RunReadError, match="metrics.csv: malformed row"):
+        build_report([runs_root], tmp_path / "b")
+
+
 def test_copies_in_dot_directories_of_a_sweep_are_not_runs(runs_root):
     # what a gather of Ray results stopped half-way leaves beside the runs
     make_run(runs_root / ".gather-x1" / "old", "coher", 0, [10, 20, 30, 40])

@@ -53,3 +53,18 @@ def test_deleting_a_corrupt_checkpoint_as_advised_resumes_from_the_one_before(rd
     shutil.rmtree(path)
     with pytest.raises(RunDirError, match="no checkpoint to resume from"):
         rd.load_checkpoint()
+
+
+def test_a_torn_last_line_of_the_appended_files_is_dropped(rd):
+    # what a kill in the middle of an append leaves: the last line without its newline
+    rd.append_event({"event": "shift", "episodes": 50})
+    rd.append_metrics({"episodes": 50, "stage": 0, "success": 0.5})
+    with open(rd.root / "events.jsonl", "a") as f:
+        f.write('{"event": "shift", "epis')
+    with open(rd.root / "metrics.csv", "a") as f:
+        f.write("100,5000,1")
+    assert rd.read_events() == [{"event": "shift", "episodes": 50}]
+    assert [r["episodes"] for r in rd.read_metrics()] == ["50"]
+    (rd.root / "events.jsonl").write_text('{"event": "shift", "epis\n')  # a whole line that is not JSON
+    with pytest.raises(RunDirError, match="events.jsonl:1: not a JSON line"):
+        rd.read_events()
