@@ -102,7 +102,7 @@ class Settings(_Model):
     """The curriculum's non-geometric settings, so that import-franka can rebuild a whole file."""
 
     description: str = ""
-    task: str
+    task: Literal["push", "pick_and_place", "reach"]
     robot: str
     episode_steps: int
     distance_threshold_m: float

@@ -140,6 +140,7 @@ def test_a_moved_table_redefines_the_frame(stage4_export, tmp_path):
         (lambda d: _item(d, "obstacle0").update(colour="red"), "items[1].colour: Extra inputs are not permitted"),
         (lambda d: d.update(version=2), "version: Input should be 1"),
         (lambda d: d["mounting"].update(x_m="abc"), "mounting.x_m: Input should be a valid number"),
+        (lambda d: d["settings"].update(task="fly"), "settings.task: Input should be 'push', 'pick_and_place' or 'reach'"),
         (lambda d: d["mounting"].pop("yaw_deg"), "mounting.yaw_deg: Field required"),
     ],
 )
