@@ -9,10 +9,20 @@ and picks the batch by stochastic greedy maximisation of
 (proximity: relabelled goals close to the achieved goal are preferred early), 3 random candidates
 per greedy step ("lazier than lazy greedy"), lambda = (1 + 1e-4)^learning_step.
 
-Follows the original code (baselines/cher/her_sampler.py): the same graph (each candidate covers
-only the candidate whose nearest neighbour it is), the same marginal gain and sub-sample size.
-Differs: the nearest-neighbour graph uses scipy's cKDTree instead of scikit-learn, and randomness
-comes from an explicit numpy Generator (reproducible) instead of Python's global `random`.
+Follows the original code (baselines/cher/her.py, `lazier_and_goals_sample_kg` and `fa`) in the
+graph (each candidate covers only the candidate whose nearest other candidate it is), the
+similarity, the proximity term, lambda's schedule and the sub-sample size. Differs:
+* Every candidate of a greedy step is scored against the coverage of the selected set, and only the
+  chosen one's coverage is kept: the greedy of facility location that the CHER paper describes. The
+  original code assigns `max_set` inside its loop over the 3 candidates, so each is scored against
+  the coverage of the best one seen before it, and the coverage of candidates it beat stays in the
+  set (their gain counts 0 in later steps). That weakens the diversity term: with every candidate
+  examined, one centre per cluster is no longer picked (tests/methods/test_cher.py). Batches differ
+  from the original's: 73-79% of 64 in common for the same draws (128 random candidates, lambda 1-20).
+* The nearest-neighbour graph uses scipy's cKDTree instead of scikit-learn, with scikit-learn's rule
+  that a point is never its own neighbour, also among exact duplicates (candidates that were not
+  relabelled share their episode's goal).
+* Randomness comes from an explicit numpy Generator (reproducible) instead of Python's `random`.
 """
 
 from __future__ import annotations
@@ -41,7 +51,10 @@ def nn_similarity(goals: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """For each candidate i: its nearest other candidate nn[i] and sim[i] = exp(-d_i^2 / mean(d)^2)."""
     goals = np.asarray(goals, dtype=np.float64)
     d, idx = cKDTree(goals).query(goals, k=2)
-    d, nn = d[:, 1], idx[:, 1]
+    # among exact duplicates the point itself may come second: then the first is another point
+    # at distance 0 (scikit-learn's kneighbors_graph never returns the point itself either)
+    second = idx[:, 1] != np.arange(len(goals))
+    d, nn = np.where(second, d[:, 1], d[:, 0]), np.where(second, idx[:, 1], idx[:, 0])
     mean = d.mean()
     sim = np.exp(-(d**2) / mean**2) if mean > 0 else np.ones_like(d)
     return nn, sim

@@ -28,6 +28,33 @@ def test_similarity_graph():
     assert sim == pytest.approx(np.exp(-(d**2) / d.mean() ** 2))
 
 
+def test_a_point_is_never_its_own_neighbour_among_duplicates():
+    # non-relabelled candidates share their episode's desired goal exactly
+    goals = np.array([[0.0, 0, 0], [0.0, 0, 0], [0.0, 0, 0], [0.3, 0, 0], [0.32, 0, 0]])
+    nn, _ = nn_similarity(goals)
+    assert np.all(nn != np.arange(5)) and set(nn[:3]) <= {0, 1, 2} and nn[3:].tolist() == [4, 3]
+
+
+class _Scripted:
+    """A Generator stand-in whose choice() returns the given positions into the remaining candidates."""
+
+    def __init__(self, picks):
+        self.picks = list(picks)
+
+    def choice(self, n, size, replace):
+        return np.array(self.picks.pop(0))
+
+
+def test_a_greedy_step_scores_every_candidate_against_the_selected_set():
+    # 1-D goals in two pairs (0 <-> 1, 2 <-> 3): sim 0.169 for the first pair, 0.641 for the second;
+    # proximity 0, 0.1, 0, 5; lambda 1. Step 1 sees candidates 0, 2, 1 and takes 2 (0.641). Step 2
+    # sees 0, 1, 3: 0 gains 0.169, 1 gains 0.169 - 0.1, 3 gains 0.641 - 5, so 0. (The original code
+    # would keep candidate 0's coverage from step 1, where 2 beat it, and take 1: see the docstring.)
+    goals = np.array([[0.0, 0, 0], [0.1, 0, 0], [1.0, 0, 0], [1.05, 0, 0]])
+    achieved = goals + np.array([[0, 0, 0], [0.1, 0, 0], [0, 0, 0], [5.0, 0, 0]])
+    assert select(goals, achieved, 2, 1.0, _Scripted([[0, 2, 1], [0, 1, 2]])).tolist() == [2, 0]
+
+
 def test_greedy_selection_prefers_diverse_goals():
     goals = _stars([(0, 0, 0), (1, 0, 0), (0, 1, 0)])
     # full greedy (every remaining candidate examined), no proximity term
