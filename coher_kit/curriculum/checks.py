@@ -183,7 +183,8 @@ def check_curriculum(cur: Curriculum) -> list[Check]:
 
     grip = np.asarray(cur.gripper.start_m, dtype=float)
     far = math.dist(cur.gripper.start_m, FETCH_SHOULDER_TABLE_M)
-    if not far <= 10 * FETCH_REACH_M:  # inf and nan too
+    grip_near = far <= 10 * FETCH_REACH_M  # False for inf and nan too
+    if not grip_near:
         out.append(("gripper.start_m", f"is {far:.3g} m from the Fetch shoulder: not a place by the table", "error"))
     elif far > FETCH_REACH_M:
         out.append(("gripper.start_m", f"is {far:.3f} m from the Fetch shoulder, beyond its {FETCH_REACH_M} m reach "
@@ -203,7 +204,7 @@ def check_curriculum(cur: Curriculum) -> list[Check]:
             bottom = ob.center_m[2] - ob.size_m[2] / 2
             if bottom < -EPS:
                 out.append((p + ".pos_m", f"bottom of '{ob.name}' is {-bottom:.3f} m below the table top", "error"))
-            if far <= 10 * FETCH_REACH_M and _point_box_distance(ob, grip) < GRIPPER_CLEARANCE_M:
+            if grip_near and _point_box_distance(ob, grip) < GRIPPER_CLEARANCE_M:
                 out.append((p, f"'{ob.name}' overlaps the gripper start {list(cur.gripper.start_m)} "
                             f"(keep {GRIPPER_CLEARANCE_M} m clear)", "error"))
             for _, label, region, rest in regions:

@@ -92,16 +92,14 @@ def _option(extra: list[str], name: str) -> str | None:
 def _budget(extra: list[str]) -> int | None:
     """The per-run episode budget the `train` arguments give: `--max-episodes N` (or `=N`), else
     `max_episodes` of the `--config` file, as `coher-kit train` reads them."""
-    value = _option(extra, "--max-episodes")
-    if value is None and _option(extra, "--config"):
+    value, config = _option(extra, "--max-episodes"), _option(extra, "--config")
+    if value is None and config:
         from coher_kit.train.config import ConfigError, load_overrides
 
         try:
-            value = load_overrides(Path(_option(extra, "--config"))).get("max_episodes")
+            value = load_overrides(Path(config)).get("max_episodes")
         except ConfigError as e:
             raise SweepError(str(e)) from None
-        if value is None:
-            return None
     if value is None:
         return None
     try:

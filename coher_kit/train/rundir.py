@@ -58,6 +58,13 @@ def effective_config(stored: dict, events: list[dict]) -> dict:
     return out
 
 
+def _whole_lines(path: Path) -> str:
+    """The text of an appended file without a torn last line (one a kill in mid-append left
+    without its newline)."""
+    text = path.read_text()
+    return text if not text or text.endswith("\n") else text[: text.rfind("\n") + 1]
+
+
 def task_sha256(text: str) -> str:
     """The identity of a task file's text, as run.json records it."""
     return sha256_bytes(text.encode())
@@ -229,10 +236,7 @@ class RunDir:
         path = Path(root) / "metrics.csv"
         if not path.is_file():
             return []
-        text = path.read_text()
-        if text and not text.endswith("\n"):  # a torn last row (a kill in mid-append)
-            text = text[: text.rfind("\n") + 1]
-        return list(csv.DictReader(io.StringIO(text, newline="")))
+        return list(csv.DictReader(io.StringIO(_whole_lines(path), newline="")))
 
     def read_events(self) -> list[dict]:
         return self.events_of(self.root)
@@ -246,10 +250,7 @@ class RunDir:
         if not path.is_file():
             return []
         out = []
-        text = path.read_text()
-        if text and not text.endswith("\n"):  # a torn last line (a kill in mid-append)
-            text = text[: text.rfind("\n") + 1]
-        for n, line in enumerate(text.splitlines(), 1):
+        for n, line in enumerate(_whole_lines(path).splitlines(), 1):
             if line.strip():
                 try:
                     out.append(json.loads(line))
