@@ -115,25 +115,14 @@ def _sampler_probe(cur: Curriculum, stage) -> list[tuple[str, str]]:
     """(label, message) for each region where the env's rejection sampler finds no place for the
     cube or the goal of `stage` (the same samplers and heights as coher_kit.sim.env builds, which
     would raise SamplingError when the env is made)."""
-    from coher_kit.frames import FETCH_WORLD_FROM_TABLE_M
-    from coher_kit.sim.sampling import (
-        BATCH, CONTACT_MARGIN_M, MAX_BATCHES, REACH_GOAL_CLEARANCE_M, Boxes, PointSampler, SamplingError, describe,
-    )
+    from coher_kit.sim.sampling import BATCH, CONTACT_MARGIN_M, MAX_BATCHES, Boxes, SamplingError, stage_samplers
 
     boxes = Boxes.of_stage(stage)
     if not boxes.names:
         return []
-    top = FETCH_WORLD_FROM_TABLE_M[2]
-    ctx = {"index": stage.index, "stage": stage.name}
-    samplers = []
-    if cur.task != "reach":
-        half = cur.object.half_size_m
-        samplers.append(("object region", "cube", PointSampler(
-            cur.object.region, top + half, half, boxes, dict(ctx, what="object", region=describe(cur.object.region, "object.region")))))
-    clearance = cur.object.half_size_m if cur.task != "reach" else REACH_GOAL_CLEARANCE_M
-    samplers.append(("goal region", "goal", PointSampler(
-        cur.goal.region, top + clearance, clearance, boxes, dict(ctx, what="goal", region=describe(cur.goal.region, "goal.region")),
-        cur.goal.air_probability, cur.goal.air_height_m)))
+    cube, goal = stage_samplers(cur, boxes, {"index": stage.index, "stage": stage.name})
+    samplers = [("object region", "cube", cube)] if cube is not None else []
+    samplers.append(("goal region", "goal", goal))
     out = []
     for label, what, sampler in samplers:
         try:

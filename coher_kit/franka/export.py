@@ -19,7 +19,7 @@ import pydantic
 from coher_kit.curriculum.loader import load_curriculum
 from coher_kit.franka._io import select_stage, sha256_of, write_atomic
 from coher_kit.franka.importer import LayoutImportError, curriculum_yaml, import_layout
-from coher_kit.franka.layout import LayoutDoc, build_layout, read_layout, write_layout
+from coher_kit.franka.layout import LayoutDoc, build_layout, layout_files, read_layout, write_layout
 from coher_kit.franka.mounting import Mounting
 
 ERR_LAYOUT_JSON = "{path}:{line}: not valid JSON: {msg}"
@@ -41,17 +41,12 @@ def export_franka(
     curriculum_path: str | os.PathLike, stage: str | int | None, out_dir: str | os.PathLike, mount: Mounting
 ) -> ExportResult:
     """Write every export artefact of one stage into out_dir (raises CurriculumError / StageError)."""
-    from coher_kit.franka.meshes import write_meshes
-    from coher_kit.franka.moveit import write_moveit
-    from coher_kit.franka.sheet import write_sheet
-
     cur = load_curriculum(curriculum_path)
     st = select_stage(cur, stage)
     doc = build_layout(cur, st, mount, os.fspath(curriculum_path), sha256_of(curriculum_path))
     out = Path(out_dir)
     before = _previous_export(out)
-    files = [*write_layout(doc, out), *write_sheet(doc, out), *write_meshes(doc, out / "meshes")]
-    files += write_moveit(doc, out / "moveit")
+    files = [p for _, write, sub in _parts() for p in write(doc, out / sub)]
     # the files of an earlier export into DIR that this one does not write (an obstacle's mesh, the
     # .scene of another stage) go: a folder never mixes two layouts
     for stale in sorted(before - set(files)):
@@ -59,16 +54,19 @@ def export_franka(
     return ExportResult(doc, tuple(files))
 
 
+def _parts():
+    """(files, writer, sub-folder) of each part of an export; `files` names what `writer` writes."""
+    from coher_kit.franka.meshes import mesh_files, write_meshes
+    from coher_kit.franka.moveit import moveit_files, write_moveit
+    from coher_kit.franka.sheet import sheet_files, write_sheet
+
+    return ((layout_files, write_layout, ""), (sheet_files, write_sheet, ""),
+            (mesh_files, write_meshes, "meshes"), (moveit_files, write_moveit, "moveit"))
+
+
 def export_paths(doc: LayoutDoc, out: Path) -> set[Path]:
     """Every file an export of `doc` into `out` writes (what a later export replaces)."""
-    from coher_kit.franka.meshes import MESH_KINDS, SCENE_GLB, SCENE_STL
-    from coher_kit.franka.moveit import SCENE_YAML, scene_name
-
-    meshes = out / "meshes"
-    return {out / "layout.json", out / "layout.csv", out / "sheet.svg", out / "sheet.pdf",
-            meshes / SCENE_STL, meshes / SCENE_GLB, out / "moveit" / SCENE_YAML,
-            out / "moveit" / f"{scene_name(doc)}.scene",
-            *(meshes / f"{it.name}.stl" for it in doc.items if it.kind in MESH_KINDS)}
+    return {p for files, _, sub in _parts() for p in files(doc, out / sub)}
 
 
 def _previous_export(out: Path) -> set[Path]:

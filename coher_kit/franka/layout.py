@@ -369,10 +369,15 @@ def layout_csv(doc: LayoutDoc) -> str:
     return buf.getvalue()
 
 
+def layout_files(doc: LayoutDoc, out_dir: str | os.PathLike) -> list[Path]:
+    """The files write_layout writes, in its order."""
+    return [Path(out_dir) / "layout.json", Path(out_dir) / "layout.csv"]
+
+
 def write_layout(doc: LayoutDoc, out_dir: str | os.PathLike) -> list[Path]:
     """Write layout.json and layout.csv into out_dir (atomically); returns the paths."""
-    out = Path(out_dir)
-    return [write_atomic(out / "layout.json", layout_json(doc)), write_atomic(out / "layout.csv", layout_csv(doc))]
+    json_path, csv_path = layout_files(doc, out_dir)
+    return [write_atomic(json_path, layout_json(doc)), write_atomic(csv_path, layout_csv(doc))]
 
 
 def read_layout(path: str | os.PathLike) -> LayoutDoc:

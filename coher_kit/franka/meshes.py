@@ -39,19 +39,25 @@ def item_mesh(it: LayoutItem):
     return mesh
 
 
+def mesh_files(doc: LayoutDoc, out_dir: str | os.PathLike) -> list[Path]:
+    """The files write_meshes writes, in its order: one STL per meshed item, scene.stl, scene.glb."""
+    out = Path(out_dir)
+    return [*(out / f"{it.name}.stl" for it in doc.items if it.kind in MESH_KINDS), out / SCENE_STL, out / SCENE_GLB]
+
+
 def write_meshes(doc: LayoutDoc, out_dir: str | os.PathLike) -> list[Path]:
     """<name>.stl for the table and each obstacle, plus scene.stl and scene.glb with all of them."""
     import trimesh
 
-    out = Path(out_dir)
     items = [it for it in doc.items if it.kind in MESH_KINDS]
+    *item_paths, scene_stl, scene_glb = mesh_files(doc, out_dir)
     written = []
     scene = trimesh.Scene()
-    for it in items:
+    for it, path in zip(items, item_paths):
         mesh = item_mesh(it)
-        written.append(write_atomic(out / f"{it.name}.stl", mesh.export(file_type="stl")))
+        written.append(write_atomic(path, mesh.export(file_type="stl")))
         scene.add_geometry(mesh, node_name=it.name, geom_name=it.name)
     combined = trimesh.util.concatenate([item_mesh(it) for it in items])
-    written.append(write_atomic(out / SCENE_STL, combined.export(file_type="stl")))
-    written.append(write_atomic(out / SCENE_GLB, scene.export(file_type="glb")))
+    written.append(write_atomic(scene_stl, combined.export(file_type="stl")))
+    written.append(write_atomic(scene_glb, scene.export(file_type="glb")))
     return written

@@ -89,16 +89,21 @@ def planning_scene_msg(doc: LayoutDoc) -> dict:
     return {"name": scene_name(doc), "is_diff": True, "world": {"collision_objects": objects}, "object_colors": colours}
 
 
+def moveit_files(doc: LayoutDoc, out_dir: str | os.PathLike) -> list[Path]:
+    """The files write_moveit writes, in its order."""
+    return [Path(out_dir) / f"{scene_name(doc)}.scene", Path(out_dir) / SCENE_YAML]
+
+
 def write_moveit(doc: LayoutDoc, out_dir: str | os.PathLike) -> list[Path]:
     """Write <scene name>.scene and collision_objects.yaml into out_dir; returns the paths."""
-    out = Path(out_dir)
+    scene_path, yaml_path = moveit_files(doc, out_dir)
     header = (
         f"# MoveIt PlanningScene diff, frame {BASE_FRAME}, metres; BOX dimensions are FULL side lengths.\n"
         f"# ros2 topic pub --once /planning_scene moveit_msgs/msg/PlanningScene \"$(cat {SCENE_YAML})\"\n"
     )
     body = yaml.safe_dump(planning_scene_msg(doc), sort_keys=False, default_flow_style=None, width=100)
     return [
-        write_atomic(out / f"{scene_name(doc)}.scene", scene_text(doc)),
-        write_atomic(out / SCENE_YAML, header + body),
+        write_atomic(scene_path, scene_text(doc)),
+        write_atomic(yaml_path, header + body),
     ]
 

@@ -239,16 +239,24 @@ def sheet_figure(doc: LayoutDoc):
     return fig
 
 
+# the sheet's formats and the metadata that would carry a date
+SHEET_FORMATS = (("svg", {"Date": None}), ("pdf", {"CreationDate": None, "ModDate": None}))
+
+
+def sheet_files(doc: LayoutDoc, out_dir: str | os.PathLike) -> list[Path]:
+    """The files write_sheet writes, in its order."""
+    return [Path(out_dir) / f"sheet.{ext}" for ext, _ in SHEET_FORMATS]
+
+
 def write_sheet(doc: LayoutDoc, out_dir: str | os.PathLike) -> list[Path]:
     """Write sheet.svg and sheet.pdf into out_dir (atomically, without dates: same input, same bytes)."""
     import matplotlib
 
-    out = Path(out_dir)
     fig = sheet_figure(doc)
     written = []
     with matplotlib.rc_context({"svg.fonttype": "none", "svg.hashsalt": "coher-kit"}):
-        for ext, meta in (("svg", {"Date": None}), ("pdf", {"CreationDate": None, "ModDate": None})):
+        for path, (ext, meta) in zip(sheet_files(doc, out_dir), SHEET_FORMATS):
             buf = io.BytesIO()
             fig.savefig(buf, format=ext, metadata=meta)
-            written.append(write_atomic(out / f"sheet.{ext}", buf.getvalue()))
+            written.append(write_atomic(path, buf.getvalue()))
     return written

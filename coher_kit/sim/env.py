@@ -25,10 +25,10 @@ import numpy as np
 from gymnasium import spaces
 
 from coher_kit.curriculum.models import Curriculum
-from coher_kit.frames import FETCH_WORLD_FROM_TABLE_M, table_to_fetch_world
+from coher_kit.frames import table_to_fetch_world
 from coher_kit.sim.compiler import check_stage_index, compile_stage
 from coher_kit.sim.export import SCENE_FILE, load_scene, model_from_root, stage_dir
-from coher_kit.sim.sampling import REACH_GOAL_CLEARANCE_M, Boxes, PointSampler, describe
+from coher_kit.sim.sampling import Boxes, PointSampler, describe, stage_samplers
 
 SUBSTEPS = 20
 ACTION_SCALE_M = 0.05  # Fetch's "limit maximum change in position"
@@ -166,7 +166,6 @@ class StageEnv(gymnasium.Env):
         data = mujoco.MjData(model)
         boxes = Boxes.of_stage(stage)
         ctx = dict(index=index, stage=stage.name)
-        top = FETCH_WORLD_FROM_TABLE_M[2]
         sim = _Sim(model, data, None, None)  # samplers need the settled heights, set below
         self._cache_indices(sim)
 
@@ -192,14 +191,8 @@ class StageEnv(gymnasium.Env):
 
         if self.has_object:
             sim.height_offset = float(data.site_xpos[sim.obj_site][2])
-            ob_ctx = dict(ctx, what="object", region=describe(cur.object.region, "object.region"))
-            sim.object_sampler = PointSampler(cur.object.region, sim.height_offset, cur.object.half_size_m, boxes, ob_ctx)
-        goal_ctx = dict(ctx, what="goal", region=describe(cur.goal.region, "goal.region"))
-        clearance = cur.object.half_size_m if self.has_object else REACH_GOAL_CLEARANCE_M
-        base_z = sim.height_offset if self.has_object else top + clearance
-        sim.goal_sampler = PointSampler(
-            cur.goal.region, base_z, clearance, boxes, goal_ctx, cur.goal.air_probability, cur.goal.air_height_m
-        )
+        rest = sim.height_offset if self.has_object else None
+        sim.object_sampler, sim.goal_sampler = stage_samplers(cur, boxes, ctx, rest)
         # A fully blocked region fails here, at construction, not at the first reset of that stage.
         probe = np.random.default_rng(0)
         for sampler in (sim.object_sampler, sim.goal_sampler):

@@ -11,7 +11,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from coher_kit.curriculum.models import Region, ResolvedStage
+from coher_kit.curriculum.models import Curriculum, Region, ResolvedStage
 from coher_kit.frames import FETCH_WORLD_FROM_TABLE_M
 
 # "Touching" counts as blocked: a cube closer than this to an obstacle face is rejected.
@@ -128,3 +128,30 @@ class PointSampler:
         """Whether a given point (3,) touches an obstacle with this sampler's clearance."""
         return bool(self.boxes.overlaps(np.asarray(point, dtype=float)[None], self.clearance_m)[0])
 
+
+
+def stage_samplers(
+    cur: Curriculum, boxes: Boxes, ctx: dict, rest_z_m: float | None = None
+) -> tuple[PointSampler | None, PointSampler]:
+    """The cube's (None for reach) and the goal's sampler of one stage, as the env draws them.
+
+    ctx: index and stage name for the error messages. rest_z_m: world z of the resting cube's
+    centre; the env passes the settled cube's (Fetch's `height_offset`), None takes the nominal
+    table top + half edge (what `validate` checks without a simulation).
+    """
+    top = FETCH_WORLD_FROM_TABLE_M[2]
+    object_sampler = None
+    if cur.task != "reach":
+        half = cur.object.half_size_m
+        rest = top + half if rest_z_m is None else rest_z_m
+        ob_ctx = dict(ctx, what="object", region=describe(cur.object.region, "object.region"))
+        object_sampler = PointSampler(cur.object.region, rest, half, boxes, ob_ctx)
+        clearance, base_z = half, rest
+    else:
+        clearance = REACH_GOAL_CLEARANCE_M
+        base_z = top + clearance
+    goal_ctx = dict(ctx, what="goal", region=describe(cur.goal.region, "goal.region"))
+    goal_sampler = PointSampler(
+        cur.goal.region, base_z, clearance, boxes, goal_ctx, cur.goal.air_probability, cur.goal.air_height_m
+    )
+    return object_sampler, goal_sampler

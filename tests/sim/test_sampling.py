@@ -1,14 +1,24 @@
-"""Overlap test of the sampler against yawed boxes, and the bounded rejection loop."""
+"""Overlap test of the sampler against yawed boxes, the bounded rejection loop, and one sampler
+builder for the env and `validate`."""
 
 from __future__ import annotations
 
+import dataclasses
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
 
 from coher_kit.curriculum.models import Obstacle, Region, ResolvedStage
-from coher_kit.sim.sampling import BATCH, CONTACT_MARGIN_M, MAX_BATCHES, Boxes, PointSampler, SamplingError
+from coher_kit.curriculum.loader import load_curriculum
+from coher_kit.frames import FETCH_WORLD_FROM_TABLE_M
+from coher_kit.sim.env import StageEnv
+from coher_kit.sim.sampling import (
+    BATCH, CONTACT_MARGIN_M, MAX_BATCHES, Boxes, PointSampler, SamplingError, stage_samplers,
+)
+
+CURRICULA = Path(__file__).resolve().parents[2] / "curricula"
 
 
 def _boxes(**ob):
@@ -41,3 +51,28 @@ def test_rejection_is_bounded():
                            dict(index=2, stage="walled", what="goal", region="goal.region x=[-0.1, 0.1]"))
     with pytest.raises(SamplingError, match=f"stage 2 'walled': could not place the goal .* after {MAX_BATCHES * BATCH} random tries"):
         sampler.sample(np.random.default_rng(0))
+
+
+@pytest.mark.parametrize("name", ["push", "pick_and_place", "reach_wall"])
+def test_validate_probes_the_samplers_the_env_draws_from(name):
+    # validate runs stage_samplers without a simulation (nominal resting height); the env builds
+    # them after settling the cube. Everything but the resting height must be the same.
+    cur = load_curriculum(CURRICULA / f"{name}.yaml")
+    env = StageEnv(cur)
+    nominal = FETCH_WORLD_FROM_TABLE_M[2] + (cur.object.half_size_m if cur.object else 0.0)
+    for i, stage in enumerate(cur.resolved_stages()):
+        sim = env._sims[i]
+        cube, goal = stage_samplers(cur, Boxes.of_stage(stage), {"index": i, "stage": stage.name})
+        for probed, drawn in ((cube, sim.object_sampler), (goal, sim.goal_sampler)):
+            assert (probed is None) == (drawn is None)
+            if probed is None:
+                continue
+            if cur.task != "reach":
+                assert abs(probed.base_z_m - nominal) < 1e-3  # the settled cube sinks < 1 mm
+            for field in dataclasses.fields(PointSampler):
+                a, b = getattr(probed, field.name), getattr(drawn, field.name)
+                if field.name == "boxes":
+                    assert a.names == b.names
+                    assert all(np.array_equal(getattr(a, k), getattr(b, k)) for k in ("centre", "half", "cos", "sin"))
+                elif field.name != "base_z_m" or cur.task == "reach":
+                    assert a == b, field.name
