@@ -202,7 +202,12 @@ def resolve_stage_problems(
     resolved: list[ResolvedStage] = []
     current: dict[str, Obstacle] = {}
     condim, friction = (obj.condim, obj.friction) if obj is not None else (None, None)
+    first_with_name: dict[str, int] = {}
     for i, st in enumerate(stages):
+        # stages are picked by name too (--stage NAME): one name, one stage
+        if st.name in first_with_name:
+            problems.append((f"stages[{i}].name", f"duplicate stage name '{st.name}' (also stages[{first_with_name[st.name]}])"))
+        first_with_name.setdefault(st.name, i)
         if st.object is not None:
             if obj is None:
                 problems.append((f"stages[{i}].object", "this curriculum has no object (cube) to set contacts for"))

@@ -59,6 +59,8 @@ def register(app: typer.Typer) -> None:
         from coher_kit.franka.export import import_franka
         from coher_kit.franka.importer import LayoutImportError
 
+        if out is not None and out.is_dir():
+            _fail(f"--out {out}: is a directory; give the curriculum file's name (e.g. {out / 'as_built.yaml'})")
         try:
             path, warnings = import_franka(layout, out)
         except LayoutImportError as e:

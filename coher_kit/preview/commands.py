@@ -34,6 +34,12 @@ def register(app: typer.Typer) -> None:
             if html is not None or png is not None:
                 from coher_kit.preview import static
 
+                if policy is not None:
+                    raise PreviewError("--policy: rollouts play in the live viewer only; --html and --png show the "
+                                       "stages without a policy (leave out --policy, or --html/--png)")
+                if html is not None and html.is_dir():
+                    raise PreviewError(f"--html {html}: is a directory; give the page's file name (e.g. {html / 'preview.html'})")
+
                 cur = load_curriculum(file)
                 if stage is not None:
                     check_stage_index(cur, stage)  # before any file is written

@@ -17,6 +17,8 @@ def register(app: typer.Typer) -> None:
         workers: Annotated[int, typer.Option("--workers", min=1, help="parallel local runs (default: cores)")] = None,
         out: Annotated[Path, typer.Option("--out", help="sweep directory (default runs/sweep_<curriculum>)")] = None,
         ray_address: Annotated[str, typer.Option("--ray-address", help="Ray cluster address, 'auto', or 'local'")] = None,
+        gpus_per_run: Annotated[float, typer.Option("--gpus-per-run", help="with --ray-address: GPUs reserved per run "
+                                                    "(0.25 = four runs share one); 0 = the runs train on CPUs")] = 0.0,
         max_episodes: Annotated[int, typer.Option("--max-episodes", min=1, help="episode budget per run")] = None,
         config: Annotated[Path, typer.Option("--config", help="train override YAML passed to every run")] = None,
         report: Annotated[bool, typer.Option("--report", help="also write the report into OUT/report")] = False,
@@ -25,7 +27,7 @@ def register(app: typer.Typer) -> None:
         from coher_kit.curriculum.loader import load_curriculum
         from coher_kit.curriculum.problems import CurriculumError
         from coher_kit.sweep.sweep import SweepError, parse_seeds, run_sweep
-        from coher_kit.train.config import METHODS
+        from coher_kit.train.config import METHODS, ConfigError
 
         try:
             cur = load_curriculum(file)
@@ -36,7 +38,11 @@ def register(app: typer.Typer) -> None:
             seed_list = parse_seeds(seeds)
             if config is not None and not config.is_file():
                 raise SweepError(f"--config: {config}: no such file")
-        except (CurriculumError, SweepError) as e:
+            if config is not None:  # every run would fail on it: checked once, here
+                from coher_kit.train.config import build_config, load_overrides
+
+                build_config(load_overrides(config), str(config), max_episodes=max_episodes)
+        except (CurriculumError, SweepError, ConfigError) as e:
             typer.echo(str(e), err=True)
             raise typer.Exit(1) from None
         out = out or Path("runs") / f"sweep_{cur.name}"
@@ -48,7 +54,8 @@ def register(app: typer.Typer) -> None:
             raise typer.Exit(1)
         extra = (["--max-episodes", str(max_episodes)] if max_episodes else []) + (["--config", str(config.resolve())] if config else [])
         try:
-            result = run_sweep(file.resolve(), method_list, seed_list, out, workers, ray_address, extra, echo=typer.echo)
+            result = run_sweep(file.resolve(), method_list, seed_list, out, workers, ray_address, extra, echo=typer.echo,
+                               gpus_per_run=gpus_per_run)
         except SweepError as e:
             typer.echo(str(e), err=True)
             raise typer.Exit(1) from None

@@ -210,10 +210,47 @@ def _check_same_curriculum(curriculum: Path, run_dirs: list[Path]) -> None:
                              "sweep into another --out, or restore the file")
 
 
+def _check_sweep_dir(out: Path) -> None:
+    """--out is new, empty, or a sweep's (as `train --run-dir` refuses a folder of something else)."""
+    from coher_kit.train.config import METHODS
+
+    if not out.is_dir():
+        return
+    if (out / "run.json").exists():
+        raise SweepError(f"--out {out}: holds a single training run (run.json), not a sweep; choose another --out")
+    entries = [p for p in out.iterdir() if not p.name.startswith(".")]
+    if entries and not any(p.is_dir() and p.name in ("logs", "report", *METHODS) for p in entries):
+        raise SweepError(f"--out {out}: directory is not empty and holds no coher-kit sweep; choose another --out")
+
+
+def _check_reachable(address: str, timeout_s: float = 5.0) -> None:
+    """A 'host:port' (or ray://host:port) Ray address must accept a connection: ray.init retries an
+    unreachable one for minutes, printing its own log lines."""
+    import socket
+
+    host, sep, port = address.removeprefix("ray://").rpartition(":")
+    if not sep or not port.isdigit() or not host:
+        return  # 'auto', or no port: Ray's own lookup
+    try:
+        socket.create_connection((host.strip("[]"), int(port)), timeout=timeout_s).close()
+    except OSError as e:
+        raise SweepError(f"--ray-address {address}: no Ray cluster answers there ({e.strerror or e})") from None
+
+
 def run_sweep(curriculum: Path, methods: list[str], seeds: list[int], out: Path, workers: int | None = None,
-              ray_address: str | None = None, extra: list[str] | None = None, echo=print) -> dict:
-    """Run (or continue) every (method, seed). Returns {'done': [...], 'failed': [...], 'skipped': [...]}."""
+              ray_address: str | None = None, extra: list[str] | None = None, echo=print,
+              gpus_per_run: float = 0.0) -> dict:
+    """Run (or continue) every (method, seed). Returns {'done': [...], 'failed': [...], 'skipped': [...]}.
+
+    gpus_per_run: the GPUs Ray reserves for each run (fractions share one). With 0, Ray hides every
+    GPU from the run (CUDA_VISIBLE_DEVICES=''), so `device: auto` trains on the CPU there. Local
+    sweeps do not split GPUs: their runs all see every GPU, and `auto` puts each on the first."""
+    if gpus_per_run < 0:
+        raise SweepError(f"--gpus-per-run: must be at least 0, got {gpus_per_run:g}")
+    if gpus_per_run and ray_address is None:
+        raise SweepError("--gpus-per-run needs --ray-address (local sweeps do not split GPUs)")
     curriculum, out, extra = Path(curriculum), Path(out), list(extra or [])
+    _check_sweep_dir(out)
     (out / "logs").mkdir(parents=True, exist_ok=True)
     specs = [RunSpec(m, s) for m in methods for s in seeds]
     _check_same_curriculum(curriculum, [s.run_dir(out) for s in specs])
@@ -225,7 +262,7 @@ def run_sweep(curriculum: Path, methods: list[str], seeds: list[int], out: Path,
     if not todo:
         return result
     if ray_address is not None:
-        _sweep_ray(curriculum, todo, out, ray_address, extra, budget, prog, result, echo)
+        _sweep_ray(curriculum, todo, out, ray_address, extra, budget, prog, result, echo, gpus_per_run)
     else:
         _sweep_local(curriculum, todo, out, workers or os.cpu_count() or 1, extra, budget, prog, result, echo)
     return result
@@ -284,7 +321,7 @@ def _sweep_local(curriculum, todo, out, workers, extra, budget, prog, result, ec
         raise KeyboardInterrupt
 
 
-def _sweep_ray(curriculum, todo, out, address, extra, budget, prog, result, echo) -> None:
+def _sweep_ray(curriculum, todo, out, address, extra, budget, prog, result, echo, gpus: float = 0.0) -> None:
     try:
         import ray
     except ImportError:
@@ -293,8 +330,9 @@ def _sweep_ray(curriculum, todo, out, address, extra, budget, prog, result, echo
         if address == "local":  # a throw-away single-machine cluster (tests, laptops)
             ray.init(num_cpus=os.cpu_count(), include_dashboard=False, log_to_driver=False)
         else:
+            _check_reachable(address)
             ray.init(address=address, log_to_driver=False)
-    task = ray.remote(num_cpus=1)(ray_train)
+    task = ray.remote(num_cpus=1, num_gpus=gpus)(ray_train)
     text = curriculum.read_text()
     refs = {}
     for spec in todo:

@@ -40,8 +40,8 @@ def prepare_training(file: Path, method: str | None = None, seed: int | None = N
 
     if method is not None and method not in METHODS:
         raise ConfigError(f"--method: unknown method '{method}' (choose {', '.join(METHODS[:-1])} or {METHODS[-1]})")
+    task = curriculum_task(file)  # a file that is not a curriculum (binary, bad YAML) fails here, one line
     text = Path(file).read_text()
-    task = curriculum_task(file)
     overrides = load_overrides(config) if config is not None else {}
     cli = {"method": method, "seed": seed, "device": device, "max_episodes": max_episodes}
     src = str(config) if config is not None else "command line"
@@ -73,11 +73,12 @@ def prepare_training(file: Path, method: str | None = None, seed: int | None = N
         if resume:
             trainer.resume()
             rd.append_event({"event": "resumed", "episodes": trainer.state.episodes, "changed": changed,
-                             "versions": library_versions(), "machine": machine_info()})
+                             "versions": library_versions(), "machine": machine_info(trainer.agent.device)})
         else:
             stages = [{"index": i, "name": n, "delta": d} for i, (n, d) in enumerate(zip(task.stage_names, task.stage_deltas))]
             resolved = curriculum_resolved(file)
-            rd.write_setup(yaml.safe_dump(cfg.model_dump(mode="json"), sort_keys=False), stages, text, resolved)
+            rd.write_setup(yaml.safe_dump(cfg.model_dump(mode="json"), sort_keys=False), stages, text, resolved,
+                           device=trainer.agent.device)
     except BaseException:
         trainer.close()
         raise

@@ -68,6 +68,8 @@ def register(app: typer.Typer) -> None:
             _fail(f"--device: unknown device '{device}' (cpu or cuda)")
         if max_episodes is not None and max_episodes <= 0:
             _fail(f"--max-episodes: must be positive, got {max_episodes}")
+        if seed is not None and seed < 0:
+            _fail(f"--seed: must be 0 or more, got {seed}")
         bar = None
         try:
             trainer = prepare_training(file, method, seed, run_dir, device, max_episodes, config, resume)

@@ -14,8 +14,9 @@ from typing import Literal
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, ValidationInfo, field_validator
 
 METHODS = ("coher", "her", "hgg", "cher")
-# Fields that never change a run's numbers (each is tested to give the same numbers either way) and
-# pure bookkeeping: comparisons of runs' settings leave them out.
+# Fields that never change a run's numbers (each is tested to give the same numbers either way, on a
+# CPU learner: with a CUDA learner `collector` does, see its description) and pure bookkeeping:
+# comparisons of runs' settings leave them out.
 SAME_NUMBERS_FIELDS = ("parallel_grads", "grads_yield", "collector", "keep_checkpoints", "keep_shift_checkpoints")
 
 
@@ -35,7 +36,7 @@ class TrainConfig(BaseModel):
     stage_shifts: bool | None = Field(
         None, description="train through the stages with COHER's shifts; None = only for method coher. "
         "True with hgg or cher combines them with the curriculum")
-    seed: int = Field(0, description="seeds torch, numpy and the envs")
+    seed: int = Field(0, ge=0, description="seeds torch, numpy and the envs")
     device: Literal["auto", "cpu", "cuda"] = Field("auto", description="learner device; auto = cuda when present")
     max_episodes: int | None = Field(None, gt=0, description="episode budget; None = until the last stage is passed")
 
@@ -145,7 +146,9 @@ class TrainConfig(BaseModel):
         "thread", description="where the training episodes are played: in this process (with "
         "overlap_updates on a thread beside the learner's) or in a worker process that holds the env "
         "copies and a copy of the actor, sent with each episode (no interpreter lock shared with the "
-        "learner; about 3 s to start; its copies step one after the other). Same numbers either way. "
+        "learner; about 3 s to start; its copies step one after the other). Same numbers either way on "
+        "a CPU learner; with device cuda the worker still acts on the CPU and the thread on the GPU, "
+        "whose products differ in the last bits, so the runs part. "
         "Worth it with overlap_updates and few copies")
     torch_threads: int | None = Field(None, gt=0, description="torch CPU threads; None = half the cores (max 4)")
     checkpoint_every_episodes: int = Field(1000, gt=0, description="checkpoint cadence (also at each shift and at the end)")
@@ -161,8 +164,14 @@ def load_overrides(path: Path) -> dict:
 
     try:
         data = yaml.safe_load(Path(path).read_text()) or {}
+    except UnicodeDecodeError:
+        raise ConfigError(f"{path}: not a UTF-8 text file") from None
+    except yaml.MarkedYAMLError as e:
+        at = f":{e.problem_mark.line + 1}" if e.problem_mark is not None else ""
+        raise ConfigError(f"{path}{at}: not valid YAML: {e.problem or e.context}") from None
     except (OSError, yaml.YAMLError) as e:
-        raise ConfigError(f"{path}: cannot read override file: {e}") from None
+        first = (getattr(e, "strerror", None) or str(e)).splitlines()[0]
+        raise ConfigError(f"{path}: cannot read override file: {first}") from None
     if not isinstance(data, dict):
         raise ConfigError(f"{path}: an override file must be a mapping of config keys")
     return data
@@ -178,8 +187,12 @@ def build_config(overrides: dict | None = None, source: str = "config", **cli: o
         err = e.errors()[0]
         key = ".".join(str(p) for p in err["loc"]) or "?"
         if err["type"] == "extra_forbidden":
+            import difflib
+
+            near = difflib.get_close_matches(key, list(TrainConfig.model_fields), n=1)
+            hint = f"did you mean '{near[0]}'? " if near else ""
             known = ", ".join(TrainConfig.model_fields)
-            raise ConfigError(f"{source}: unknown key '{key}' (known: {known})") from None
+            raise ConfigError(f"{source}: unknown key '{key}' ({hint}known: {known})") from None
         raise ConfigError(f"{source}: {key}: {err['msg'].removeprefix('Value error, ')}") from None
 
 

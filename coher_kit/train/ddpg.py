@@ -35,6 +35,9 @@ def _set_cpu_matmul(precision: str) -> str:
     return prior
 
 
+BF16_EMULATED_MESSAGE = ("precision bf16 on {gpu}: it has no bfloat16 units (they came with Ampere), so autocast "
+                         "emulates bfloat16 and is slower than fp32; use precision fp32")
+
 BF16_INACTIVE_MESSAGE = ("precision bf16 changes nothing on this CPU: it has no bfloat16 matrix instructions "
                          "(avx512_bf16 / amx_bf16), so oneDNN keeps the products in fp32; use precision fp32")
 
@@ -56,6 +59,29 @@ def cpu_bf16_matmul_active() -> bool:
     finally:
         torch.backends.mkldnn.matmul.fp32_precision = prior
     return not torch.equal(exact, low)
+
+
+def gpu_bf16_problem(device: torch.device, precision: str) -> str | None:
+    """The warning for bf16 on a GPU without bfloat16 units (None where there is nothing to say)."""
+    if device.type != "cuda" or precision != "bf16" or torch.cuda.is_bf16_supported(including_emulation=False):
+        return None
+    return BF16_EMULATED_MESSAGE.format(gpu=torch.cuda.get_device_name(device))
+
+
+def to_cpu(obj):
+    """A state (dicts, lists, tuples of tensors and plain values) with every tensor on the CPU, so
+    that a checkpoint or policy file written on a GPU loads on any machine; CPU tensors are not
+    copied."""
+    if isinstance(obj, torch.Tensor):
+        return obj.cpu()
+    if isinstance(obj, dict):
+        out = type(obj)((k, to_cpu(v)) for k, v in obj.items())
+        if hasattr(obj, "_metadata"):  # a module's state dict: its version record goes along
+            out._metadata = obj._metadata
+        return out
+    if isinstance(obj, (list, tuple)):
+        return type(obj)(to_cpu(v) for v in obj)
+    return obj
 
 
 class FusedAdamStep:
@@ -194,6 +220,8 @@ class DDPGAgent(_Acting):
             self._prior_cpu_matmul = _set_cpu_matmul(cfg.precision)
             if cfg.precision == "bf16" and not cpu_bf16_matmul_active():
                 warnings.warn(BF16_INACTIVE_MESSAGE, RuntimeWarning, stacklevel=2)
+        elif (problem := gpu_bf16_problem(device, cfg.precision)) is not None:
+            warnings.warn(problem, RuntimeWarning, stacklevel=2)
         self.clip_low = -1.0 / (1.0 - cfg.gamma) if cfg.clip_return else -math.inf
         self.clip_high = 0.0 if cfg.clip_return else math.inf
         self.updates = 0
@@ -299,12 +327,14 @@ class DDPGAgent(_Acting):
     # --- checkpointing ------------------------------------------------------------------------
 
     def state_dict(self) -> dict:
-        return {
+        """Everything a resume needs, tensors on the CPU (a GPU run's checkpoint loads anywhere;
+        loading moves the parameters and the Adam state back to the agent's device)."""
+        return to_cpu({
             "actor": self.actor.state_dict(), "critic": self.critic.state_dict(),
             "actor_target": self.actor_target.state_dict(), "critic_target": self.critic_target.state_dict(),
             "actor_opt": self.actor_opt.state_dict(), "critic_opt": self.critic_opt.state_dict(),
             "normalizer": self.normalizer.state_dict(), "updates": self.updates,
-        }
+        })
 
     def load_state_dict(self, state: dict) -> None:
         for name in ("actor", "critic", "actor_target", "critic_target", "actor_opt", "critic_opt"):
@@ -313,5 +343,5 @@ class DDPGAgent(_Acting):
         self.updates = int(state["updates"])
 
     def policy_state(self) -> dict:
-        """What `evaluate` needs: the actor and the normaliser."""
-        return {"actor": self.actor.state_dict(), "normalizer": self.normalizer.state_dict()}
+        """What `evaluate` needs: the actor and the normaliser (tensors on the CPU)."""
+        return to_cpu({"actor": self.actor.state_dict(), "normalizer": self.normalizer.state_dict()})

@@ -7,7 +7,8 @@ Layout (all paths relative to the run directory):
   curriculum.resolved.json the curriculum with defaults filled in and complete obstacle lists
   stages.json              the resolved stages (name, delta)
   versions.json            library versions and the git revision of coher-kit
-  machine.json             the host: CPU model, logical CPUs, matmul instruction sets (speeds differ)
+  machine.json             the host: CPU model, logical CPUs, matmul instruction sets (speeds differ),
+                           the learner's device (cpu, or cuda with the GPU's name)
   metrics.csv, tb/         one row / TensorBoard point per evaluation
   events.jsonl             stage transitions (episode count at each shift); each resume, with the
                            settings it changed, the library versions, git revision and host it ran with
@@ -110,10 +111,12 @@ def cpu_facts(cpuinfo: str) -> dict:
     return {"cpu_model": model, "cpu_flags": [f for f in SPEED_FLAGS if f in flags]}
 
 
-def machine_info() -> dict:
+def machine_info(device=None) -> dict:
     """The host a run or benchmark ran on. Episodes/s and throughput depend on it: two machines
     of the same 2-core kind differed 5x in bare MuJoCo steps/s (README, benchmarks), so a rate
-    is only comparable with one measured on the same host."""
+    is only comparable with one measured on the same host. device: the learner's torch device,
+    recorded as `learner_device` (with the GPU's name on CUDA): `device: auto` in config.yaml
+    does not say which one a session used, and CPU and GPU products differ in their last bits."""
     try:
         facts = cpu_facts(Path("/proc/cpuinfo").read_text())
     except OSError:  # not Linux
@@ -124,8 +127,15 @@ def machine_info() -> dict:
         capability = torch.backends.cpu.get_cpu_capability()
     except (ImportError, AttributeError):
         capability = None
-    return {**facts, "logical_cpus": os.cpu_count(), "torch_cpu_capability": capability,
-            "machine": platform.machine(), "system": platform.system()}
+    out = {**facts, "logical_cpus": os.cpu_count(), "torch_cpu_capability": capability,
+           "machine": platform.machine(), "system": platform.system()}
+    if device is not None:
+        out["learner_device"] = str(device)
+        if getattr(device, "type", None) == "cuda":
+            import torch
+
+            out["gpu"] = torch.cuda.get_device_name(device)
+    return out
 
 
 @dataclass(frozen=True)
@@ -186,7 +196,7 @@ class RunDir:
         return run
 
     def write_setup(self, config_yaml: str, stages: list[dict], curriculum_text: str | None = None,
-                    curriculum_resolved: dict | None = None) -> None:
+                    curriculum_resolved: dict | None = None, device=None) -> None:
         write_atomic(self.root / "config.yaml", config_yaml)
         write_atomic(self.root / "stages.json", json.dumps(stages, indent=2) + "\n")
         if curriculum_text is not None:
@@ -194,7 +204,7 @@ class RunDir:
         if curriculum_resolved is not None:
             write_atomic(self.root / "curriculum.resolved.json", json.dumps(curriculum_resolved, indent=2) + "\n")
         write_atomic(self.root / "versions.json", json.dumps(library_versions(), indent=2) + "\n")
-        write_atomic(self.root / "machine.json", json.dumps(machine_info(), indent=2) + "\n")
+        write_atomic(self.root / "machine.json", json.dumps(machine_info(device), indent=2) + "\n")
 
     # --- metrics and events ---------------------------------------------------------------------
 

@@ -47,6 +47,7 @@ EXPECTED = {
     "stage_names.yaml": [
         "15: stages[0].add[1].name: duplicate obstacle name 'box'",
         "18: stages[1].remove[0]: unknown obstacle 'bxo' (present: box)",
+        "19: stages[2].name: duplicate stage name 'one' (also stages[0])",
     ],
     "geometry.yaml": [
         "11: stages[0]: obstacles leave no free place in the object region",

@@ -43,6 +43,7 @@ def test_bad_inputs_one_line_exit_1(tmp_path):
         (["export-franka", str(PICK_AND_PLACE), "--mount", "pitch=3", "--out", str(tmp_path)], "--mount: unknown key"),
         (["export-franka", str(tmp_path / "none.yaml"), "--out", str(tmp_path)], "none.yaml:1: <file>: "),
         (["import-franka", str(tmp_path / "none.json")], "none.json: cannot read"),
+        (["import-franka", str(tmp_path / "none.json"), "--out", str(tmp_path)], f"--out {tmp_path}: is a directory"),
     ]
     for args, start in cases:
         res = runner.invoke(app, args)

@@ -80,6 +80,14 @@ def test_policy_of_a_missing_run_is_one_line(app, tmp_path):
     assert line.startswith(f"--policy {tmp_path / 'run'}: ") and "policy_final.pt" in line
 
 
+def test_static_outputs_refuse_a_directory_page_and_a_policy(app, tmp_path):
+    line = one_error_line(run(app, REACH, "--html", str(tmp_path)))
+    assert line.startswith(f"--html {tmp_path}: is a directory; give the page's file name"), line
+    line = one_error_line(run(app, REACH, "--html", str(tmp_path / "p.html"), "--policy", str(tmp_path / "run")))
+    assert line.startswith("--policy: rollouts play in the live viewer only"), line
+    assert list(tmp_path.iterdir()) == []  # nothing written, no temporary file left
+
+
 def test_registered_in_the_coher_kit_cli():
     from coher_kit import cli
 

@@ -135,6 +135,75 @@ def test_ray_sweep_gathers_runs(tmp_path, tiny_config):
         assert "training reach_wall" in (out / "logs" / f"coher_seed_{s}.log").read_text()
 
 
+def test_gpus_per_run_is_what_ray_reserves_and_needs_ray(tmp_path, monkeypatch):
+    import ray
+
+    asked = {}
+
+    def remote(**options):  # stops the sweep once it has asked Ray for its task
+        asked.update(options)
+        raise RuntimeError("asked")
+
+    monkeypatch.setattr(ray, "remote", remote)
+    monkeypatch.setattr(ray, "is_initialized", lambda: True)
+    for gpus in (0.0, 0.25):
+        with pytest.raises(RuntimeError, match="asked"):
+            run_sweep(CURRICULUM, ["coher"], [0], tmp_path / "s", ray_address="local", echo=lambda s: None,
+                      gpus_per_run=gpus)
+        assert asked == {"num_cpus": 1, "num_gpus": gpus}  # 0: Ray hides the GPUs, the run trains on the CPU
+    with pytest.raises(SweepError, match="--gpus-per-run needs --ray-address"):
+        run_sweep(CURRICULUM, ["coher"], [0], tmp_path / "s", gpus_per_run=1, echo=lambda s: None)
+    with pytest.raises(SweepError, match="--gpus-per-run: must be at least 0, got -1"):
+        run_sweep(CURRICULUM, ["coher"], [0], tmp_path / "s", ray_address="local", gpus_per_run=-1, echo=lambda s: None)
+
+
+def test_out_must_be_new_empty_or_a_sweep(tmp_path):
+    from coher_kit.sweep.sweep import _check_sweep_dir
+
+    run = tmp_path / "run"
+    run.mkdir()
+    (run / "run.json").write_text("{}")
+    with pytest.raises(SweepError, match="holds a single training run"):
+        run_sweep(CURRICULUM, ["coher"], [0], run, echo=lambda s: None)
+    junk = tmp_path / "junk"
+    junk.mkdir()
+    (junk / "notes.txt").write_text("mine")
+    with pytest.raises(SweepError, match="not empty and holds no coher-kit sweep"):
+        run_sweep(CURRICULUM, ["coher"], [0], junk, echo=lambda s: None)
+    assert sorted(p.name for p in junk.iterdir()) == ["notes.txt"] and sorted(p.name for p in run.iterdir()) == ["run.json"]
+    for fine in ("logs", "her"):  # a sweep's folders, beside the user's own files
+        d = tmp_path / f"ok_{fine}"
+        (d / fine).mkdir(parents=True)
+        (d / "notes.txt").write_text("mine")
+        _check_sweep_dir(d)
+    (tmp_path / "hidden" / ".gather").mkdir(parents=True)  # only a gather's scratch folder: a sweep's
+    _check_sweep_dir(tmp_path / "hidden")
+    _check_sweep_dir(tmp_path / "new")
+
+
+def test_an_unreachable_ray_address_is_one_line_not_a_hang():
+    import socket
+
+    from coher_kit.sweep.sweep import _check_reachable
+
+    s = socket.socket()
+    s.bind(("127.0.0.1", 0))
+    port = s.getsockname()[1]
+    s.close()  # nothing listens there now
+    with pytest.raises(SweepError, match=f"--ray-address 127.0.0.1:{port}: no Ray cluster answers there"):
+        _check_reachable(f"127.0.0.1:{port}", timeout_s=2)
+    with pytest.raises(SweepError, match="no Ray cluster answers there"):
+        _check_reachable(f"ray://127.0.0.1:{port}", timeout_s=2)
+    _check_reachable("auto")  # Ray's own lookup: not checked here
+    listening = socket.socket()
+    listening.bind(("127.0.0.1", 0))
+    listening.listen()
+    try:
+        _check_reachable(f"127.0.0.1:{listening.getsockname()[1]}")
+    finally:
+        listening.close()
+
+
 def test_sweep_command_bad_input(tmp_path):
     from typer.testing import CliRunner
 
@@ -149,6 +218,12 @@ def test_sweep_command_bad_input(tmp_path):
     assert r.exit_code == 1 and isinstance(r.exception, SystemExit)
     assert f"--out {tmp_path / 'file'}: is a file, not a sweep directory" in r.output
     assert (tmp_path / "file").read_text() == "mine"
+    bad = tmp_path / "bad.yaml"
+    bad.write_text("n_stepp: 3\n")
+    r = CliRunner().invoke(app, ["sweep", str(CURRICULUM), "--config", str(bad), "--out", str(tmp_path / "sw")])
+    assert r.exit_code == 1 and isinstance(r.exception, SystemExit)
+    assert r.stderr.strip().startswith(f"{bad}: unknown key 'n_stepp' (did you mean 'n_step'?")
+    assert len(r.stderr.strip().splitlines()) == 1 and not (tmp_path / "sw").exists()  # no run started
 
 
 @pytest.mark.slow

@@ -56,6 +56,8 @@ def test_train_writes_a_complete_run_directory(tmp_path):
     machine = json.loads((run / "machine.json").read_text())  # the host: rates depend on it
     assert machine["logical_cpus"] == os.cpu_count() and machine["machine"] == platform.machine()
     assert machine["torch_cpu_capability"] == torch.backends.cpu.get_cpu_capability()
+    # `device: auto` in config.yaml; which device the learner used is recorded beside the host
+    assert machine["learner_device"] == ("cuda" if torch.cuda.is_available() else "cpu")
     r = CliRunner().invoke(app, ["evaluate", str(run), "--stage", "1", "--episodes", "3"])
     assert r.exit_code == 0, r.output
     out = json.loads(r.stdout)
@@ -108,7 +110,11 @@ def test_her_trains_directly_on_the_last_stage(tmp_path):
     (["--config", FIXTURES / "not_a_mapping.yaml"], "not_a_mapping.yaml: an override file must be a mapping"),
     (["--config", FIXTURES / "cher_too_many.yaml"],
      "cher_too_many.yaml: cher_selected: must not exceed cher_candidates (128): CHER selects from them"),
-    (["--config", FIXTURES / "missing.yaml"], "missing.yaml: cannot read override file"),
+    (["--config", FIXTURES / "missing.yaml"], "missing.yaml: cannot read override file: No such file or directory"),
+    (["--config", FIXTURES / "near_miss_key.yaml"], "near_miss_key.yaml: unknown key 'n_stepp' (did you mean 'n_step'? known:"),
+    (["--config", FIXTURES / "malformed.yaml"], "malformed.yaml:3: not valid YAML: expected the node content"),
+    (["--config", FIXTURES / "binary.yaml"], "binary.yaml: not a UTF-8 text file"),
+    (["--seed", "-1"], "--seed: must be 0 or more, got -1"),
     (["--device", "tpu"], "--device: unknown device 'tpu' (cpu or cuda)"),
     pytest.param(["--device", "cuda"], "--device cuda: no CUDA device is available to torch here",
                  marks=pytest.mark.skipif(torch.cuda.is_available(), reason="CUDA is present")),
@@ -117,6 +123,11 @@ def test_bad_options_give_one_line(tmp_path, args, message):
     r = train("--run-dir", tmp_path / "run", *args)
     one_line_error(r, message)
     assert not (tmp_path / "run" / "run.json").exists()
+
+
+def test_a_binary_curriculum_is_named_in_its_error(tmp_path):
+    r = CliRunner().invoke(app, ["train", str(FIXTURES / "binary.yaml"), "--run-dir", str(tmp_path / "run")])
+    one_line_error(r, "binary.yaml:1: <file>: not a UTF-8 text file")
 
 
 def test_a_run_directory_holding_another_run_is_refused(tmp_path):
@@ -264,7 +275,7 @@ def test_sigterm_to_the_process_group_saves_a_checkpoint_like_ctrl_c(tmp_path, c
 
 def test_missing_or_invalid_curriculum_gives_one_line(tmp_path):
     r = CliRunner().invoke(app, ["train", str(tmp_path / "nope.yaml"), "--run-dir", str(tmp_path / "run")])
-    one_line_error(r, "nope.yaml: No such file or directory")
+    one_line_error(r, "nope.yaml:1: <file>: no such file")  # the curriculum loader's message, as validate's
     bad = tmp_path / "bad.yaml"
     bad.write_text("name: x\ntask: reach\n")
     r = CliRunner().invoke(app, ["train", str(bad), "--run-dir", str(tmp_path / "run")])

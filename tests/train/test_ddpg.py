@@ -299,3 +299,37 @@ def test_fused_adam_step_falls_back_to_the_optimiser_where_it_does_not_apply():
         fast.step()
     for a, b in zip(ref.parameters(), net.parameters()):
         assert torch.equal(a, b)
+
+
+def test_saved_states_keep_their_structure_and_module_metadata_on_the_cpu():
+    from coher_kit.train.ddpg import to_cpu
+
+    agent = DDPGAgent(3, 2, 2, small_cfg(), torch.device("cpu"))
+    try:
+        agent.update(batch(np.random.default_rng(0)))
+        live = agent.actor.state_dict()
+        saved = agent.state_dict()
+        # CPU tensors are not copied; a module's state keeps its version record for load_state_dict
+        assert all(saved["actor"][k].data_ptr() == live[k].data_ptr() for k in live)
+        assert saved["actor"]._metadata == live._metadata
+        assert saved["actor_opt"]["param_groups"] == agent.actor_opt.state_dict()["param_groups"]
+        nested = to_cpu({"a": (torch.ones(1), [torch.zeros(2), 3]), "b": "x"})
+        assert isinstance(nested["a"], tuple) and isinstance(nested["a"][1], list) and nested["b"] == "x"
+        other = DDPGAgent(3, 2, 2, small_cfg(), torch.device("cpu"))
+        other.load_state_dict(saved)
+        assert all(torch.equal(p, q) for p, q in zip(agent.critic.parameters(), other.critic.parameters()))
+        other.close()
+    finally:
+        agent.close()
+
+
+def test_bf16_on_a_gpu_without_bfloat16_units_is_named(monkeypatch):
+    from coher_kit.train.ddpg import gpu_bf16_problem
+
+    cuda = torch.device("cuda")
+    monkeypatch.setattr(torch.cuda, "get_device_name", lambda device=None: "Tesla V100")
+    monkeypatch.setattr(torch.cuda, "is_bf16_supported", lambda including_emulation=True: False)
+    assert gpu_bf16_problem(cuda, "bf16").startswith("precision bf16 on Tesla V100: it has no bfloat16 units")
+    assert gpu_bf16_problem(cuda, "fp32") is None and gpu_bf16_problem(torch.device("cpu"), "bf16") is None
+    monkeypatch.setattr(torch.cuda, "is_bf16_supported", lambda including_emulation=True: not including_emulation)
+    assert gpu_bf16_problem(cuda, "bf16") is None  # Ampere and later: native bfloat16

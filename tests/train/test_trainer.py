@@ -150,11 +150,37 @@ def test_nan_losses_stop_with_a_message_and_keep_the_last_good_checkpoint(tmp_pa
 
 
 @pytest.mark.skipif(not torch.cuda.is_available(), reason="no CUDA device")
-def test_the_same_code_trains_on_cuda():
-    tr, res = run(TrainConfig(**FAST, num_envs=2, max_episodes=8, device="cuda"))
+def test_the_same_code_trains_on_cuda(tmp_path):
+    rd = RunDir.open(tmp_path / "run", identity())
+    tr, res = run(TrainConfig(**FAST, num_envs=2, max_episodes=8, device="cuda"), rd)
     assert next(tr.agent.critic.parameters()).is_cuda
     assert res.state.episodes == 8 and tr.agent.updates == (8 - 3) * 4
     assert all(np.isfinite(m["critic_loss"]) for m in res.metrics[1:])
+    # what a GPU run writes loads on a machine without one: every tensor is saved on the CPU
+    for f in (tmp_path / "run" / "policy_final.pt", *(tmp_path / "run" / "checkpoints").glob("*/state.pt")):
+        state = torch.load(f, weights_only=False)
+        tensors = [t for part in state.values() if isinstance(part, dict) for t in _tensors(part)]
+        assert tensors and all(t.device.type == "cpu" for t in tensors), f
+    # and resumes on the GPU: parameters and Adam state go back to it
+    tr2 = Trainer(toy_task(eval_every=4, test_rollouts=4), TrainConfig(**FAST, num_envs=2, max_episodes=10, device="cuda"),
+                  RunDir.open(tmp_path / "run", identity(), resume=True))
+    try:
+        tr2.resume()
+        assert all(s["exp_avg"].is_cuda for s in tr2.agent.critic_opt.state.values())
+        assert tr2.run().state.episodes == 10
+    finally:
+        tr2.close()
+
+
+def _tensors(obj):
+    if isinstance(obj, torch.Tensor):
+        yield obj
+    elif isinstance(obj, dict):
+        for v in obj.values():
+            yield from _tensors(v)
+    elif isinstance(obj, (list, tuple)):
+        for v in obj:
+            yield from _tensors(v)
 
 
 def test_gymnasium_robotics_fetch_reach_runs_through_the_same_trainer():

@@ -16,3 +16,7 @@ stages:
   - name: two
     delta: 0.9
     remove: [bxo]
+  - name: one
+    delta: 0.9
+    add:
+      - {name: box2, size_m: [0.2, 0.02, 0.1], pos_m: [0.1, 0.05]}

@@ -1,0 +1,183 @@
+"""Where one DDPG update's time goes: its matrix products against this core's own matmul speed.
+
+Run: python benchmarks/bench_update_flops.py [--rounds 10] [--out benchmarks/results/bench_update_flops.json]
+
+The update is `DDPGAgent.update` with push's sizes (observation 25, goal 3, action 4), 3 x 256
+actor and critic, batch 256, fp32, on the CPU. Its floating-point work is counted twice: from the
+layer shapes (every forward product 2 * B * in * out, and the backward products the update asks
+for) and by torch's profiler (`with_flops`); the two must agree before anything is timed.
+Reference, in the same process and interleaved with the updates: a [256, 256] @ [256, 256] product
+on one thread, the networks' big layer, as a measure of what one core of this machine does on
+these shapes. Reported, medians over rounds:
+* one-thread update time, and the share of it inside the products (profiler self time of
+  aten::mm and aten::addmm);
+* the products' rate (counted flops over their time) as a fraction of the reference rate: near 1
+  means the update's products already run as fast as this core runs such products, and only
+  overlap or less work per update can make training faster;
+* the update on two threads (`parallel_grads`: actor and critic gradients side by side) as a
+  speed-up over one thread, round by round.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import platform
+import statistics
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+REPO = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(REPO))
+
+OBS, GOAL, ACT, BATCH, HIDDEN = 25, 3, 4, 256, (256, 256, 256)
+MATMUL_OPS = ("aten::mm", "aten::addmm")
+
+
+def counted_flops(batch: int = BATCH, obs: int = OBS, goal: int = GOAL, act: int = ACT, hidden=HIDDEN) -> int:
+    """Matrix-product flops of one update (2 per multiply-add), from the layer shapes.
+
+    Forward: the target actor and critic on o2, the critic on (o, a), the actor on o and the critic
+    on (o, pi): 2 actor and 3 critic passes. Backward: the critic loss needs the critic's weight
+    gradients and its input gradients except at the first layer (its input is data); the actor
+    loss needs the critic's input gradients at every layer (pi enters the first one), then the
+    actor's weight gradients and its input gradients except at the first layer.
+    """
+    x = obs + goal
+    actor = list(zip([x, *hidden], [*hidden, act]))
+    critic = list(zip([x + act, *hidden], [*hidden, 1]))
+
+    def prod(layers):  # one product of every layer's shape
+        return sum(2 * batch * i * o for i, o in layers)
+
+    forward = 2 * prod(actor) + 3 * prod(critic)
+    critic_loss = prod(critic) + prod(critic[1:])  # weight grads + input grads above the first layer
+    actor_loss = prod(critic) + prod(actor) + prod(actor[1:])
+    return forward + critic_loss + actor_loss
+
+
+def _agent(parallel: bool):
+    import torch
+
+    from coher_kit.train.config import TrainConfig
+    from coher_kit.train.ddpg import DDPGAgent
+
+    torch.manual_seed(0)
+    return DDPGAgent(OBS, GOAL, ACT, TrainConfig(hidden_sizes=HIDDEN, batch_size=BATCH, parallel_grads=parallel),
+                     torch.device("cpu"))
+
+
+def _batch(seed: int = 0) -> dict[str, np.ndarray]:
+    rng = np.random.default_rng(seed)
+    return {"o": rng.normal(size=(BATCH, OBS)).astype(np.float32), "g": rng.normal(size=(BATCH, GOAL)).astype(np.float32),
+            "a": rng.uniform(-1, 1, (BATCH, ACT)).astype(np.float32), "r": -np.ones(BATCH, np.float32),
+            "o2": rng.normal(size=(BATCH, OBS)).astype(np.float32)}
+
+
+def profiled(agent, batch, updates: int) -> dict:
+    """Profiler flops per update and the share of the time inside the products (one thread)."""
+    from torch.profiler import ProfilerActivity, profile
+
+    with profile(activities=[ProfilerActivity.CPU], with_flops=True) as prof:
+        for _ in range(updates):
+            agent.update(batch, parallel=False)
+    events = prof.key_averages()
+    flops = sum(e.flops for e in events if e.key in MATMUL_OPS)
+    matmul_us = sum(e.self_cpu_time_total for e in events if e.key in MATMUL_OPS)
+    total_us = sum(e.self_cpu_time_total for e in events)
+    return {"flops_per_update": flops // updates, "matmul_share": matmul_us / total_us,
+            "matmul_ms_per_update": matmul_us / 1e3 / updates}
+
+
+def reference_gflops(products: int) -> float:
+    """One thread's rate on the networks' big layer: [256, 256] @ [256, 256]."""
+    import torch
+
+    a, b = torch.randn(BATCH, 256), torch.randn(256, 256)
+    t = time.perf_counter()
+    for _ in range(products):
+        a @ b
+    return products * 2 * BATCH * 256 * 256 / (time.perf_counter() - t) / 1e9
+
+
+def run(rounds: int, updates: int = 20, products: int = 400) -> dict:
+    import torch
+
+    torch.set_num_threads(1)
+    one, two = _agent(False), _agent(True)
+    batch = _batch()
+    for agent in (one, two):
+        agent.update_normalizer(batch)
+    times = {"update_1thread_ms": [], "update_2threads_ms": [], "reference_gflops": [], "matmul_gflops": [],
+             "matmul_share": []}
+    try:
+        for agent in (one, two):  # warm-up: optimiser state, allocator, the gradient thread
+            for _ in range(5):
+                agent.update(batch)
+        reference_gflops(products // 4)
+        for _ in range(rounds):
+            times["reference_gflops"].append(reference_gflops(products))
+            for key, agent in (("update_1thread_ms", one), ("update_2threads_ms", two)):
+                t = time.perf_counter()
+                for _ in range(updates):
+                    agent.update(batch)
+                times[key].append((time.perf_counter() - t) / updates * 1e3)
+            prof = profiled(one, batch, max(2, updates // 4))
+            times["matmul_share"].append(prof["matmul_share"])
+            times["matmul_gflops"].append(prof["flops_per_update"] / prof["matmul_ms_per_update"] / 1e6)
+    finally:
+        one.close()
+        two.close()
+    med = {k: statistics.median(v) for k, v in times.items()}
+    return {
+        "rounds": times, "medians": med,
+        "matmul_fraction_of_reference": statistics.median(
+            m / r for m, r in zip(times["matmul_gflops"], times["reference_gflops"])),
+        "two_threads_speedup": statistics.median(
+            a / b for a, b in zip(times["update_1thread_ms"], times["update_2threads_ms"])),
+    }
+
+
+def main(argv: list[str] | None = None) -> dict:
+    from coher_kit._fs import write_atomic
+    from coher_kit.train.rundir import library_versions, machine_info
+
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--rounds", type=int, default=10)
+    ap.add_argument("--out", type=Path, default=REPO / "benchmarks" / "results" / "bench_update_flops.json")
+    args = ap.parse_args(argv)
+    if args.rounds < 1:
+        ap.error("--rounds must be at least 1")
+    import torch
+
+    torch.set_num_threads(1)
+    agent = _agent(False)
+    try:
+        agent.update_normalizer(_batch())
+        profiler_flops = profiled(agent, _batch(), 1)["flops_per_update"]
+    finally:
+        agent.close()
+    shapes_flops = counted_flops()
+    if profiler_flops != shapes_flops:
+        raise SystemExit(f"bench_update_flops: the profiler counts {profiler_flops} flops per update, "
+                         f"the layer shapes {shapes_flops}: the update is not the one described")
+    res = run(args.rounds)
+    result = {"benchmark": "bench_update_flops", "flops_per_update": shapes_flops, "profiler_agrees": True,
+              "workload": {"batch_size": BATCH, "hidden": list(HIDDEN), "obs": OBS, "goal": GOAL, "action": ACT,
+                           "precision": "fp32"},
+              **res, "machine": {"python": platform.python_version(), **machine_info()}, "versions": library_versions()}
+    write_atomic(args.out, json.dumps(result, indent=2) + "\n")
+    m = res["medians"]
+    print(f"bench_update_flops: {shapes_flops / 1e6:.0f} Mflop per update; one thread {m['update_1thread_ms']:.2f} ms, "
+          f"{m['matmul_share']:.0%} of it in matrix products at {m['matmul_gflops']:.0f} Gflop/s = "
+          f"{res['matmul_fraction_of_reference']:.2f} of this core's {m['reference_gflops']:.0f} Gflop/s on a 256 x 256 "
+          f"product; two threads {m['update_2threads_ms']:.2f} ms ({res['two_threads_speedup']:.2f}x), "
+          f"median of {args.rounds} rounds -> {args.out}")
+    return result
+
+
+if __name__ == "__main__":
+    main()
