@@ -99,5 +99,9 @@ def _report(run_dirs: list[Path], out: Path) -> None:
         if row["solved"] < row["runs"]:  # unsolved runs as lower bounds
             line += f" (all runs: {median_all_text(row['median_all'], row['median_all_exact'], '{:.0f}'.format)})"
         typer.echo(line)
+    for method, keys in doc["setting_differences"].items():  # as the report's own warning says
+        what = "; ".join(f"{k}: " + ", ".join(f"{v} (seeds {', '.join(map(str, s))})" for v, s in vals.items())
+                         for k, vals in keys.items())
+        typer.echo(f"warning: the {method} runs were not all trained with the same settings: {what}", err=True)
     for f in doc["files"]:
         typer.echo(f"wrote {f}")

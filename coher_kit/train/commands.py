@@ -24,7 +24,8 @@ class _Progress:
                                            success="  -  ", rate="  - ")
 
     def _stage(self, i: int | None) -> str:
-        return "stage -" if i is None else f"stage {i + 1}/{len(self.names)} {self.names[i]}"
+        # stage indices from 0, as compile, evaluate --stage and metrics.csv number them
+        return "stage -" if i is None else f"stage {i} {self.names[i]} ({i + 1} of {len(self.names)})"
 
     def __call__(self, row: dict) -> None:
         extra = {"success": f"{row['success']:.2f}"} if row["kind"] == "evaluation" else {}
@@ -102,7 +103,7 @@ def register(app: typer.Typer) -> None:
             raise typer.Exit(128 + result.stop_signal)
         s = result.state
         shifts = ", ".join(str(x.episodes) for x in result.shifts) or "none"
-        verdict = "passed every stage" if result.solved else f"stopped at the budget on stage {s.stage + 1}"
+        verdict = "passed every stage" if result.solved else f"stopped at the budget on stage {s.stage} '{trainer.task.stage_names[s.stage]}'"
         typer.echo(f"{verdict} after {s.episodes} episodes ({result.env_steps} env steps, {result.wall_s:.0f} s); "
                    f"shifts at episodes: {shifts}")
         typer.echo(f"wrote {root}")

@@ -205,6 +205,7 @@ class RunDir:
             write_atomic(self.root / "curriculum.resolved.json", json.dumps(curriculum_resolved, indent=2) + "\n")
         write_atomic(self.root / "versions.json", json.dumps(library_versions(), indent=2) + "\n")
         write_atomic(self.root / "machine.json", json.dumps(machine_info(device), indent=2) + "\n")
+        (self.root / "events.jsonl").touch()  # from the start, empty until the first shift or resume
 
     # --- metrics and events ---------------------------------------------------------------------
 

@@ -161,6 +161,14 @@ def test_the_report_flags_runs_of_one_method_trained_with_different_settings(tmp
     md = (tmp_path / "out" / "report.md").read_text()
     assert "**Warning: the coher runs were not all trained with the same settings:**" in md
     assert "- `num_envs`: 1 (seeds 1); 2 (seeds 0, 2)" in md
+    from typer.testing import CliRunner
+
+    from coher_kit.cli import app
+
+    r = CliRunner().invoke(app, ["report", str(runs_root), "--out", str(tmp_path / "out_cli")])
+    assert r.exit_code == 0, r.output  # the warning on the console too, not only in the files
+    assert ("warning: the coher runs were not all trained with the same settings: num_envs: 1 (seeds 1), "
+            "2 (seeds 0, 2)") in r.stderr
     (runs_root / "coher" / "seed_1" / "config.yaml").write_text(cfg.format(s=1, n=2, p="false"))
     assert build_report([runs_root], tmp_path / "out2")["setting_differences"] == {}
     assert "not all trained with the same settings" not in (tmp_path / "out2" / "report.md").read_text()

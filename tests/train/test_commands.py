@@ -39,8 +39,8 @@ def test_train_writes_a_complete_run_directory(tmp_path):
     run = tmp_path / "run"
     r = train("--run-dir", run, "--max-episodes", 6, "--seed", 2)
     assert r.exit_code == 0, r.output
-    assert "stopped at the budget on stage 1 after 6 episodes" in r.stdout
-    for name in ("run.json", "config.yaml", "curriculum.yaml", "stages.json", "versions.json", "metrics.csv",
+    assert "stopped at the budget on stage 0 'open' after 6 episodes" in r.stdout
+    for name in ("run.json", "config.yaml", "curriculum.yaml", "stages.json", "versions.json", "metrics.csv", "events.jsonl",
                  "summary.json", "policy_final.pt", "policy_best.pt", "checkpoints/latest"):
         assert (run / name).exists(), name
     assert list((run / "tb").glob("events.out.tfevents.*"))
@@ -97,7 +97,7 @@ def evaluate_bad_input(run: Path):
 def test_her_trains_directly_on_the_last_stage(tmp_path):
     r = train("--run-dir", tmp_path / "run", "--max-episodes", 4, "--method", "her")
     assert r.exit_code == 0, r.output
-    assert "stopped at the budget on stage 2" in r.stdout
+    assert "stopped at the budget on stage 1 'wall'" in r.stdout
     rows = (tmp_path / "run" / "metrics.csv").read_text().splitlines()[1:]
     assert [row.split(",")[2:4] for row in rows] == [["1", "wall"], ["1", "wall"]]
     assert (tmp_path / "run").name == "run" and json.loads((tmp_path / "run" / "run.json").read_text())["method"] == "her"
@@ -172,7 +172,7 @@ def test_corrupt_events_file_is_reported_on_resume_and_left_as_it_was(tmp_path):
     run = tmp_path / "run"
     assert train("--run-dir", run, "--max-episodes", 4).exit_code == 0
     events = run / "events.jsonl"
-    assert not events.exists()  # no shift in 4 episodes
+    assert events.read_text() == ""  # no shift in 4 episodes: there from the start, empty
     corrupt = '{"event": "resumed", "episodes": 2, "changed": {}}\n{"event": "shift", "episodes": 3\n'  # cut short
     events.write_text(corrupt)
     one_line_error(train("--run-dir", run, "--resume", "--max-episodes", 6), "events.jsonl:2: not a JSON line")
