@@ -12,7 +12,7 @@ from typing import Annotated, Union
 import pydantic
 
 from coher_kit.curriculum.checks import check_curriculum
-from coher_kit.curriculum.models import Curriculum
+from coher_kit.curriculum.models import NAME_PATTERN, Curriculum
 from coher_kit.curriculum.problems import CurriculumError, Problem, path_to_str
 from coher_kit.curriculum.yaml_source import SourceError, YamlSource, read_yaml
 
@@ -63,6 +63,9 @@ def _message(err: dict) -> str:
         hint = f"; did you mean '{close[0]}'?" if close else (f"; valid keys: {', '.join(valid)}" if valid else "")
         return f"unknown key '{loc[-1]}'{hint}"
     msg = err["msg"].removeprefix("Value error, ")
+    if kind == "string_pattern_mismatch" and err.get("ctx", {}).get("pattern") == NAME_PATTERN:
+        return (f"name {err.get('input')!r:.40} must start with a letter or _ and hold only letters, "
+                "digits, _ . - (it names files and scene elements)")
     if kind == "literal_error" and isinstance(err.get("input"), str):
         options = [o.strip(" '") for o in err["ctx"]["expected"].replace(" or ", ", ").split(",")]
         close = difflib.get_close_matches(err["input"], options, n=1, cutoff=0.5)

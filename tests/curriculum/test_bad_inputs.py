@@ -44,6 +44,11 @@ EXPECTED = {
         "12: stages[0].delta: Input should be less than or equal to 1",
         "15: stages[1].delta: Input should be greater than 0",
     ],
+    "name_pattern.yaml": [
+        "1: name: name '3t' must start with a letter or _ and hold only letters, digits, _ . - (it names files and scene elements)",
+        "14: stages[0].add[0].name: name 'box one' must start with a letter or _ and hold only letters, digits, _ . - "
+        "(it names files and scene elements)",
+    ],
     "stage_names.yaml": [
         "15: stages[0].add[1].name: duplicate obstacle name 'box'",
         "18: stages[1].remove[0]: unknown obstacle 'bxo' (present: box)",
