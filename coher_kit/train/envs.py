@@ -166,7 +166,8 @@ class Rollouts:
         if num_envs > 1 if processes is None else processes:
             fns = [functools.partial(_worker_env, make_env) for _ in range(num_envs)]
             # fork: workers start in milliseconds and need no importable __main__; they are made
-            # before the learner touches torch threads or CUDA, and never use torch themselves.
+            # before the learner's networks exist (torch.cuda.is_available() has run, which does
+            # not initialise CUDA in this process) and never use torch themselves.
             import multiprocessing as mp
 
             context = "fork" if "fork" in mp.get_all_start_methods() else "spawn"
