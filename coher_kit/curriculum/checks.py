@@ -197,7 +197,14 @@ def check_curriculum(cur: Curriculum) -> list[Check]:
                 out.append((p, f"'{ob.name}' overlaps the gripper start {list(cur.gripper.start_m)} "
                             f"(keep {GRIPPER_CLEARANCE_M} m clear)", "error"))
             for _, label, region, rest in regions:
-                if bottom >= rest + cube_h:
+                if region.z_m is not None:  # points at heights z_m (reach goals): the box must meet that band
+                    from coher_kit.sim.sampling import REACH_GOAL_CLEARANCE_M
+
+                    clear = cube_h or REACH_GOAL_CLEARANCE_M
+                    top = ob.center_m[2] + ob.size_m[2] / 2
+                    if bottom >= region.z_m[1] + clear or top <= region.z_m[0] - clear:
+                        continue
+                elif bottom >= rest + cube_h:
                     continue  # floats above a resting cube or goal
                 frac = covered_fraction(ob, region)
                 if frac >= 1 - 1e-9:

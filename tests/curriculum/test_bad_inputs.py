@@ -124,6 +124,19 @@ def test_geometry_warnings_carry_fractions():
     assert f"{file}:18: stages[1]: warning: stage 'same' is identical to the previous stage" in out
 
 
+def test_reach_goals_at_heights_are_checked_against_obstacles_that_reach_them(tmp_path):
+    # reach goals have heights z_m: a box resting on the table in the goal region's footprint
+    # covers part of it when it rises into that band (goal clearance 0.025 m), not when it stays below
+    src = (BAD.parents[2] / "curricula" / "reach_wall.yaml").read_text()
+    wall = "- {name: wall, size_m: [0.20, 0.02, 0.20], pos_m: [0.05, 0.08]}"
+    assert wall in src
+    for height, warned in ((0.10, True), (0.02, False), (0.028, True)):
+        f = tmp_path / f"post_{height}.yaml"
+        f.write_text(src.replace(wall, wall + f"\n      - {{name: post, size_m: [0.05, 0.05, {height}], pos_m: [0.0, 0.2]}}"))
+        out = runner.invoke(app, ["validate", str(f)]).output
+        assert ("warning: 'post' covers 8% of the goal region" in out) == warned, (height, out)
+
+
 def test_a_gripper_start_out_of_reach_is_a_warning(tmp_path):
     src = (BAD.parents[2] / "curricula" / "reach_wall.yaml").read_text()
     f = tmp_path / "far.yaml"
