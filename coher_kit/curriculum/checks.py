@@ -197,6 +197,7 @@ def check_curriculum(cur: Curriculum) -> list[Check]:
                 out.append((p, f"'{ob.name}' overlaps the gripper start {list(cur.gripper.start_m)} "
                             f"(keep {GRIPPER_CLEARANCE_M} m clear)", "error"))
             for _, label, region, rest in regions:
+                every_height = True  # the box blocks the region's points at all their heights
                 if region.z_m is not None:  # points at heights z_m (reach goals): the box must meet that band
                     from coher_kit.sim.sampling import REACH_GOAL_CLEARANCE_M
 
@@ -204,14 +205,16 @@ def check_curriculum(cur: Curriculum) -> list[Check]:
                     top = ob.center_m[2] + ob.size_m[2] / 2
                     if bottom >= region.z_m[1] + clear or top <= region.z_m[0] - clear:
                         continue
+                    every_height = bottom - clear <= region.z_m[0] and top + clear >= region.z_m[1]
                 elif bottom >= rest + cube_h:
                     continue  # floats above a resting cube or goal
                 frac = covered_fraction(ob, region)
-                if frac >= 1 - 1e-9:
+                if frac >= 1 - 1e-9 and every_height:
                     out.append((p, f"'{ob.name}' covers the whole {label}", "error"))
                     covered.add((i, label))
                 elif frac > 0:
-                    out.append((p, f"'{ob.name}' covers {frac:.0%} of the {label}", "warning"))
+                    at = "" if every_height else " at some of its heights"
+                    out.append((p, f"'{ob.name}' covers {frac:.0%} of the {label}{at}", "warning"))
 
     for i, rs in enumerate(resolved):
         blocked = {label for k, label in covered if k == i}  # said already, for this stage

@@ -87,10 +87,10 @@ EXPECTED = {
     ],
     "gripper_far.yaml": ["18: gripper.start_m: is 1.73e+308 m from the Fetch shoulder: not a place by the table"],
     "no_place.yaml": [
-        "14: stages[0]: the env finds no place for the cube in the object region clear of the obstacles (shelf, block; "
-        "4096 random tries, 1 mm clearance); enlarge the region or move the obstacles",
-        "14: stages[0]: the env finds no place for the goal in the goal region clear of the obstacles (shelf, block; "
-        "4096 random tries, 1 mm clearance); enlarge the region or move the obstacles",
+        "14: stages[0]: the env finds no place for the cube in the object region clear of the obstacles (shelf, block, "
+        "block2; 4096 random tries, 1 mm clearance); enlarge the region or move the obstacles",
+        "14: stages[0]: the env finds no place for the goal in the goal region clear of the obstacles (shelf, block, "
+        "block2; 4096 random tries, 1 mm clearance); enlarge the region or move the obstacles",
     ],
 }
 
@@ -130,11 +130,30 @@ def test_reach_goals_at_heights_are_checked_against_obstacles_that_reach_them(tm
     src = (BAD.parents[2] / "curricula" / "reach_wall.yaml").read_text()
     wall = "- {name: wall, size_m: [0.20, 0.02, 0.20], pos_m: [0.05, 0.08]}"
     assert wall in src
-    for height, warned in ((0.10, True), (0.02, False), (0.028, True)):
+    cases = ((0.30, "warning: 'post' covers 8% of the goal region\n"),  # through the whole band [0.05, 0.25]
+             (0.10, "warning: 'post' covers 8% of the goal region at some of its heights\n"),
+             (0.028, "warning: 'post' covers 8% of the goal region at some of its heights\n"),
+             (0.02, None))  # below the band and its clearance
+    for height, line in cases:
         f = tmp_path / f"post_{height}.yaml"
         f.write_text(src.replace(wall, wall + f"\n      - {{name: post, size_m: [0.05, 0.05, {height}], pos_m: [0.0, 0.2]}}"))
         out = runner.invoke(app, ["validate", str(f)]).output
-        assert ("warning: 'post' covers 8% of the goal region" in out) == warned, (height, out)
+        assert (line in out) if line else "'post' covers" not in out, (height, out)
+
+
+def test_a_box_over_a_whole_region_at_every_goal_height_is_an_error(tmp_path):
+    src = (BAD / "no_place.yaml").read_text()
+    two = ("      - {name: block, size_m: [0.25, 0.2, 0.2], pos_m: [-0.125, -0.225, 0.16]}\n"
+           "      - {name: block2, size_m: [0.25, 0.2, 0.2], pos_m: [0.125, -0.225, 0.16]}")
+    assert two in src
+    f = tmp_path / "one_block.yaml"
+    f.write_text(src.replace(two, "      - {name: block, size_m: [0.5, 0.2, 0.2], pos_m: [0.0, -0.225, 0.16]}"))
+    out = runner.invoke(app, ["validate", str(f)]).output
+    assert f"{f}:18: stages[0].add[1]: 'block' covers the whole goal region" in out
+    assert "no place for the goal" not in out  # said once
+    f.write_text(src.replace(two, "      - {name: block, size_m: [0.5, 0.2, 0.2], pos_m: [0.0, -0.225, 0.2]}"))
+    out = runner.invoke(app, ["validate", str(f)]).output  # from 0.10 up: goals below it are free
+    assert "'block' covers 100% of the goal region at some of its heights" in out and "covers the whole" not in out
 
 
 def test_a_gripper_start_out_of_reach_is_a_warning(tmp_path):

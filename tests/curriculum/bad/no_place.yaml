@@ -1,6 +1,6 @@
-# validate runs the env's own samplers: these regions pass the resting-height grid check, yet no
-# cube (a shelf 0.5 mm above it, inside the 1 mm contact margin) and no goal (a block 1 cm above the
-# resting height, over the whole goal region: goals of z_m reach into it) can be placed
+# validate runs the env's own samplers: these regions pass the grid checks, yet no cube (a shelf
+# 0.5 mm above it, inside the 1 mm contact margin) and no goal (two blocks, each over half of the
+# goal region at every goal height of z_m) can be placed
 name: t
 task: push
 episode_steps: 50
@@ -15,4 +15,5 @@ stages:
     delta: 0.9
     add:
       - {name: shelf, size_m: [0.4, 0.2, 0.05], pos_m: [0.0, 0.225, 0.0755]}
-      - {name: block, size_m: [0.5, 0.2, 0.2], pos_m: [0.0, -0.225, 0.16]}
+      - {name: block, size_m: [0.25, 0.2, 0.2], pos_m: [-0.125, -0.225, 0.16]}
+      - {name: block2, size_m: [0.25, 0.2, 0.2], pos_m: [0.125, -0.225, 0.16]}
