@@ -47,10 +47,11 @@ def register(app: typer.Typer) -> None:
         check: Annotated[bool, typer.Option("--check", help="fail if the schema file is stale")] = False,
         out: Annotated[Path, typer.Option("--out", help="schema file to write or check")] = None,
     ) -> None:
-        """Write schemas/curriculum.schema.json from the models (or check it is current)."""
-        from coher_kit.curriculum.schema import REFRESH_COMMAND, SCHEMA_FILE, schema_is_current, write_schema
+        """Write schemas/curriculum.schema.json from the models (or check it is current); by default
+        the source checkout's, from any folder."""
+        from coher_kit.curriculum.schema import REFRESH_COMMAND, default_schema_path, schema_is_current, write_schema
 
-        path = out or SCHEMA_FILE
+        path = out or default_schema_path()
         if check:
             if not schema_is_current(path):
                 typer.echo(f"{path}: stale or missing; refresh it with `{REFRESH_COMMAND}`", err=True)

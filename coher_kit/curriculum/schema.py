@@ -13,6 +13,15 @@ SCHEMA_FILE = Path("schemas") / "curriculum.schema.json"
 REFRESH_COMMAND = "coher-kit schema"
 
 
+def default_schema_path() -> Path:
+    """The checkout's schemas/curriculum.schema.json when coher-kit runs from a source checkout
+    (an editable install), wherever the command is started; else SCHEMA_FILE under the current folder."""
+    root = Path(__file__).resolve().parents[2]
+    if (root / "pyproject.toml").is_file() and (root / "schemas").is_dir():
+        return root / SCHEMA_FILE
+    return SCHEMA_FILE
+
+
 def schema_text() -> str:
     """The schema as stable JSON text (sorted keys, 2-space indent, trailing newline)."""
     schema = Curriculum.model_json_schema()

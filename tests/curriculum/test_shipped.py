@@ -86,3 +86,11 @@ def test_schema_out_that_cannot_be_written_is_one_line(tmp_path):
     assert r.exit_code == 1 and isinstance(r.exception, SystemExit)
     assert r.output.startswith(f"{tmp_path / 'file' / 's.json'}: cannot write the schema: ") and r.output.count("\n") == 1
     assert (tmp_path / "file").read_text() == "mine"
+
+
+def test_schema_check_finds_the_checkout_schema_from_any_folder(tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)  # no schemas/ here
+    r = CliRunner().invoke(app, ["schema", "--check"])
+    assert r.exit_code == 0, r.output
+    assert r.stdout.strip() == f"{ROOT / SCHEMA_FILE}: up to date"
+    assert not (tmp_path / "schemas").exists()
