@@ -41,7 +41,9 @@ def register(app: typer.Typer) -> None:
             if config is not None:  # every run would fail on it: checked once, here
                 from coher_kit.train.config import build_config, load_overrides
 
-                build_config(load_overrides(config), str(config), max_episodes=max_episodes)
+                # each run's --method and --seed replace the file's, as they do in train
+                values = {k: v for k, v in load_overrides(config).items() if k not in ("method", "seed")}
+                build_config(values, str(config), max_episodes=max_episodes)
         except (CurriculumError, SweepError, ConfigError) as e:
             typer.echo(str(e), err=True)
             raise typer.Exit(1) from None

@@ -175,9 +175,11 @@ def _untar_into(blob: bytes, dest: Path) -> None:
 
 
 def ray_train(curriculum_name: str, curriculum_text: str, spec: RunSpec, run_blob: bytes | None,
-              extra: list[str]) -> tuple[int, bytes | None, str]:
+              extra: list[str], hide_gpus: bool = False) -> tuple[int, bytes | None, str]:
     """Body of one Ray task: train in a scratch directory on whichever node runs it and send the
-    run directory back as a tarball (no shared file system needed)."""
+    run directory back as a tarball (no shared file system needed). hide_gpus: the training
+    process sees no GPU (CUDA_VISIBLE_DEVICES=''), which Ray itself no longer sets for a task that
+    reserved none."""
     with tempfile.TemporaryDirectory(prefix="coher-sweep-") as scratch:
         scratch = Path(scratch)
         cur = scratch / curriculum_name
@@ -187,7 +189,8 @@ def ray_train(curriculum_name: str, curriculum_text: str, spec: RunSpec, run_blo
             with tarfile.open(fileobj=io.BytesIO(run_blob), mode="r:gz") as tar:
                 tar.extractall(scratch, filter="data")
         resume = _prepare(run_dir, extra)
-        p = subprocess.run(train_command(cur, spec, run_dir, resume, extra), capture_output=True, text=True)
+        env = {**os.environ, "CUDA_VISIBLE_DEVICES": ""} if hide_gpus else None
+        p = subprocess.run(train_command(cur, spec, run_dir, resume, extra), capture_output=True, text=True, env=env)
         return p.returncode, _tar_dir(run_dir), p.stdout + p.stderr
 
 
@@ -223,14 +226,24 @@ def _check_sweep_dir(out: Path) -> None:
         raise SweepError(f"--out {out}: directory is not empty and holds no coher-kit sweep; choose another --out")
 
 
+def _check_gpus(gpus: float) -> None:
+    """What Ray accepts as a task's GPUs: 0, a fraction from 0.0001 to 1, or a whole number."""
+    import math
+
+    if not math.isfinite(gpus) or gpus < 0:
+        raise SweepError(f"--gpus-per-run: must be a finite number of 0 or more, got {gpus:g}")
+    if 0 < gpus < 1e-4 or (gpus > 1 and not float(gpus).is_integer()):
+        raise SweepError(f"--gpus-per-run: Ray reserves fractions from 0.0001 to 1 or whole GPUs, got {gpus:g}")
+
+
 def _check_reachable(address: str, timeout_s: float = 5.0) -> None:
     """A 'host:port' (or ray://host:port) Ray address must accept a connection: ray.init retries an
     unreachable one for minutes, printing its own log lines."""
     import socket
 
     host, sep, port = address.removeprefix("ray://").rpartition(":")
-    if not sep or not port.isdigit() or not host:
-        return  # 'auto', or no port: Ray's own lookup
+    if not sep or not port.isdigit() or not host or (":" in host and not host.startswith("[")):
+        return  # 'auto', no port, or an unbracketed IPv6 address: Ray's own lookup
     try:
         socket.create_connection((host.strip("[]"), int(port)), timeout=timeout_s).close()
     except OSError as e:
@@ -242,13 +255,14 @@ def run_sweep(curriculum: Path, methods: list[str], seeds: list[int], out: Path,
               gpus_per_run: float = 0.0) -> dict:
     """Run (or continue) every (method, seed). Returns {'done': [...], 'failed': [...], 'skipped': [...]}.
 
-    gpus_per_run: the GPUs Ray reserves for each run (fractions share one). With 0, Ray hides every
-    GPU from the run (CUDA_VISIBLE_DEVICES=''), so `device: auto` trains on the CPU there. Local
-    sweeps do not split GPUs: their runs all see every GPU, and `auto` puts each on the first."""
-    if gpus_per_run < 0:
-        raise SweepError(f"--gpus-per-run: must be at least 0, got {gpus_per_run:g}")
+    gpus_per_run: the GPUs Ray reserves for each run (fractions share one). With 0 the runs see no
+    GPU (CUDA_VISIBLE_DEVICES=''), so `device: auto` trains on the CPU there. Local sweeps do not
+    split GPUs: their runs all see every GPU, and `auto` puts each on the first."""
+    _check_gpus(gpus_per_run)
     if gpus_per_run and ray_address is None:
         raise SweepError("--gpus-per-run needs --ray-address (local sweeps do not split GPUs)")
+    if ray_address is not None:
+        _check_reachable(ray_address)  # before anything is written
     curriculum, out, extra = Path(curriculum), Path(out), list(extra or [])
     _check_sweep_dir(out)
     (out / "logs").mkdir(parents=True, exist_ok=True)
@@ -330,14 +344,16 @@ def _sweep_ray(curriculum, todo, out, address, extra, budget, prog, result, echo
         if address == "local":  # a throw-away single-machine cluster (tests, laptops)
             ray.init(num_cpus=os.cpu_count(), include_dashboard=False, log_to_driver=False)
         else:
-            _check_reachable(address)
             ray.init(address=address, log_to_driver=False)
+    if gpus and ray.cluster_resources().get("GPU", 0) < gpus:
+        echo(f"warning: the Ray cluster has {ray.cluster_resources().get('GPU', 0):g} GPUs now, each run asks for "
+             f"{gpus:g}: the runs wait until enough GPUs join")
     task = ray.remote(num_cpus=1, num_gpus=gpus)(ray_train)
     text = curriculum.read_text()
     refs = {}
     for spec in todo:
         blob = _tar_dir(spec.run_dir(out)) if run_state(spec.run_dir(out), budget) == "resume" else None
-        refs[task.remote(curriculum.name, text, spec, blob, extra)] = spec
+        refs[task.remote(curriculum.name, text, spec, blob, extra, gpus == 0)] = spec
         prog.running += 1
     while refs:
         ready, _ = ray.wait(list(refs), num_returns=1)

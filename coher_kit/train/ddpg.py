@@ -63,7 +63,9 @@ def cpu_bf16_matmul_active() -> bool:
 
 def gpu_bf16_problem(device: torch.device, precision: str) -> str | None:
     """The warning for bf16 on a GPU without bfloat16 units (None where there is nothing to say)."""
-    if device.type != "cuda" or precision != "bf16" or torch.cuda.is_bf16_supported(including_emulation=False):
+    # native bfloat16 from compute capability 8.0 (Ampere) on, for this device (is_bf16_supported
+    # reads only the current one)
+    if device.type != "cuda" or precision != "bf16" or torch.cuda.get_device_capability(device) >= (8, 0):
         return None
     return BF16_EMULATED_MESSAGE.format(gpu=torch.cuda.get_device_name(device))
 

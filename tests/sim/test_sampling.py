@@ -68,7 +68,8 @@ def test_validate_probes_the_samplers_the_env_draws_from(name):
             if probed is None:
                 continue
             if cur.task != "reach":
-                assert abs(probed.base_z_m - nominal) < 1e-3  # the settled cube sinks < 1 mm
+                assert probed.base_z_m == nominal
+                assert abs(drawn.base_z_m - nominal) < 1e-3  # the env's settled cube is within 1 mm of it
             for field in dataclasses.fields(PointSampler):
                 a, b = getattr(probed, field.name), getattr(drawn, field.name)
                 if field.name == "boxes":

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import os
 import signal
 import subprocess
 import sys
@@ -138,23 +139,57 @@ def test_ray_sweep_gathers_runs(tmp_path, tiny_config):
 def test_gpus_per_run_is_what_ray_reserves_and_needs_ray(tmp_path, monkeypatch):
     import ray
 
-    asked = {}
+    asked, said = {}, []
 
-    def remote(**options):  # stops the sweep once it has asked Ray for its task
+    class Task:  # stops the sweep at its first task, once it has asked Ray for it
+        def remote(self, *args):
+            asked["hide_gpus"] = args[-1]
+            raise RuntimeError("asked")
+
+    def remote(**options):
         asked.update(options)
-        raise RuntimeError("asked")
+        return lambda fn: Task()
 
     monkeypatch.setattr(ray, "remote", remote)
     monkeypatch.setattr(ray, "is_initialized", lambda: True)
-    for gpus in (0.0, 0.25):
+    monkeypatch.setattr(ray, "cluster_resources", lambda: {"CPU": 2.0, "GPU": 1.0})
+    for gpus, hide in ((0.0, True), (0.25, False), (1, False)):
         with pytest.raises(RuntimeError, match="asked"):
-            run_sweep(CURRICULUM, ["coher"], [0], tmp_path / "s", ray_address="local", echo=lambda s: None,
+            run_sweep(CURRICULUM, ["coher"], [0], tmp_path / "s", ray_address="local", echo=said.append,
                       gpus_per_run=gpus)
-        assert asked == {"num_cpus": 1, "num_gpus": gpus}  # 0: Ray hides the GPUs, the run trains on the CPU
+        # 0: the training process is given no GPU (Ray >= 2.4x no longer hides them itself)
+        assert asked == {"num_cpus": 1, "num_gpus": gpus, "hide_gpus": hide}
+    assert not [s for s in said if s.startswith("warning")]
+    with pytest.raises(RuntimeError, match="asked"):
+        run_sweep(CURRICULUM, ["coher"], [0], tmp_path / "s", ray_address="local", echo=said.append, gpus_per_run=2)
+    assert said[-1] == "warning: the Ray cluster has 1 GPUs now, each run asks for 2: the runs wait until enough GPUs join"
     with pytest.raises(SweepError, match="--gpus-per-run needs --ray-address"):
         run_sweep(CURRICULUM, ["coher"], [0], tmp_path / "s", gpus_per_run=1, echo=lambda s: None)
-    with pytest.raises(SweepError, match="--gpus-per-run: must be at least 0, got -1"):
-        run_sweep(CURRICULUM, ["coher"], [0], tmp_path / "s", ray_address="local", gpus_per_run=-1, echo=lambda s: None)
+    for bad, message in ((-1, "must be a finite number of 0 or more, got -1"), (float("nan"), "got nan"),
+                         (float("inf"), "got inf"), (1e-5, "fractions from 0.0001 to 1 or whole GPUs, got 1e-05"),
+                         (1.5, "whole GPUs, got 1.5")):
+        with pytest.raises(SweepError, match=f"--gpus-per-run: .*{message}"):
+            run_sweep(CURRICULUM, ["coher"], [0], tmp_path / "t", ray_address="local", gpus_per_run=bad,
+                      echo=lambda s: None)
+    assert not (tmp_path / "t").exists()
+
+
+def test_a_ray_task_that_reserved_no_gpu_trains_without_one(tmp_path, monkeypatch):
+    from coher_kit.sweep import sweep as sweep_mod
+    from coher_kit.sweep.sweep import RunSpec, ray_train
+
+    envs = []
+
+    def run(cmd, env=None, **kw):
+        envs.append(env)
+        return subprocess.CompletedProcess(cmd, 1, "", "stopped here")
+
+    monkeypatch.setattr(sweep_mod.subprocess, "run", run)
+    monkeypatch.setenv("CUDA_VISIBLE_DEVICES", "0,1")
+    for hide in (True, False):
+        assert ray_train(CURRICULUM.name, CURRICULUM.read_text(), RunSpec("coher", 0), None, [], hide)[0] == 1
+    assert envs[0]["CUDA_VISIBLE_DEVICES"] == "" and envs[0]["PATH"] == os.environ["PATH"]
+    assert envs[1] is None  # the task's own environment: the GPUs Ray gave it
 
 
 def test_out_must_be_new_empty_or_a_sweep(tmp_path):
@@ -181,7 +216,7 @@ def test_out_must_be_new_empty_or_a_sweep(tmp_path):
     _check_sweep_dir(tmp_path / "new")
 
 
-def test_an_unreachable_ray_address_is_one_line_not_a_hang():
+def test_an_unreachable_ray_address_is_one_line_not_a_hang(tmp_path):
     import socket
 
     from coher_kit.sweep.sweep import _check_reachable
@@ -194,6 +229,10 @@ def test_an_unreachable_ray_address_is_one_line_not_a_hang():
         _check_reachable(f"127.0.0.1:{port}", timeout_s=2)
     with pytest.raises(SweepError, match="no Ray cluster answers there"):
         _check_reachable(f"ray://127.0.0.1:{port}", timeout_s=2)
+    with pytest.raises(SweepError, match="no Ray cluster answers there"):  # and before anything is written
+        run_sweep(CURRICULUM, ["coher"], [0], tmp_path / "sw", ray_address=f"127.0.0.1:{port}", echo=lambda s: None)
+    assert not (tmp_path / "sw").exists()
+    _check_reachable("::1")  # an unbracketed IPv6 address: left to Ray
     _check_reachable("auto")  # Ray's own lookup: not checked here
     listening = socket.socket()
     listening.bind(("127.0.0.1", 0))
@@ -224,6 +263,10 @@ def test_sweep_command_bad_input(tmp_path):
     assert r.exit_code == 1 and isinstance(r.exception, SystemExit)
     assert r.stderr.strip().startswith(f"{bad}: unknown key 'n_stepp' (did you mean 'n_step'?")
     assert len(r.stderr.strip().splitlines()) == 1 and not (tmp_path / "sw").exists()  # no run started
+    bad.write_text("seed: -3\nmethod: her\n")  # each run's --seed and --method replace these, as in train
+    r = CliRunner().invoke(app, ["sweep", str(CURRICULUM), "--config", str(bad), "--seeds", "0", "--out", str(tmp_path / "sw"),
+                                 "--ray-address", "127.0.0.1:1"])
+    assert "seed" not in r.stderr and "no Ray cluster answers there" in r.stderr  # past the --config check
 
 
 @pytest.mark.slow

@@ -327,9 +327,11 @@ def test_bf16_on_a_gpu_without_bfloat16_units_is_named(monkeypatch):
     from coher_kit.train.ddpg import gpu_bf16_problem
 
     cuda = torch.device("cuda")
+    asked = []
     monkeypatch.setattr(torch.cuda, "get_device_name", lambda device=None: "Tesla V100")
-    monkeypatch.setattr(torch.cuda, "is_bf16_supported", lambda including_emulation=True: False)
-    assert gpu_bf16_problem(cuda, "bf16").startswith("precision bf16 on Tesla V100: it has no bfloat16 units")
+    monkeypatch.setattr(torch.cuda, "get_device_capability", lambda device=None: asked.append(device) or (7, 0))
+    assert gpu_bf16_problem(torch.device("cuda", 1), "bf16").startswith("precision bf16 on Tesla V100: it has no bfloat16 units")
+    assert asked == [torch.device("cuda", 1)]  # the agent's GPU, not the current one
     assert gpu_bf16_problem(cuda, "fp32") is None and gpu_bf16_problem(torch.device("cpu"), "bf16") is None
-    monkeypatch.setattr(torch.cuda, "is_bf16_supported", lambda including_emulation=True: not including_emulation)
+    monkeypatch.setattr(torch.cuda, "get_device_capability", lambda device=None: (8, 0))
     assert gpu_bf16_problem(cuda, "bf16") is None  # Ampere and later: native bfloat16

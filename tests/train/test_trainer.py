@@ -151,7 +151,7 @@ def test_nan_losses_stop_with_a_message_and_keep_the_last_good_checkpoint(tmp_pa
 
 @pytest.mark.skipif(not torch.cuda.is_available(), reason="no CUDA device")
 def test_the_same_code_trains_on_cuda(tmp_path):
-    rd = RunDir.open(tmp_path / "run", identity())
+    rd = RunDir.open(tmp_path / "run", identity(), resume=False)
     tr, res = run(TrainConfig(**FAST, num_envs=2, max_episodes=8, device="cuda"), rd)
     assert next(tr.agent.critic.parameters()).is_cuda
     assert res.state.episodes == 8 and tr.agent.updates == (8 - 3) * 4
