@@ -345,9 +345,10 @@ def _sweep_ray(curriculum, todo, out, address, extra, budget, prog, result, echo
             ray.init(num_cpus=os.cpu_count(), include_dashboard=False, log_to_driver=False)
         else:
             ray.init(address=address, log_to_driver=False)
-    if gpus and ray.cluster_resources().get("GPU", 0) < gpus:
-        echo(f"warning: the Ray cluster has {ray.cluster_resources().get('GPU', 0):g} GPUs now, each run asks for "
-             f"{gpus:g}: the runs wait until enough GPUs join")
+    have = ray.cluster_resources().get("GPU", 0) if gpus else 0
+    if gpus and have < gpus:
+        echo(f"warning: the Ray cluster has {have:g} GPUs now, each run asks for {gpus:g}: the runs wait until "
+             "enough GPUs join")
     task = ray.remote(num_cpus=1, num_gpus=gpus)(ray_train)
     text = curriculum.read_text()
     refs = {}
