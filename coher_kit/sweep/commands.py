@@ -82,7 +82,7 @@ def register(app: typer.Typer) -> None:
 def _report(run_dirs: list[Path], out: Path) -> None:
     from coher_kit.sweep.report import build_report
     from coher_kit.sweep.runs import RunReadError
-    from coher_kit.sweep.stats import median_all_text
+    from coher_kit.sweep.stats import describe_setting_values, median_all_text
 
     if out.exists() and not out.is_dir():
         typer.echo(f"--out {out}: is a file, not a report directory", err=True)
@@ -102,8 +102,7 @@ def _report(run_dirs: list[Path], out: Path) -> None:
             line += f" (all runs: {median_all_text(row['median_all'], row['median_all_exact'], '{:.0f}'.format)})"
         typer.echo(line)
     for method, keys in doc["setting_differences"].items():  # as the report's own warning says
-        what = "; ".join(f"{k}: " + ", ".join(f"{v} (seeds {', '.join(map(str, s))})" for v, s in vals.items())
-                         for k, vals in keys.items())
+        what = " | ".join(f"{k}: {describe_setting_values(vals)}" for k, vals in keys.items())
         typer.echo(f"warning: the {method} runs were not all trained with the same settings: {what}", err=True)
     for f in doc["files"]:
         typer.echo(f"wrote {f}")

@@ -14,7 +14,7 @@ from pathlib import Path
 
 from coher_kit._fs import write_atomic
 from coher_kit.sweep.runs import RunRecord, find_runs
-from coher_kit.sweep.stats import PAPER_TABLE1, median_all_text, method_stats, rank_sum, setting_differences, stage_means
+from coher_kit.sweep.stats import PAPER_TABLE1, describe_setting_values, median_all_text, method_stats, rank_sum, setting_differences, stage_means
 
 SHIFT_COLOURS = ("tab:orange", "tab:brown", "tab:purple", "tab:pink", "tab:olive")
 METHOD_ORDER = ("coher", "her", "hgg", "cher")
@@ -184,8 +184,7 @@ def _markdown(doc, table, tests, tasks) -> str:
             lines.append(f"| {t.a} | {t.b} | {used} | {t.statistic:.3f} | {t.p_two_sided:.4g} | {t.p_a_less:.4g} |")
     for method, keys in doc["setting_differences"].items():
         lines += ["", f"**Warning: the {method} runs were not all trained with the same settings:**", ""]
-        lines += [f"- `{k}`: " + "; ".join(f"{v} (seeds {', '.join(map(str, seeds))})" for v, seeds in vals.items())
-                  for k, vals in keys.items()]
+        lines += [f"- `{k}`: {describe_setting_values(vals)}" for k, vals in keys.items()]
     for task, paper in doc["paper"].items():
         lines += ["", f"## The paper's numbers ({task}, COHER paper Table 1)", "",
                   "| method | seeds | mean | median | std |", "|---|---|---|---|---|"]

@@ -132,3 +132,9 @@ def setting_differences(runs: list[RunRecord]) -> dict[str, dict[str, dict[str, 
             if len(seen) > 1:
                 out.setdefault(method, {})[k] = {v: sorted(seeds) for v, seeds in sorted(seen.items())}
     return out
+
+
+def describe_setting_values(values: dict[str, list[int]]) -> str:
+    """One setting's values and the seeds of each, as the report and the console print them:
+    `1 (seeds 1); 2 (seeds 0, 2)`."""
+    return "; ".join(f"{v} (seeds {', '.join(map(str, seeds))})" for v, seeds in values.items())

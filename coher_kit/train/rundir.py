@@ -71,11 +71,11 @@ def task_sha256(text: str) -> str:
     return sha256_bytes(text.encode())
 
 
-def library_versions() -> dict[str, str | None]:
+def library_versions() -> dict[str, str | bool | None]:
     """Versions of the libraries that change results, and the git revision of this checkout."""
     from importlib import metadata
 
-    out: dict[str, str | None] = {"python": sys.version.split()[0]}
+    out: dict[str, str | bool | None] = {"python": sys.version.split()[0]}
     for name in ("coher-kit", "numpy", "torch", "mujoco", "gymnasium", "gymnasium-robotics", "dm-control"):
         try:
             out[name] = metadata.version(name)
@@ -87,7 +87,7 @@ def library_versions() -> dict[str, str | None]:
         dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no", "--", "."],
                                cwd=here.parent, capture_output=True, text=True, timeout=20)
         out["git_revision"] = rev.stdout.strip() or None
-        out["git_dirty"] = str(bool(dirty.stdout.strip())) if rev.returncode == 0 else None
+        out["git_dirty"] = bool(dirty.stdout.strip()) if rev.returncode == 0 else None
     except (OSError, subprocess.SubprocessError):
         out["git_revision"] = None
     return out

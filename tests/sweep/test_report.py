@@ -167,8 +167,9 @@ def test_the_report_flags_runs_of_one_method_trained_with_different_settings(tmp
 
     r = CliRunner().invoke(app, ["report", str(runs_root), "--out", str(tmp_path / "out_cli")])
     assert r.exit_code == 0, r.output  # the warning on the console too, not only in the files
-    assert ("warning: the coher runs were not all trained with the same settings: num_envs: 1 (seeds 1), "
-            "2 (seeds 0, 2)") in r.stderr
+    # the same text as the Markdown's line: values "; ", settings " | " (a value may hold ", ")
+    assert ("warning: the coher runs were not all trained with the same settings: num_envs: 1 (seeds 1); "
+            "2 (seeds 0, 2)\n") in r.stderr
     (runs_root / "coher" / "seed_1" / "config.yaml").write_text(cfg.format(s=1, n=2, p="false"))
     assert build_report([runs_root], tmp_path / "out2")["setting_differences"] == {}
     assert "not all trained with the same settings" not in (tmp_path / "out2" / "report.md").read_text()

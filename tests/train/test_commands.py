@@ -52,7 +52,9 @@ def test_train_writes_a_complete_run_directory(tmp_path):
     resolved = json.loads((run / "curriculum.resolved.json").read_text())
     assert [s["name"] for s in resolved["stages"]] == ["open", "wall"]
     assert [o["name"] for o in resolved["stages"][1]["obstacles"]] == ["wall"]
-    assert json.loads((run / "versions.json").read_text())["mujoco"] == "4.0.1"
+    versions = json.loads((run / "versions.json").read_text())
+    assert versions["mujoco"] == "4.0.1"
+    assert versions["git_dirty"] in (True, False, None)  # a JSON boolean, not the text "False"
     machine = json.loads((run / "machine.json").read_text())  # the host: rates depend on it
     assert machine["logical_cpus"] == os.cpu_count() and machine["machine"] == platform.machine()
     assert machine["torch_cpu_capability"] == torch.backends.cpu.get_cpu_capability()
