@@ -29,6 +29,9 @@ class RunRecord:
     curve: tuple[tuple[int, float, int], ...]  # (episodes, test success, stage) per evaluation
     task_sha256: str | None = None  # sha256 of the curriculum text the run trained on (run.json)
     config: dict | None = None  # its config now: config.yaml with the changes of every resume
+    # the learner of each session (machine.json, then each resume), as `learner_text` writes it;
+    # None for a run from before machine.json recorded it
+    learners: tuple[str, ...] | None = None
 
     @property
     def solved(self) -> bool:
@@ -101,7 +104,28 @@ def read_run(path: str | Path) -> RunRecord:
         path=path, task=str(ident.get("task", "?")), method=method, seed=seed,
         status=status, episodes=episodes, episodes_to_solve=episodes_to_solve(status, shifts, episodes),
         shift_episodes=tuple(shifts), curve=tuple(curve), task_sha256=ident.get("task_sha256"), config=config,
+        learners=_learners(path, events),
     )
+
+
+def learner_text(machine: dict) -> str | None:
+    """Where a session's learner computed, as far as it changes the numbers: the GPU by name, or the
+    CPU with torch's CPU capability (AVX2 and AVX-512 products differ in their last bits). None when
+    the record does not say (machine.json of an older run)."""
+    device = machine.get("learner_device")
+    if not isinstance(device, str):
+        return None
+    if device.startswith("cuda"):
+        return f"cuda ({machine.get('gpu') or 'GPU'})"
+    return f"{device} ({machine.get('torch_cpu_capability') or '?'})"
+
+
+def _learners(path: Path, events: list[dict]) -> tuple[str, ...] | None:
+    first = _json(path / "machine.json") if (path / "machine.json").is_file() else {}
+    found = [learner_text(first)] + [learner_text(ev.get("machine") or {}) for ev in events
+                                     if ev.get("event") == "resumed" and isinstance(ev.get("machine"), dict)]
+    known = [t for t in found if t is not None]
+    return tuple(dict.fromkeys(known)) or None
 
 
 def _events(path: Path) -> list[dict]:

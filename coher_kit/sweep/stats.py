@@ -117,18 +117,33 @@ def setting_differences(runs: list[RunRecord]) -> dict[str, dict[str, dict[str, 
 
     Compares each run's config (config.yaml with the changes of its resumes); the seed and the
     fields that never change the numbers (SAME_NUMBERS_FIELDS) are left out, and a key that an
-    older run lacks counts as its default. Runs without a config.yaml are skipped."""
+    older run lacks counts as its default. Runs without a config.yaml are skipped. The learner of
+    each session (`learner`: the CPU with torch's CPU capability, or the GPU; machine.json and the
+    resume events) is compared too, since `device: auto` does not say it, and so is `collector`
+    when a run learned on a GPU: there the thread and the process collector act on different
+    devices and give different numbers. Runs that do not record their learner are left out of
+    that comparison."""
     import json
 
-    from coher_kit.train.config import comparable_settings
+    from coher_kit.train.config import TrainConfig, comparable_settings
+
+    def settings(r: RunRecord) -> dict:
+        gpu = any(t.startswith("cuda") for t in r.learners or ())
+        out = comparable_settings(r.config)
+        if gpu:
+            out["collector"] = {**TrainConfig().model_dump(mode="json"), **r.config}["collector"]
+        if r.learners is not None:
+            out["learner"] = ", ".join(r.learners)
+        return out
 
     out: dict[str, dict[str, dict[str, list[int]]]] = {}
     for method in sorted({r.method for r in runs}):
-        mine = [(r.seed, comparable_settings(r.config)) for r in runs if r.method == method and r.config is not None]
-        for k in sorted({k for _, settings in mine for k in settings}):
+        mine = [(r.seed, settings(r)) for r in runs if r.method == method and r.config is not None]
+        for k in sorted({k for _, have in mine for k in have}):
             seen: dict[str, list[int]] = {}
-            for seed, settings in mine:
-                seen.setdefault(json.dumps(settings.get(k)), []).append(seed)
+            for seed, have in mine:
+                if k in have:  # `learner` and `collector` only where the run says / where they count
+                    seen.setdefault(json.dumps(have[k]), []).append(seed)
             if len(seen) > 1:
                 out.setdefault(method, {})[k] = {v: sorted(seeds) for v, seeds in sorted(seen.items())}
     return out

@@ -175,6 +175,39 @@ def test_the_report_flags_runs_of_one_method_trained_with_different_settings(tmp
     assert "not all trained with the same settings" not in (tmp_path / "out2" / "report.md").read_text()
 
 
+def test_the_report_compares_the_learner_each_session_ran_on(tmp_path):
+    """`device: auto` is the same text on a CPU and on a GPU, and AVX2 and AVX-512 products differ in
+    their last bits: the learner of machine.json and of each resume is compared, and on a GPU the
+    collector too (there the thread and the process collector act on different devices)."""
+    runs_root = tmp_path / "runs"
+    cpu2 = {"learner_device": "cpu", "torch_cpu_capability": "AVX2"}
+    cpu512 = {"learner_device": "cpu", "torch_cpu_capability": "AVX512"}
+    gpu = {"learner_device": "cuda:0", "gpu": "NVIDIA H100", "torch_cpu_capability": "AVX512"}
+    for seed, machine, collector in ((0, cpu2, "thread"), (1, cpu2, "process"), (2, cpu2, "thread")):
+        d = make_run(runs_root, "coher", seed, [400, 900, 1500, 2600])
+        (d / "machine.json").write_text(json.dumps(machine))
+        (d / "config.yaml").write_text(f"seed: {seed}\ncollector: {collector}\n")
+    old = make_run(runs_root, "coher", 3, [400, 900, 1500, 2600])  # from before machine.json: not compared
+    (old / "config.yaml").write_text("seed: 3\n")
+    # CPU learners with the same capability: the collector gives the same numbers, nothing flagged
+    assert build_report([runs_root], tmp_path / "o1")["setting_differences"] == {}
+
+    # seed 2 resumed on an AVX-512 host
+    (runs_root / "coher" / "seed_2" / "events.jsonl").write_text(json.dumps(
+        {"event": "resumed", "episodes": 100, "changed": {}, "versions": {}, "machine": cpu512}) + "\n")
+    assert build_report([runs_root], tmp_path / "o2")["setting_differences"] == {
+        "coher": {"learner": {'"cpu (AVX2)"': [0, 1], '"cpu (AVX2), cpu (AVX512)"': [2]}}}
+
+    # seeds 0 and 1 learned on a GPU: now their collectors differ too
+    for seed in (0, 1):
+        (runs_root / "coher" / f"seed_{seed}" / "machine.json").write_text(json.dumps(gpu))
+    diff = build_report([runs_root], tmp_path / "o3")["setting_differences"]["coher"]
+    assert diff["collector"] == {'"process"': [1], '"thread"': [0]}  # CPU-learner seed 2 not compared
+    assert diff["learner"] == {'"cpu (AVX2), cpu (AVX512)"': [2], '"cuda (NVIDIA H100)"': [0, 1]}
+    md = (tmp_path / "o3" / "report.md").read_text()
+    assert '- `learner`: "cpu (AVX2), cpu (AVX512)" (seeds 2); "cuda (NVIDIA H100)" (seeds 0, 1)' in md
+
+
 def _record(seed: int, solve: int | None, played: int):
     from coher_kit.sweep.runs import RunRecord
 
