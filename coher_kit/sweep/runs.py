@@ -109,23 +109,28 @@ def read_run(path: str | Path) -> RunRecord:
 
 
 def learner_text(machine: dict) -> str | None:
-    """Where a session's learner computed, as far as it changes the numbers: the GPU by name, or the
-    CPU with torch's CPU capability (AVX2 and AVX-512 products differ in their last bits). None when
-    the record does not say (machine.json of an older run)."""
+    """Where a session computed, as far as it changes the numbers: the CPU with torch's CPU
+    capability (AVX2 and AVX-512 products differ in their last bits), or the GPU by name with the
+    host's CPU capability (the process collector acts on the CPU there). None when the record does
+    not say (machine.json of an older run)."""
     device = machine.get("learner_device")
     if not isinstance(device, str):
         return None
+    capability = machine.get("torch_cpu_capability") or "?"
     if device.startswith("cuda"):
-        return f"cuda ({machine.get('gpu') or 'GPU'})"
-    return f"{device} ({machine.get('torch_cpu_capability') or '?'})"
+        return f"cuda ({machine.get('gpu') or 'GPU'}; CPU {capability})"
+    return f"{device} ({capability})"
 
 
 def _learners(path: Path, events: list[dict]) -> tuple[str, ...] | None:
+    """The learner of each session in order (repeats dropped), "unknown" for a session whose
+    record does not say; None when no session says."""
     first = _json(path / "machine.json") if (path / "machine.json").is_file() else {}
-    found = [learner_text(first)] + [learner_text(ev.get("machine") or {}) for ev in events
-                                     if ev.get("event") == "resumed" and isinstance(ev.get("machine"), dict)]
-    known = [t for t in found if t is not None]
-    return tuple(dict.fromkeys(known)) or None
+    resumes = [ev.get("machine") for ev in events if ev.get("event") == "resumed"]
+    found = [learner_text(m) if isinstance(m, dict) else None for m in [first, *resumes]]
+    if all(t is None for t in found):
+        return None
+    return tuple(dict.fromkeys(t or "unknown" for t in found))
 
 
 def _events(path: Path) -> list[dict]:

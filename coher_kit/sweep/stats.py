@@ -119,7 +119,7 @@ def setting_differences(runs: list[RunRecord]) -> dict[str, dict[str, dict[str, 
     fields that never change the numbers (SAME_NUMBERS_FIELDS) are left out, and a key that an
     older run lacks counts as its default. Runs without a config.yaml are skipped. The learner of
     each session (`learner`: the CPU with torch's CPU capability, or the GPU; machine.json and the
-    resume events) is compared too, since `device: auto` does not say it, and so is `collector`
+    resume events) is compared instead of `device`, which `auto` leaves open, and so is `collector`
     when a run learned on a GPU: there the thread and the process collector act on different
     devices and give different numbers. Runs that do not record their learner are left out of
     that comparison."""
@@ -132,8 +132,9 @@ def setting_differences(runs: list[RunRecord]) -> dict[str, dict[str, dict[str, 
         out = comparable_settings(r.config)
         if gpu:
             out["collector"] = {**TrainConfig().model_dump(mode="json"), **r.config}["collector"]
-        if r.learners is not None:
+        if r.learners is not None:  # where it ran, which `device: auto` or `cpu` does not say
             out["learner"] = ", ".join(r.learners)
+            out.pop("device", None)
         return out
 
     out: dict[str, dict[str, dict[str, list[int]]]] = {}

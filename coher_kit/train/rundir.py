@@ -87,7 +87,7 @@ def library_versions() -> dict[str, str | bool | None]:
         dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no", "--", "."],
                                cwd=here.parent, capture_output=True, text=True, timeout=20)
         out["git_revision"] = rev.stdout.strip() or None
-        out["git_dirty"] = bool(dirty.stdout.strip()) if rev.returncode == 0 else None
+        out["git_dirty"] = bool(dirty.stdout.strip()) if rev.returncode == 0 and dirty.returncode == 0 else None
     except (OSError, subprocess.SubprocessError):
         out["git_revision"] = None
     return out
@@ -113,7 +113,7 @@ def cpu_facts(cpuinfo: str) -> dict:
 
 def machine_info(device=None) -> dict:
     """The host a run or benchmark ran on. Episodes/s and throughput depend on it: two machines
-    of the same 2-core kind differed 5x in bare MuJoCo steps/s (README, benchmarks), so a rate
+    of the same 2-core kind differed 2.4-4.5x in bare MuJoCo steps/s (docs/results.md), so a rate
     is only comparable with one measured on the same host. device: the learner's torch device,
     recorded as `learner_device` (with the GPU's name on CUDA): `device: auto` in config.yaml
     does not say which one a session used, and CPU and GPU products differ in their last bits."""
@@ -264,9 +264,12 @@ class RunDir:
         for n, line in enumerate(_whole_lines(path).splitlines(), 1):
             if line.strip():
                 try:
-                    out.append(json.loads(line))
+                    event = json.loads(line)
                 except json.JSONDecodeError:
                     raise RunDirError(f"{path}:{n}: not a JSON line") from None
+                if not isinstance(event, dict):
+                    raise RunDirError(f"{path}:{n}: not a JSON object")
+                out.append(event)
         return out
 
     def truncate_after(self, episodes: int) -> None:

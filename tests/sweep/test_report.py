@@ -183,13 +183,16 @@ def test_the_report_compares_the_learner_each_session_ran_on(tmp_path):
     cpu2 = {"learner_device": "cpu", "torch_cpu_capability": "AVX2"}
     cpu512 = {"learner_device": "cpu", "torch_cpu_capability": "AVX512"}
     gpu = {"learner_device": "cuda:0", "gpu": "NVIDIA H100", "torch_cpu_capability": "AVX512"}
-    for seed, machine, collector in ((0, cpu2, "thread"), (1, cpu2, "process"), (2, cpu2, "thread")):
+    h100 = '"cuda (NVIDIA H100; CPU AVX512)"'  # the process collector acts on the host's CPU
+    for seed, machine, collector, device in ((0, cpu2, "thread", "auto"), (1, cpu2, "process", "cpu"),
+                                             (2, cpu2, "thread", "auto")):
         d = make_run(runs_root, "coher", seed, [400, 900, 1500, 2600])
         (d / "machine.json").write_text(json.dumps(machine))
-        (d / "config.yaml").write_text(f"seed: {seed}\ncollector: {collector}\n")
+        (d / "config.yaml").write_text(f"seed: {seed}\ncollector: {collector}\ndevice: {device}\n")
     old = make_run(runs_root, "coher", 3, [400, 900, 1500, 2600])  # from before machine.json: not compared
     (old / "config.yaml").write_text("seed: 3\n")
-    # CPU learners with the same capability: the collector gives the same numbers, nothing flagged
+    # CPU learners with the same capability: the collector gives the same numbers, and `device: cpu`
+    # is where `auto` ran: nothing flagged
     assert build_report([runs_root], tmp_path / "o1")["setting_differences"] == {}
 
     # seed 2 resumed on an AVX-512 host
@@ -203,9 +206,35 @@ def test_the_report_compares_the_learner_each_session_ran_on(tmp_path):
         (runs_root / "coher" / f"seed_{seed}" / "machine.json").write_text(json.dumps(gpu))
     diff = build_report([runs_root], tmp_path / "o3")["setting_differences"]["coher"]
     assert diff["collector"] == {'"process"': [1], '"thread"': [0]}  # CPU-learner seed 2 not compared
-    assert diff["learner"] == {'"cpu (AVX2), cpu (AVX512)"': [2], '"cuda (NVIDIA H100)"': [0, 1]}
+    assert diff["learner"] == {'"cpu (AVX2), cpu (AVX512)"': [2], h100: [0, 1]}
     md = (tmp_path / "o3" / "report.md").read_text()
-    assert '- `learner`: "cpu (AVX2), cpu (AVX512)" (seeds 2); "cuda (NVIDIA H100)" (seeds 0, 1)' in md
+    assert f'- `learner`: "cpu (AVX2), cpu (AVX512)" (seeds 2); {h100} (seeds 0, 1)' in md
+    r = CliRunner().invoke(app, ["report", str(runs_root), "--out", str(tmp_path / "o4")])
+    assert r.exit_code == 0, r.output  # two settings on one console line, values "; ", settings " | "
+    assert (f'settings: collector: "process" (seeds 1); "thread" (seeds 0) | learner: "cpu (AVX2), cpu (AVX512)" '
+            f'(seeds 2); {h100} (seeds 0, 1)\n') in r.stderr
+
+    # a session whose record does not say (machine.json from before learner_device) is "unknown"
+    (runs_root / "coher" / "seed_0" / "machine.json").write_text(json.dumps({"torch_cpu_capability": "AVX2"}))
+    (runs_root / "coher" / "seed_0" / "events.jsonl").write_text(json.dumps(
+        {"event": "resumed", "episodes": 100, "changed": {}, "versions": {}, "machine": gpu}) + "\n")
+    diff = build_report([runs_root], tmp_path / "o5")["setting_differences"]["coher"]
+    assert diff["learner"] == {'"cpu (AVX2), cpu (AVX512)"': [2], h100: [1], f'"unknown, {h100[1:]}': [0]}
+
+
+@pytest.mark.parametrize("name, text, why", [
+    ("machine.json", "[]", "machine.json: not a JSON object"),
+    ("machine.json", "{not json", "machine.json: unreadable"),
+    ("events.jsonl", "3\n", "events.jsonl:1: not a JSON object"),
+])
+def test_a_damaged_run_record_is_one_line_naming_the_file(tmp_path, name, text, why):
+    d = make_run(tmp_path / "runs", "coher", 0, [400, 900, 1500, 2600])
+    (d / name).write_text(text)
+    with pytest.raises(RunReadError, match=why):
+        find_runs([tmp_path / "runs"])
+    r = CliRunner().invoke(app, ["report", str(tmp_path / "runs"), "--out", str(tmp_path / "out")])
+    assert r.exit_code == 1 and isinstance(r.exception, SystemExit), r.output  # not an uncaught error
+    assert why in r.stderr and "Traceback" not in r.output
 
 
 def _record(seed: int, solve: int | None, played: int):

@@ -54,7 +54,8 @@ def test_train_writes_a_complete_run_directory(tmp_path):
     assert [o["name"] for o in resolved["stages"][1]["obstacles"]] == ["wall"]
     versions = json.loads((run / "versions.json").read_text())
     assert versions["mujoco"] == "4.0.1"
-    assert versions["git_dirty"] in (True, False, None)  # a JSON boolean, not the text "False"
+    dirty = versions.get("git_dirty")
+    assert dirty is None or type(dirty) is bool  # a JSON boolean, not the text "False"
     machine = json.loads((run / "machine.json").read_text())  # the host: rates depend on it
     assert machine["logical_cpus"] == os.cpu_count() and machine["machine"] == platform.machine()
     assert machine["torch_cpu_capability"] == torch.backends.cpu.get_cpu_capability()
