@@ -32,6 +32,8 @@ class RunRecord:
     # the learner of each session (machine.json, then each resume), as `learner_text` writes it;
     # None for a run from before machine.json recorded it
     learners: tuple[str, ...] | None = None
+    # the collector of each session in order (repeats dropped): it changes the numbers on a GPU
+    collectors: tuple[str, ...] = ()
 
     @property
     def solved(self) -> bool:
@@ -91,7 +93,7 @@ def read_run(path: str | Path) -> RunRecord:
         method, seed = str(ident["method"]), int(ident["seed"])
     except (KeyError, TypeError, ValueError) as e:
         raise RunReadError(f"{path / 'run.json'}: not a run record (bad or missing {e})") from None
-    config = None
+    config, collectors = None, ()
     if (path / "config.yaml").is_file():
         import yaml
 
@@ -100,11 +102,12 @@ def read_run(path: str | Path) -> RunRecord:
         except yaml.YAMLError as e:
             raise RunReadError(f"{path / 'config.yaml'}: unreadable ({e})") from None
         config = effective_config(stored, events)
+        collectors = tuple(dict.fromkeys(str(c) for c in _session_values(stored, events, "collector")))
     return RunRecord(
         path=path, task=str(ident.get("task", "?")), method=method, seed=seed,
         status=status, episodes=episodes, episodes_to_solve=episodes_to_solve(status, shifts, episodes),
         shift_episodes=tuple(shifts), curve=tuple(curve), task_sha256=ident.get("task_sha256"), config=config,
-        learners=_learners(path, events),
+        learners=_learners(path, events), collectors=collectors,
     )
 
 
@@ -120,6 +123,18 @@ def learner_text(machine: dict) -> str | None:
     if device.startswith("cuda"):
         return f"cuda ({machine.get('gpu') or 'GPU'}; CPU {capability})"
     return f"{device} ({capability})"
+
+
+def _session_values(stored: dict, events: list[dict], key: str) -> list:
+    """`key`'s value in each session: config.yaml's (or the default), then each resume's change."""
+    from coher_kit.train.config import TrainConfig
+
+    values = [stored.get(key, getattr(TrainConfig(), key))]
+    for ev in events:
+        changed = ev.get("changed") if ev.get("event") == "resumed" else None
+        if isinstance(changed, dict) and key in changed:
+            values.append(changed[key][-1])
+    return values
 
 
 def _learners(path: Path, events: list[dict]) -> tuple[str, ...] | None:

@@ -125,13 +125,13 @@ def setting_differences(runs: list[RunRecord]) -> dict[str, dict[str, dict[str, 
     that comparison."""
     import json
 
-    from coher_kit.train.config import TrainConfig, comparable_settings
+    from coher_kit.train.config import comparable_settings
 
     def settings(r: RunRecord) -> dict:
         gpu = any(t.startswith("cuda") for t in r.learners or ())
         out = comparable_settings(r.config)
-        if gpu:
-            out["collector"] = {**TrainConfig().model_dump(mode="json"), **r.config}["collector"]
+        if gpu:  # every session's, as a resume may have changed it
+            out["collector"] = ", ".join(r.collectors)
         if r.learners is not None:  # where it ran, which `device: auto` or `cpu` does not say
             out["learner"] = ", ".join(r.learners)
             out.pop("device", None)

@@ -221,6 +221,13 @@ def test_the_report_compares_the_learner_each_session_ran_on(tmp_path):
     diff = build_report([runs_root], tmp_path / "o5")["setting_differences"]["coher"]
     assert diff["learner"] == {'"cpu (AVX2), cpu (AVX512)"': [2], h100: [1], f'"unknown, {h100[1:]}': [0]}
 
+    # seed 1 resumed with the thread collector: both end on it, but seed 1's first session was the process's
+    (runs_root / "coher" / "seed_1" / "events.jsonl").write_text(json.dumps(
+        {"event": "resumed", "episodes": 100, "changed": {"collector": ["process", "thread"]}, "versions": {},
+         "machine": gpu}) + "\n")
+    diff = build_report([runs_root], tmp_path / "o6")["setting_differences"]["coher"]
+    assert diff["collector"] == {'"process, thread"': [1], '"thread"': [0]}
+
 
 @pytest.mark.parametrize("name, text, why", [
     ("machine.json", "[]", "machine.json: not a JSON object"),
