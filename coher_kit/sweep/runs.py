@@ -7,7 +7,7 @@ import dataclasses
 import json
 from pathlib import Path
 
-from coher_kit.train.rundir import RunDir, RunDirError, effective_config
+from coher_kit.train.rundir import RunDir, RunDirError, session_configs
 
 
 class RunReadError(ValueError):
@@ -101,8 +101,12 @@ def read_run(path: str | Path) -> RunRecord:
             stored = yaml.safe_load((path / "config.yaml").read_text()) or {}
         except yaml.YAMLError as e:
             raise RunReadError(f"{path / 'config.yaml'}: unreadable ({e})") from None
-        config = effective_config(stored, events)
-        collectors = tuple(dict.fromkeys(str(c) for c in _session_values(stored, events, "collector")))
+        from coher_kit.train.config import TrainConfig
+
+        sessions = session_configs(stored, events)
+        config = sessions[-1]
+        default = TrainConfig.model_fields["collector"].default
+        collectors = tuple(dict.fromkeys(str(c.get("collector", default)) for c in sessions))
     return RunRecord(
         path=path, task=str(ident.get("task", "?")), method=method, seed=seed,
         status=status, episodes=episodes, episodes_to_solve=episodes_to_solve(status, shifts, episodes),
@@ -123,18 +127,6 @@ def learner_text(machine: dict) -> str | None:
     if device.startswith("cuda"):
         return f"cuda ({machine.get('gpu') or 'GPU'}; CPU {capability})"
     return f"{device} ({capability})"
-
-
-def _session_values(stored: dict, events: list[dict], key: str) -> list:
-    """`key`'s value in each session: config.yaml's (or the default), then each resume's change."""
-    from coher_kit.train.config import TrainConfig
-
-    values = [stored.get(key, getattr(TrainConfig(), key))]
-    for ev in events:
-        changed = ev.get("changed") if ev.get("event") == "resumed" else None
-        if isinstance(changed, dict) and key in changed:
-            values.append(changed[key][-1])
-    return values
 
 
 def _learners(path: Path, events: list[dict]) -> tuple[str, ...] | None:

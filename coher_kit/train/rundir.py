@@ -50,13 +50,19 @@ def sha256_bytes(data: bytes) -> str:
     return hashlib.sha256(data).hexdigest()
 
 
-def effective_config(stored: dict, events: list[dict]) -> dict:
-    """A run's config as it is now: config.yaml (as started) with the changes of every resume."""
-    out = dict(stored)
+def session_configs(stored: dict, events: list[dict]) -> list[dict]:
+    """A run's config in each of its sessions: config.yaml (as started), then that with the
+    changes of every resume so far."""
+    out = [dict(stored)]
     for ev in events:
         if ev.get("event") == "resumed":
-            out.update({k: new for k, (_old, new) in ev.get("changed", {}).items()})
+            out.append({**out[-1], **{k: new for k, (_old, new) in ev.get("changed", {}).items()}})
     return out
+
+
+def effective_config(stored: dict, events: list[dict]) -> dict:
+    """A run's config as it is now: config.yaml (as started) with the changes of every resume."""
+    return session_configs(stored, events)[-1]
 
 
 def _whole_lines(path: Path) -> str:
