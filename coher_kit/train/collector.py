@@ -67,12 +67,7 @@ def _serve(conn, make_env: Callable[[], StagedGoalEnv], num_envs: int, episode_s
                     if spec["actor"] is not None:
                         policy.load(spec["actor"], spec["normalizer"])
                     rng = generator_of(spec["rng"])
-                    act = policy.act
-
-                    def play(obs: dict) -> np.ndarray:
-                        return act(obs["observation"], obs["desired_goal"], rng, explore=spec["explore"],
-                                   random_only=spec["random_only"])
-
+                    play = EpisodeActing(policy, rng, spec["explore"], spec["random_only"], episode_steps)
                     reply = (rollouts.run(play, options), rng.bit_generator.state)
                 else:
                     raise ValueError(f"unknown request {kind!r}")
@@ -189,14 +184,49 @@ class ProcessRollouts:
         self._conn.close()
 
 
+class EpisodeActing:
+    """One episode's actions, step by step: an agent's or a snapshot's `act` with the exploration
+    flags and the generator, called on each batched observation of the episode in turn.
+
+    With white noise (noise_color 0) `act` draws the Gaussian noise at every step, as the paper.
+    With coloured noise the generator gives the whole episode's unit-variance 1/f^beta sequences
+    at the first step, [copies, action dims, steps] (the `colorednoise` package), and step t uses
+    column t. Both collectors play through this class, so they draw the same numbers.
+    """
+
+    def __init__(self, actor, rng: np.random.Generator, explore: bool, random_only: bool,
+                 episode_steps: int) -> None:
+        self.actor, self.rng, self.explore, self.random_only = actor, rng, explore, random_only
+        self.color = float(actor.cfg.noise_color) if explore and not random_only else 0.0
+        self.episode_steps = episode_steps
+        self._t, self._noise = 0, None
+
+    def __call__(self, obs: dict) -> np.ndarray:
+        o, g = obs["observation"], obs["desired_goal"]
+        noise = None
+        if self.color > 0:
+            if self._t >= self.episode_steps:
+                raise RuntimeError(f"the episode has {self.episode_steps} steps; step {self._t + 1} was asked for")
+            if self._noise is None:
+                import colorednoise
+
+                shape = (o.shape[0], self.actor.act_dim, self.episode_steps)
+                self._noise = colorednoise.powerlaw_psd_gaussian(self.color, shape, random_state=self.rng)
+            noise = self._noise[:, :, self._t]
+        self._t += 1
+        return self.actor.act(o, g, self.rng, explore=self.explore, random_only=self.random_only, noise=noise)
+
+
 class EpisodePolicy:
     """The trainer's acting for one episode: an agent (or a snapshot of it), the exploration flags
-    and the generator. Called on observations in this process (`Rollouts`), or sent to the worker
-    (`ProcessRollouts`: the actor and normaliser as they are at `submit`; the generator moves on
-    in place when the episode comes back)."""
+    and the generator. Called on observations in this process (`Rollouts`, through an
+    `EpisodeActing`), or sent to the worker (`ProcessRollouts`: the actor and normaliser as they
+    are at `submit`; the generator moves on in place when the episode comes back)."""
 
-    def __init__(self, agent, rng: np.random.Generator, explore: bool, random_only: bool) -> None:
+    def __init__(self, agent, rng: np.random.Generator, explore: bool, random_only: bool,
+                 episode_steps: int) -> None:
         self.agent, self.rng, self.explore, self.random_only = agent, rng, explore, random_only
+        self._acting = EpisodeActing(agent, rng, explore, random_only, episode_steps)
 
     def spec(self) -> dict:
         agent = self.agent
@@ -210,5 +240,4 @@ class EpisodePolicy:
         }
 
     def __call__(self, obs: dict) -> np.ndarray:  # the same policy played in this process
-        return self.agent.act(obs["observation"], obs["desired_goal"], self.rng, explore=self.explore,
-                              random_only=self.random_only)
+        return self._acting(obs)

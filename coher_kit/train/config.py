@@ -95,6 +95,13 @@ class TrainConfig(BaseModel):
     # --- exploration (code: eps_act, std_act, warmup) ---
     random_eps: float = Field(0.3, ge=0, le=1, description="probability of a uniform random action")
     noise_std: float = Field(0.2, ge=0, description="Gaussian action noise, in action units ([-1, 1])")
+    noise_color: float = Field(
+        0.0, ge=0, le=2,
+        description="exponent beta of the Gaussian action noise's power spectrum, 1/f^beta: 0 = white, a new "
+        "draw at every step (paper and code); 1 = pink, 2 = red. Coloured noise (Eberhard et al. 2023, 'Pink "
+        "noise is all you need') is drawn for a whole episode at its first step, one sequence per action "
+        "dimension and env copy, with the same standard deviation noise_std; it drifts over many steps, so "
+        "the gripper covers more of the table. The random actions (random_eps) stay independent per step")
     warmup_steps: int = Field(10_000, ge=0, description="random actions and no training until the replay holds this many steps (code)")
 
     # --- normaliser (code / OpenAI baselines) ---

@@ -154,10 +154,12 @@ class _Acting:
 
     @torch.no_grad()
     def act(self, o: np.ndarray, g: np.ndarray, rng: np.random.Generator | None = None,
-            explore: bool = False, random_only: bool = False) -> np.ndarray:
+            explore: bool = False, random_only: bool = False, noise: np.ndarray | None = None) -> np.ndarray:
         """Actions [n, a] in [-1, 1] for observations o [n, o] and goals g [n, g].
 
         explore: with probability random_eps a uniform action, else pi + N(0, noise_std), clipped.
+        noise: this step's unit-variance Gaussian noise [n, a] (coloured noise drawn for the episode,
+        see `EpisodeActing`); None draws white noise from rng here.
         random_only: uniform random actions (the warm-up).
         """
         n = o.shape[0]
@@ -165,7 +167,8 @@ class _Acting:
             return rng.uniform(-1.0, 1.0, size=(n, self.act_dim)).astype(np.float32)
         a = self.actor(self._input(o, g)).cpu().numpy()
         if explore:
-            a = np.clip(a + rng.normal(0.0, self.cfg.noise_std, size=a.shape), -1.0, 1.0)
+            eps = rng.normal(0.0, self.cfg.noise_std, size=a.shape) if noise is None else self.cfg.noise_std * noise
+            a = np.clip(a + eps, -1.0, 1.0)
             rand = rng.uniform(-1.0, 1.0, size=a.shape)
             a = np.where((rng.random(n) < self.cfg.random_eps)[:, None], rand, a)
         return a.astype(np.float32)

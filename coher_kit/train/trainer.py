@@ -223,7 +223,7 @@ class Trainer:
     # --- acting -------------------------------------------------------------------------------
 
     def _policy(self, explore: bool, random_only: bool = False, actor=None) -> EpisodePolicy:
-        return EpisodePolicy(actor or self.agent, self.act_rng, explore, random_only)
+        return EpisodePolicy(actor or self.agent, self.act_rng, explore, random_only, self.rollouts.episode_steps)
 
     def evaluate(self, stage: int | None = None, episodes: int | None = None) -> float:
         """Success rate of the deterministic policy over `episodes` test rollouts on `stage`."""

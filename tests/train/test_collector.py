@@ -1,5 +1,6 @@
 """The process collector: the same numbers as playing in this process, and clear failures."""
 
+import contextlib
 import os
 from pathlib import Path
 
@@ -196,3 +197,46 @@ def test_local_copies_step_like_gymnasiums_sync_vector_env(make_task):
     finally:
         ours.close()
         ref.close()
+
+
+def _explore_actions(color: float, copies: int = 64, steps: int = 100, seed: int = 0) -> np.ndarray:
+    """The exploration actions [copies, steps, a] of one episode of a policy whose own action is 0."""
+    from coher_kit.train.collector import EpisodeActing
+    from coher_kit.train.ddpg import PolicySnapshot
+
+    cfg = TrainConfig(noise_color=color, noise_std=0.2, random_eps=0.0, hidden_sizes=(8,))
+    snap = PolicySnapshot.blank(3, 2, cfg)
+    for p in snap.actor.parameters():
+        p.data.zero_()  # tanh(0): the policy's action is 0, so the actions are the noise
+    play = EpisodeActing(snap, np.random.default_rng(seed), explore=True, random_only=False, episode_steps=steps)
+    obs = {"observation": np.zeros((copies, 2)), "desired_goal": np.zeros((copies, 1))}
+    acts = np.stack([play(obs) for _ in range(steps)], 1)
+    with pytest.raises(RuntimeError, match="100 steps") if color > 0 else contextlib.nullcontext():
+        play(obs)
+    return acts
+
+
+def test_pink_noise_drifts_over_the_episode_with_the_same_spread_per_step():
+    white, pink = _explore_actions(0.0), _explore_actions(1.0)
+    for acts in (white, pink):
+        assert np.std(acts) == pytest.approx(0.2, rel=0.15)  # noise_std per step, whatever the colour
+
+    def lag1(acts):
+        x = acts - acts.mean(1, keepdims=True)
+        return float(np.sum(x[:, 1:] * x[:, :-1]) / np.sum(x * x))
+
+    assert abs(lag1(white)) < 0.05
+    assert lag1(pink) > 0.4
+    # the gripper's commanded displacement over the episode: a sum of correlated steps spreads wider
+    assert np.std(pink.sum(1)) > 2.5 * np.std(white.sum(1))
+    assert not np.array_equal(_explore_actions(1.0, seed=1), pink)
+    np.testing.assert_array_equal(_explore_actions(1.0), pink)
+
+
+@pytest.mark.parametrize("num_envs", [1, 2])
+def test_coloured_noise_gives_the_same_numbers_with_either_collector_and_not_those_of_white(num_envs):
+    task = toy_task(eval_every=4, test_rollouts=4)
+    cfg = TrainConfig(**FAST, num_envs=num_envs, overlap_updates=True, noise_color=1.0)
+    here = numbers(task, cfg)
+    assert numbers(task, cfg.model_copy(update={"collector": "process"})) == here
+    assert numbers(task, cfg.model_copy(update={"noise_color": 0.0})) != here
