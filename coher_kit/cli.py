@@ -43,11 +43,40 @@ def _one_line_warning(message, category, filename, lineno, line=None) -> str:
     return f"warning: {message}\n"
 
 
-def main() -> None:
+def _one_line(text: str) -> str:
+    return " ".join(text.split())
+
+
+def main(argv: list[str] | None = None) -> None:
+    """The console script. A malformed command line (an unknown option or command, a value of the
+    wrong type, a missing argument) gives one line, `error: COMMAND: what is wrong (see 'COMMAND
+    --help')`, and exit code 2, instead of the parser's usage block; `coher-kit` alone prints the
+    help."""
+    import sys
     import warnings
 
+    try:  # typer >= 0.2x carries its own copy of click
+        from typer._click import exceptions
+    except ImportError:
+        from click import exceptions
+
     warnings.formatwarning = _one_line_warning
-    app()
+    try:
+        code = app(args=argv, prog_name="coher-kit", standalone_mode=False)
+    except exceptions.NoArgsIsHelpError as e:
+        typer.echo(e.ctx.get_help())
+        sys.exit(e.exit_code)
+    except exceptions.UsageError as e:
+        where = e.ctx.command_path if e.ctx is not None else "coher-kit"
+        typer.echo(f"error: {where}: {_one_line(e.format_message())} (see '{where} --help')", err=True)
+        sys.exit(e.exit_code)
+    except exceptions.ClickException as e:
+        typer.echo(f"error: {_one_line(e.format_message())}", err=True)
+        sys.exit(e.exit_code)
+    except getattr(exceptions, "Abort", typer.Abort):
+        typer.echo("error: aborted", err=True)
+        sys.exit(1)
+    sys.exit(code if isinstance(code, int) else 0)
 
 
 if __name__ == "__main__":
