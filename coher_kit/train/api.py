@@ -60,9 +60,6 @@ def prepare_training(file: Path, method: str | None = None, seed: int | None = N
                                   f"only {', '.join(RESUMABLE_OVERRIDES)} may change on --resume")
         values = {**stored, **{k: v for k, v in requested.items() if k in RESUMABLE_OVERRIDES}}
         cfg = build_config(values, str(root / "config.yaml"))
-        effective = effective_config(stored, RunDir.events_of(root)) if stored else {}
-        dumped = cfg.model_dump(mode="json")
-        changed = {k: [effective.get(k), dumped[k]] for k in RESUMABLE_OVERRIDES if effective.get(k) != dumped[k]}
     else:
         cfg = build_config(overrides, src, **cli)
         root = run_dir or default_run_dir(task.name, cfg.method, cfg.seed)
@@ -71,7 +68,10 @@ def prepare_training(file: Path, method: str | None = None, seed: int | None = N
     try:
         rd = trainer.run_dir = RunDir.open(root, identity, resume=resume)
         if resume:
-            trainer.resume()
+            trainer.resume()  # drops the events after its checkpoint (and earlier sessions that saved nothing)
+            effective = effective_config(stored, rd.read_events()) if stored else {}
+            dumped = cfg.model_dump(mode="json")
+            changed = {k: [effective.get(k), dumped[k]] for k in RESUMABLE_OVERRIDES if effective.get(k) != dumped[k]}
             rd.append_event({"event": "resumed", "episodes": trainer.state.episodes, "changed": changed,
                              "versions": library_versions(), "machine": machine_info(trainer.agent.device)})
         else:

@@ -279,8 +279,14 @@ class RunDir:
         return out
 
     def truncate_after(self, episodes: int) -> None:
-        """Drop metric rows and events newer than a checkpoint (they are redone after resume)."""
+        """Drop metric rows and events newer than a checkpoint (they are redone after resume), and
+        the `resumed` events of earlier sessions that started from this same checkpoint: nothing
+        they did is kept (they saved no later checkpoint), so neither their setting changes nor
+        their machine belong to the run's record."""
+        # both files are read (and a damaged one refused) before either is rewritten
         rows = [r for r in self.read_metrics() if int(r["episodes"]) <= episodes]
+        events = [e for e in self.read_events() if int(e["episodes"]) < episodes
+                  or (int(e["episodes"]) == episodes and e.get("event") != "resumed")]
         if (self.root / "metrics.csv").exists():
             buf = io.StringIO()
             w = csv.DictWriter(buf, fieldnames=METRIC_FIELDS, lineterminator="\r\n")
@@ -288,7 +294,6 @@ class RunDir:
             w.writerows(rows)
             write_atomic(self.root / "metrics.csv", buf.getvalue())
         if (self.root / "events.jsonl").exists():
-            events = [e for e in self.read_events() if int(e["episodes"]) <= episodes]
             write_atomic(self.root / "events.jsonl", "".join(json.dumps(e) + "\n" for e in events))
 
     # --- checkpoints ----------------------------------------------------------------------------

@@ -178,8 +178,10 @@ def test_corrupt_events_file_is_reported_on_resume_and_left_as_it_was(tmp_path):
     assert events.read_text() == ""  # no shift in 4 episodes: there from the start, empty
     corrupt = '{"event": "resumed", "episodes": 2, "changed": {}}\n{"event": "shift", "episodes": 3\n'  # cut short
     events.write_text(corrupt)
+    metrics = (run / "metrics.csv").read_text()
     one_line_error(train("--run-dir", run, "--resume", "--max-episodes", 6), "events.jsonl:2: not a JSON line")
     assert events.read_text() == corrupt  # not truncated or rewritten
+    assert (run / "metrics.csv").read_text() == metrics
 
 
 def _spawn(run: Path, episodes: int) -> subprocess.Popen:
@@ -284,3 +286,25 @@ def test_missing_or_invalid_curriculum_gives_one_line(tmp_path):
     r = CliRunner().invoke(app, ["train", str(bad), "--run-dir", str(tmp_path / "run")])
     one_line_error(r, "bad.yaml:1: <root>: missing required key 'episode_steps'")
     assert not (tmp_path / "run").exists()
+
+
+def test_a_resumed_session_that_saved_nothing_leaves_no_record_when_the_run_resumes_again(tmp_path):
+    run = tmp_path / "run"
+    assert train("--run-dir", run, "--max-episodes", 4).exit_code == 0  # checkpoint at 4
+    one_env = tmp_path / "one_env.yaml"
+    one_env.write_text(TINY.read_text().replace("num_envs: 2", "num_envs: 1"))
+    # a session resumes with one env copy and dies before its next checkpoint
+    prepare_training(CURRICULUM, run_dir=run, resume=True, config=one_env, max_episodes=8).close()
+    events = [json.loads(x) for x in (run / "events.jsonl").read_text().splitlines()]
+    assert [e["changed"] for e in events if e["event"] == "resumed"] == [{"num_envs": [2, 1], "max_episodes": [4, 8]}]
+    # the next session resumes from the same checkpoint with the run's own settings
+    trainer = prepare_training(CURRICULUM, run_dir=run, resume=True, config=TINY, max_episodes=8)
+    try:
+        assert trainer.cfg.num_envs == 2
+    finally:
+        trainer.close()
+    events = [json.loads(x) for x in (run / "events.jsonl").read_text().splitlines()]
+    resumed = [e for e in events if e["event"] == "resumed"]
+    assert len(resumed) == 1 and resumed[0]["changed"] == {"max_episodes": [4, 8]}
+    assert [e["event"] for e in events if e["event"] != "resumed"] == [
+        e["event"] for e in events[: len(events) - 1]]  # the run's own events stay, in order
