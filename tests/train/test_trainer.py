@@ -248,8 +248,9 @@ def _stop_at(episodes: int, deliveries: int = 1):
 
 
 @pytest.mark.parametrize("extra", [dict(num_envs=1), dict(num_envs=2, overlap_updates=True, test_envs=3),
-                                   dict(num_envs=1, overlap_updates=True, collector="process", n_step=3)],
-                         ids=["plain", "overlap-test-envs", "process-collector"])
+                                   dict(num_envs=1, overlap_updates=True, collector="process", n_step=3),
+                                   dict(num_envs=2, noise_color=1.0)],
+                         ids=["plain", "overlap-test-envs", "process-collector", "pink-noise"])
 def test_a_run_stopped_and_resumed_gives_the_numbers_of_the_run_that_never_stopped(tmp_path, extra):
     # stopped between two evaluations (every 4): the reset streams of the training and test envs,
     # the owed batches and the loss sums since the last evaluation all come back from the checkpoint
