@@ -116,7 +116,7 @@ def main() -> None:
     line = "; ".join(f"{m} {median_text(s)}" for m, s in result["methods"].items())
     if unfinished:
         line += "; unfinished: " + ", ".join(
-            f"{r['method']} seed {r['seed']} at {r['episodes']} episodes (stage {r['stage'] + 1}, shifts {r['shift_episodes']})"
+            f"{r['method']} seed {r['seed']} at {r['episodes']} episodes (stage {r['stage']}, shifts {r['shift_episodes']})"
             for r in result["runs"] if r["status"] == "running")
     if earlier:
         line += "; recorded earlier (no run directory here): " + ", ".join(
