@@ -17,6 +17,7 @@ from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
 import torch
+from torch.nn import functional as F
 
 from coher_kit.train.config import TrainConfig
 from coher_kit.train.networks import Actor, Critic
@@ -38,27 +39,48 @@ def _set_cpu_matmul(precision: str) -> str:
 BF16_EMULATED_MESSAGE = ("precision bf16 on {gpu}: it has no bfloat16 units (they came with Ampere), so autocast "
                          "emulates bfloat16 and is slower than fp32; use precision fp32")
 
-BF16_INACTIVE_MESSAGE = ("precision bf16 changes nothing on this CPU: it has no bfloat16 matrix instructions "
-                         "(avx512_bf16 / amx_bf16), so oneDNN keeps the products in fp32; use precision fp32")
+BF16_INACTIVE_MESSAGE = ("precision bf16 changes nothing here: this CPU keeps every matrix product of these networks in "
+                         "fp32 (bfloat16 needs avx512_bf16 or amx_bf16 instructions, and oneDNN picks it by the "
+                         "products' sizes); use precision fp32")
+
+
+def network_widths(in_dim: int, act_dim: int, hidden: tuple[int, ...]) -> tuple[tuple[int, ...], ...]:
+    """The layer widths of the agent's actor and critic (`Actor`, `Critic`)."""
+    return (in_dim, *hidden, act_dim), (in_dim + act_dim, *hidden, 1)
 
 
 @functools.cache
-def cpu_bf16_matmul_active() -> bool:
-    """Whether `fp32_precision = "bf16"` really runs fp32 matrix products in bfloat16 here. PyTorch
-    takes that path only on CPUs with bfloat16 instructions; elsewhere, AVX-512 CPUs included (whose
-    `torch.ops.mkldnn._is_mkldnn_bf16_supported()` still says True), the products stay fp32 bit for
-    bit (seen on a Xeon with avx512f but neither avx512_bf16 nor AMX). Tried once per process on a
-    256 x 256 product, the networks' size."""
+def cpu_bf16_matmul_active(nets: tuple[tuple[int, ...], ...] = network_widths(28, 4, (256, 256, 256)),
+                           batch: int = 256) -> bool:
+    """Whether `fp32_precision = "bf16"` runs any matrix product of these networks (the layer
+    widths of each; the default is push's actor and critic) in bfloat16 here: the forward product
+    of every linear layer at this batch size and the two of its backward pass (its input's and its
+    weight's gradient), each compared with its fp32 result. PyTorch takes that path only on CPUs
+    with bfloat16 instructions, and there oneDNN chooses it by shape: on an AMD EPYC with
+    avx512_bf16 and no AMX (session 23) 256 x 256 x 256 and 64 x 256 x 256 products ran in
+    bfloat16, 64 x 64 x 64, 128 x 128 x 128 and 256 x 29 x 256 stayed fp32 bit for bit. Without
+    those instructions, AVX-512 CPUs included (whose `torch.ops.mkldnn._is_mkldnn_bf16_supported()`
+    still says True), every product stays fp32 (seen on a Xeon with avx512f but neither
+    avx512_bf16 nor AMX). The probe draws from its own generator, so it leaves torch's global
+    random state alone; it runs once per process for each set of sizes."""
     g = torch.Generator().manual_seed(0)
-    a, b = torch.randn(256, 256, generator=g), torch.randn(256, 256, generator=g)
-    prior = _set_cpu_matmul("fp32")
+    prior = torch.backends.mkldnn.matmul.fp32_precision
     try:
-        exact = a @ b
-        _set_cpu_matmul("bf16")
-        low = a @ b
+        for widths in nets:
+            for k, m in zip(widths[:-1], widths[1:]):
+                x = torch.randn(batch, k, generator=g, requires_grad=True)
+                w = torch.randn(m, k, generator=g, requires_grad=True)
+                b, grad_y = torch.randn(m, generator=g), torch.randn(batch, m, generator=g)
+                results = []
+                for precision in ("fp32", "bf16"):
+                    _set_cpu_matmul(precision)
+                    y = F.linear(x, w, b)
+                    results.append((y.detach(), *torch.autograd.grad(y, (x, w), grad_y)))
+                if any(not torch.equal(exact, low) for exact, low in zip(*results)):
+                    return True
+        return False
     finally:
         torch.backends.mkldnn.matmul.fp32_precision = prior
-    return not torch.equal(exact, low)
 
 
 def gpu_bf16_problem(device: torch.device, precision: str) -> str | None:
@@ -223,7 +245,8 @@ class DDPGAgent(_Acting):
         self._prior_cpu_matmul = None
         if device.type == "cpu":
             self._prior_cpu_matmul = _set_cpu_matmul(cfg.precision)
-            if cfg.precision == "bf16" and not cpu_bf16_matmul_active():
+            if cfg.precision == "bf16" and not cpu_bf16_matmul_active(network_widths(in_dim, act_dim, cfg.hidden_sizes),
+                                                                      cfg.batch_size):
                 warnings.warn(BF16_INACTIVE_MESSAGE, RuntimeWarning, stacklevel=2)
         elif (problem := gpu_bf16_problem(device, cfg.precision)) is not None:
             warnings.warn(problem, RuntimeWarning, stacklevel=2)

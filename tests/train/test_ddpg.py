@@ -138,23 +138,28 @@ def test_parallel_gradients_give_the_same_update_as_sequential_ones():
 
 
 def test_bf16_update_stays_close_to_fp32_and_restores_the_matmul_setting():
-    from coher_kit.train.ddpg import BF16_INACTIVE_MESSAGE, cpu_bf16_matmul_active
+    from coher_kit.train.ddpg import BF16_INACTIVE_MESSAGE, cpu_bf16_matmul_active, network_widths
 
     before = torch.backends.mkldnn.matmul.fp32_precision
-    active = cpu_bf16_matmul_active()
+    # the products of _trained's networks (3 + 2 inputs, 2 actions) at its batch size (64): oneDNN
+    # picks bfloat16 by shape, so a probe of other sizes would not tell
+    active = cpu_bf16_matmul_active(network_widths(5, 2, (64, 64)), 64)
     assert torch.backends.mkldnn.matmul.fp32_precision == before
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
-        lo, s_lo = _trained(TrainConfig(hidden_sizes=(64, 64), precision="bf16"), steps=1)
-    hi, s_hi = _trained(TrainConfig(hidden_sizes=(64, 64)), steps=1)
+        lo, s_lo = _trained(TrainConfig(hidden_sizes=(64, 64), batch_size=64, precision="bf16"), steps=1)
+    hi, s_hi = _trained(TrainConfig(hidden_sizes=(64, 64), batch_size=64), steps=1)
     assert torch.backends.mkldnn.matmul.fp32_precision == before
     for k in ("critic_loss", "actor_loss", "q_mean"):
         assert s_lo[0][k] == pytest.approx(s_hi[0][k], rel=0.05, abs=1e-3)
     said = [str(w.message) for w in caught if issubclass(w.category, RuntimeWarning)]
-    if active:
-        assert s_lo != s_hi and BF16_INACTIVE_MESSAGE not in said  # the products really ran in bfloat16
-    else:  # a CPU without bfloat16 instructions: fp32 bit for bit, and the user is told
-        assert s_lo == s_hi and said.count(BF16_INACTIVE_MESSAGE) == 1
+    # the losses come from the forward products, the updated weights from the backward ones too
+    weights_equal = all(torch.equal(p, q) for net in ("actor", "critic")
+                        for p, q in zip(getattr(lo, net).parameters(), getattr(hi, net).parameters()))
+    if active:  # the products really ran in bfloat16
+        assert (s_lo != s_hi or not weights_equal) and BF16_INACTIVE_MESSAGE not in said
+    else:  # a CPU without bfloat16 instructions (or kernels for these sizes): fp32 bit for bit, and the user is told
+        assert s_lo == s_hi and weights_equal and said.count(BF16_INACTIVE_MESSAGE) == 1
 
 
 def test_in_place_relu_networks_match_plain_sequential_bit_for_bit():
