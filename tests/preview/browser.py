@@ -118,10 +118,20 @@ class PreviewProcess:
 
 
 SCREENSHOT_TIMEOUT_MS = 180_000
+# how long a page action (a click, a selector, a text) may wait: 30 s (Playwright's default) ran
+# out twice in one CI run beside two training runs (session 23, the 3D view renders on the CPU)
+ACTION_TIMEOUT_MS = 120_000
 
 
 def launch(playwright):
     return playwright.chromium.launch(executable_path=shutil.which("chromium"), args=CHROMIUM_ARGS, headless=True)
+
+
+def new_page(browser):
+    """A page of the test viewport whose actions wait up to ACTION_TIMEOUT_MS."""
+    page = browser.new_page(viewport=VIEWPORT)
+    page.set_default_timeout(ACTION_TIMEOUT_MS)
+    return page
 
 
 def screenshot(page) -> np.ndarray:
@@ -181,7 +191,7 @@ def main(out: Path) -> None:
     try:
         with sync_playwright() as p:
             browser = launch(p)
-            page = browser.new_page(viewport=VIEWPORT)
+            page = new_page(browser)
             page.goto(preview.url)
             wait_for(page, lambda im: magenta_pixels(view_of(im)) > 500, 60)
             dismiss_toasts(page)

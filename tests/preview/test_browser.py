@@ -11,7 +11,7 @@ import pytest
 from coher_kit.curriculum.loader import load_curriculum
 from coher_kit.preview import static
 from tests.preview.browser import (
-    REPO, VIEWPORT, PreviewProcess, chromium_missing_reason, free_port, launch, magenta_pixels,
+    REPO, PreviewProcess, chromium_missing_reason, free_port, launch, magenta_pixels, new_page,
     non_background_pixels, non_loopback_ipv4, port_is_free, screenshot, view_of, wait_for,
 )
 
@@ -38,25 +38,25 @@ def test_preview_in_chromium_stages_obstacles_reload_loopback_and_clean_stop(bro
     preview = PreviewProcess(push, free_port())
     try:
         assert preview.url == f"http://127.0.0.1:{preview.port}"
-        page = browser.new_page(viewport=VIEWPORT)
+        page = new_page(browser)
         page.goto(preview.url)
-        page.wait_for_selector("canvas", timeout=30_000)
-        first = wait_for(page, lambda im: non_background_pixels(view_of(im)) > DRAWN_PX, 60)
+        page.wait_for_selector("canvas")
+        first = wait_for(page, lambda im: non_background_pixels(view_of(im)) > DRAWN_PX, 120)
         assert non_background_pixels(view_of(first)) > DRAWN_PX, "the 3D canvas stayed blank"
         assert magenta_pixels(view_of(first)) == 0  # stage 0 has no obstacles
 
         for _ in range(3):
             page.get_by_role("button", name="next stage").click()
-        page.get_by_text("obstacle2: 0.200 x 0.020 x 0.100 m").wait_for(timeout=20_000)
-        last = wait_for(page, lambda im: magenta_pixels(view_of(im)) > OBSTACLE_PX, 30)
+        page.get_by_text("obstacle2: 0.200 x 0.020 x 0.100 m").wait_for()
+        last = wait_for(page, lambda im: magenta_pixels(view_of(im)) > OBSTACLE_PX, 120)
         assert magenta_pixels(view_of(last)) > OBSTACLE_PX, "the last stage's obstacles did not appear"
 
         text = push.read_text()
         push.write_text(text.replace("delta: 0.9", "delta: 9", 1))  # invalid: shown, last scene kept
-        page.get_by_text("showing the last valid version").wait_for(timeout=20_000)
+        page.get_by_text("showing the last valid version").wait_for()
         assert magenta_pixels(view_of(screenshot(page))) > OBSTACLE_PX
         push.write_text(text.replace("name: obstacle2", "name: blocker"))  # valid: redrawn
-        page.get_by_text("blocker: 0.200 x 0.020 x 0.100 m").wait_for(timeout=20_000)
+        page.get_by_text("blocker: 0.200 x 0.020 x 0.100 m").wait_for()
         assert page.get_by_text("showing the last valid version").count() == 0
 
         ip = non_loopback_ipv4()
@@ -75,9 +75,9 @@ def test_preview_in_chromium_stages_obstacles_reload_loopback_and_clean_stop(bro
 
 def test_static_html_page_renders_without_a_server(browser, tmp_path):
     out = static.write_html(load_curriculum(PUSH), tmp_path / "push.html")
-    page = browser.new_page(viewport=VIEWPORT)
+    page = new_page(browser)
     page.goto(out.as_uri())
-    page.wait_for_selector("canvas", timeout=30_000)
-    img = wait_for(page, lambda im: magenta_pixels(im) > OBSTACLE_PX, 60)
+    page.wait_for_selector("canvas")
+    img = wait_for(page, lambda im: magenta_pixels(im) > OBSTACLE_PX, 120)
     assert non_background_pixels(img) > DRAWN_PX and magenta_pixels(img) > OBSTACLE_PX
     page.close()
