@@ -20,7 +20,7 @@ import torch
 from torch.nn import functional as F
 
 from coher_kit.train.config import TrainConfig
-from coher_kit.train.networks import Actor, Critic
+from coher_kit.train.networks import Actor, Critic, network_widths
 from coher_kit.train.normalizer import RunningNormalizer
 
 NAN_MESSAGE = "training diverged: {what} is not finite at update {step}"
@@ -42,11 +42,6 @@ BF16_EMULATED_MESSAGE = ("precision bf16 on {gpu}: it has no bfloat16 units (the
 BF16_INACTIVE_MESSAGE = ("precision bf16 changes nothing here: this CPU keeps every matrix product of these networks in "
                          "fp32 (bfloat16 needs avx512_bf16 or amx_bf16 instructions, and oneDNN picks it by the "
                          "products' sizes); use precision fp32")
-
-
-def network_widths(in_dim: int, act_dim: int, hidden: tuple[int, ...]) -> tuple[tuple[int, ...], ...]:
-    """The layer widths of the agent's actor and critic (`Actor`, `Critic`)."""
-    return (in_dim, *hidden, act_dim), (in_dim + act_dim, *hidden, 1)
 
 
 @functools.cache

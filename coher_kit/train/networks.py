@@ -42,12 +42,17 @@ def mlp(sizes: list[int], out_act: nn.Module | None = None) -> MLP:
     return MLP(*layers)
 
 
+def network_widths(in_dim: int, act_dim: int, hidden: tuple[int, ...]) -> tuple[tuple[int, ...], tuple[int, ...]]:
+    """The layer widths of the actor and of the critic, as `Actor` and `Critic` build them."""
+    return (in_dim, *hidden, act_dim), (in_dim + act_dim, *hidden, 1)
+
+
 class Actor(nn.Module):
     """pi(normalised [o, g]) -> action in [-1, 1]^a."""
 
     def __init__(self, in_dim: int, act_dim: int, hidden: tuple[int, ...]):
         super().__init__()
-        self.net = mlp([in_dim, *hidden, act_dim], nn.Tanh())
+        self.net = mlp(list(network_widths(in_dim, act_dim, hidden)[0]), nn.Tanh())
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         return self.net(x)
@@ -58,7 +63,7 @@ class Critic(nn.Module):
 
     def __init__(self, in_dim: int, act_dim: int, hidden: tuple[int, ...]):
         super().__init__()
-        self.net = mlp([in_dim + act_dim, *hidden, 1])
+        self.net = mlp(list(network_widths(in_dim, act_dim, hidden)[1]))
 
     def forward(self, x: torch.Tensor, a: torch.Tensor) -> torch.Tensor:
         return self.net(torch.cat([x, a], dim=-1))

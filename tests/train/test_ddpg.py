@@ -138,7 +138,8 @@ def test_parallel_gradients_give_the_same_update_as_sequential_ones():
 
 
 def test_bf16_update_stays_close_to_fp32_and_restores_the_matmul_setting():
-    from coher_kit.train.ddpg import BF16_INACTIVE_MESSAGE, cpu_bf16_matmul_active, network_widths
+    from coher_kit.train.ddpg import BF16_INACTIVE_MESSAGE, cpu_bf16_matmul_active
+    from coher_kit.train.networks import network_widths
 
     before = torch.backends.mkldnn.matmul.fp32_precision
     # the products of _trained's networks (3 + 2 inputs, 2 actions) at its batch size (64): oneDNN
