@@ -10,7 +10,9 @@ runs still on it (their episodes so far there are a lower bound, so they are lis
 averaged in), each stage's share of the sum of the stage means, and the same statistics of the
 whole count over the runs that passed every stage. The paper's mean episodes per
 stage (FetchPush, section V) stand beside. Nothing is trained: this reads what the sweeps recorded.
-Writes a JSON file and prints one line per arm, then a one-line summary.
+Stages are numbered from 1 in the printed lines, as in the paper; the JSON's `stage_index` counts
+from 0, as the trainer's metrics do. Writes a JSON file and prints one line per arm, then a
+one-line summary.
 """
 
 from __future__ import annotations
@@ -49,7 +51,7 @@ def breakdown(results: dict, n_stages: int) -> dict:
         # a run that has not passed stage i but is on it: episodes so far on it (a lower bound)
         on_it = [{"seed": r["seed"], "episodes_so_far": int(r["episodes"]) - sum(r["episodes_per_stage"])}
                  for r in runs if r["status"] != "passed" and len(r["episodes_per_stage"]) == i]
-        stages.append({"stage": i, **stage_stats(done), "unfinished": on_it})
+        stages.append({"stage_index": i, **stage_stats(done), "unfinished": on_it})  # 0 = stage 1
     means = [s.get("mean") for s in stages]
     if all(m is not None for m in means):
         total = sum(means)
@@ -101,7 +103,7 @@ def main() -> None:
     for name, arm in arms.items():
         print(f"{name:>18}: median per stage (runs that passed it) " + " / ".join(cell(s) for s in arm["stages"]))
     largest = {name: max(arm["stages"], key=lambda s: s.get("share_of_mean_total", -1)) for name, arm in arms.items()}
-    parts = [f"{n} stage {s['stage']} {s['share_of_mean_total']:.0%}" for n, s in largest.items() if "share_of_mean_total" in s]
+    parts = [f"{n} stage {s['stage_index'] + 1} {s['share_of_mean_total']:.0%}" for n, s in largest.items() if "share_of_mean_total" in s]
     print(f"stage_breakdown: {len(arms)} arms; largest share of the mean total: {', '.join(parts)} -> {args.out}")
 
 
