@@ -39,7 +39,7 @@ from coher_kit._fs import write_atomic
 
 FORMAT = 1
 METRIC_FIELDS = ("episodes", "env_steps", "stage", "stage_name", "success", "critic_loss", "actor_loss",
-                 "q_mean", "updates", "wall_s", "episodes_per_s")
+                 "q_mean", "goal_moved_share", "goal_shift", "updates", "wall_s", "episodes_per_s")
 
 
 class RunDirError(RuntimeError):

@@ -129,6 +129,37 @@ class _Accum:
         return {k: v / self.n for k, v in self.sums.items()} if self.n else {}
 
 
+@dataclass
+class _GoalMoves:
+    """How far the training episodes since the last evaluation moved their achieved goal (the cube).
+
+    An episode moved it when the achieved goal left the training reward's radius around where it
+    started at some step: the reward of reaching the start, recomputed with the replay's reward
+    function (the env's compute_reward, radius scaled by reward_threshold_scale), fell below its
+    value at the start. Only such an episode gives 'future' goals that a still policy does not
+    reach already, so the share tells whether a stage-1 plateau is short of object contact.
+    """
+
+    episodes: int = 0
+    moved: int = 0
+    shift_sum: float = 0.0
+
+    def add(self, ag: np.ndarray, reward_fn: Callable) -> None:
+        n, steps, dim = ag.shape  # [episodes, T + 1, goal]
+        start = np.broadcast_to(ag[:, :1], ag.shape).reshape(-1, dim)
+        r = np.asarray(reward_fn(ag.reshape(-1, dim), start, np.array([{}] * (n * steps))), dtype=np.float64)
+        r = r.reshape(n, steps)
+        self.moved += int(np.sum((r < r[:, :1]).any(axis=1)))
+        self.shift_sum += float(np.linalg.norm(ag[:, -1] - ag[:, 0], axis=-1).sum())
+        self.episodes += n
+
+    def row(self) -> dict[str, float]:
+        if not self.episodes:
+            return {"goal_moved_share": math.nan, "goal_shift": math.nan}
+        return {"goal_moved_share": round(self.moved / self.episodes, 4),
+                "goal_shift": round(self.shift_sum / self.episodes, 5)}
+
+
 class Trainer:
     """One run of (task, config). `run_dir` None: nothing written (tests, benchmarks).
 
@@ -183,6 +214,7 @@ class Trainer:
         self.shifts: list[Shift] = []
         self.metrics: list[dict] = []
         self._acc = _Accum()
+        self._moves = _GoalMoves()
         self._pending: list[int] = []  # gradient batches owed, one entry per episode
         self._learner = None  # the thread collector's learner thread (with overlap_updates)
         if cfg.overlap_updates and cfg.collector == "thread":
@@ -270,6 +302,7 @@ class Trainer:
         else:
             ep = self.rollouts.run(self._policy(explore=True, random_only=random_only), options)
         self.replay.add(ep["obs"], ep["ag"], ep["g"], ep["actions"], stage=self.state.stage)
+        self._moves.add(ep["ag"], self.replay.reward_fn)
         if self.goals is not None:
             self.goals.observe(ep)
         n = ep["obs"].shape[0]
@@ -307,10 +340,12 @@ class Trainer:
         wall = self.wall_s()
         losses = self._acc.means()
         self._acc = _Accum()
+        moves, self._moves = self._moves, _GoalMoves()
         row = {"episodes": self.state.episodes, "env_steps": self.env_steps, "stage": stage,
                "stage_name": self.task.stage_names[stage], "success": success,
                "critic_loss": losses.get("critic_loss", math.nan), "actor_loss": losses.get("actor_loss", math.nan),
-               "q_mean": losses.get("q_mean", math.nan), "updates": self.agent.updates, "wall_s": round(wall, 3),
+               "q_mean": losses.get("q_mean", math.nan), **moves.row(), "updates": self.agent.updates,
+               "wall_s": round(wall, 3),
                "episodes_per_s": round(self.state.episodes / wall, 3) if wall > 0 else 0.0}
         self.metrics.append(row)
         if self.run_dir is not None:
@@ -415,6 +450,7 @@ class Trainer:
                 "torch_rng": torch.get_rng_state(),
                 "envs": {"train": self.rollouts.state_dict(), "test": None if self._test is None else self._test.state_dict()},
                 "losses": {"sums": dict(self._acc.sums), "n": self._acc.n}, "pending": list(self._pending),
+                "goal_moves": dataclasses.asdict(self._moves),
                 "config": self.cfg.model_dump(mode="json"),
                 "plugins": {name: p.state_dict() for name, p in (("goals", self.goals), ("batches", self.batches))
                             if p is not None}}
@@ -440,6 +476,8 @@ class Trainer:
         losses = state.get("losses", {"sums": {}, "n": 0})
         self._acc = _Accum(dict(losses["sums"]), int(losses["n"]))
         self._pending = [int(b) for b in state.get("pending", [])]
+        # older checkpoints lack it: the first row after the resume counts the episodes since then
+        self._moves = _GoalMoves(**state.get("goal_moves", {}))
         for name, plugin in (("goals", self.goals), ("batches", self.batches)):
             if plugin is not None and name in state.get("plugins", {}):
                 plugin.load_state_dict(state["plugins"][name])
