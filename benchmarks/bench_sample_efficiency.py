@@ -93,7 +93,9 @@ def main() -> None:
                   "episodes_per_stage": r.episodes_per_stage(),
                   "stage": r.curve[-1][2] if r.curve else 0, "last_success": r.curve[-1][1] if r.curve else None,
                   # the host it started on (its episodes/s depend on it); None for runs from before machine.json
-                  "machine": run_machine(r.path)}
+                  "machine": run_machine(r.path),
+                  # a run made with benchmarks/fork_run.py: where its first episodes come from
+                  "forked_from": run_fork(r.path)}
                  for r in runs] + [e for _, e in earlier], key=lambda e: (methods.index(e["method"]), e["seed"])),
         "paper": paper,
         # the issue's targets: first the paper's median, then half of it
@@ -121,6 +123,11 @@ def main() -> None:
     if earlier:
         line += "; recorded earlier (no run directory here): " + ", ".join(
             f"{e['method']} seed {e['seed']}" for _, e in earlier)
+    forks = [r for r in result["runs"] if r.get("forked_from")]
+    if forks:
+        line += "; forked (fork_run.py): " + ", ".join(
+            f"{r['method']} seed {r['seed']} from {Path(str(r['forked_from']['run'])).name} at "
+            f"{r['forked_from']['episodes']} episodes" for r in forks)
     other = sorted(f"{r.method} seed {r.seed}" for r in records if r.task_sha256 != file_sha)
     if other:
         line += f"; WARNING: trained on another version of {args.curriculum.name}: " + ", ".join(other)
@@ -138,6 +145,23 @@ def run_machine(run_dir: Path) -> dict | None:
         return json.loads((run_dir / "machine.json").read_text())
     except (OSError, ValueError):
         return None
+
+
+def run_fork(run_dir: Path) -> dict | None:
+    """{run, checkpoint, episodes} of the `forked` event of a run made by fork_run.py, else None."""
+    try:
+        lines = (run_dir / "events.jsonl").read_text().splitlines()
+    except OSError:
+        return None
+    for line in lines:
+        try:
+            ev = json.loads(line)
+        except ValueError:
+            continue
+        if ev.get("event") == "forked":
+            return {"run": ev.get("from_run"), "checkpoint": ev.get("checkpoint"), "episodes": ev.get("episodes"),
+                    "changed": ev.get("changed")}
+    return None
 
 
 def earlier_runs(out: Path, curriculum_name: str, overrides: dict, methods: list[str], seeds: list[int],

@@ -127,12 +127,29 @@ class TrainConfig(BaseModel):
     hgg_L: float = Field(5.0, gt=0, description="HGG: Lipschitz constant of the value term")
     hgg_pool_size: int = Field(1000, gt=0, description="HGG: achieved trajectories kept for matching")
     hgg_goals_per_cycle: int = Field(50, gt=0, description="HGG: K goals matched at once (one per episode)")
+    hgg_stages: tuple[int, ...] | None = Field(
+        None, description="HGG: the stages (numbered from 0) whose training episodes get HGG's matched goals; "
+        "on the others they get the stage's own goals (HGG still watches what they achieve). None = every "
+        "stage. With stage_shifts, e.g. [0]: HGG on the open table only, plain COHER after the first shift")
 
     # --- CHER (Fang et al. 2019; their code's defaults) ---
     cher_candidates: int = Field(128, gt=1, description="CHER: relabelled candidate transitions per batch")
     cher_selected: int = Field(64, gt=0, description="CHER: transitions selected from them (CHER's batch size; "
                                "batch_size still sizes the normaliser batches)")
     cher_lambda_rate: float = Field(1e-4, ge=0, description="CHER: lambda = (1 + rate)^batches")
+
+    @field_validator("hgg_stages")
+    @classmethod
+    def _hgg_stages_for_hgg(cls, v: tuple[int, ...] | None, info: ValidationInfo) -> tuple[int, ...] | None:
+        if v is None:
+            return v
+        if info.data.get("method") != "hgg":
+            raise ValueError(f"is for method hgg (this run's method is {info.data.get('method')})")
+        if not v:
+            raise ValueError("must name at least one stage (None = every stage); for no HGG goals use another method")
+        if min(v) < 0 or len(set(v)) != len(v):
+            raise ValueError(f"must be distinct stage numbers from 0, got {list(v)}")
+        return tuple(sorted(v))
 
     @field_validator("cher_selected")
     @classmethod

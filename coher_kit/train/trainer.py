@@ -232,6 +232,10 @@ class Trainer:
 
         cfg, goals, batches = self.cfg, None, None
         if cfg.method == "hgg":
+            n = self.task.num_stages
+            if cfg.hgg_stages is not None and max(cfg.hgg_stages) >= n:
+                raise ValueError(f"hgg_stages: stage {max(cfg.hgg_stages)} does not exist: {self.task.name} has "
+                                 f"stages 0-{n - 1}")
             vec = self.rollouts.vec
             if not vec.call("accepts_task_options")[0]:
                 raise ValueError(plugins.ERR_NO_OPTIONS.format(env=self.task.name))
@@ -246,6 +250,11 @@ class Trainer:
             batches = plugins.CHERBatches(plugins.cher_lib.CHERConfig(
                 candidates=cfg.cher_candidates, selected=cfg.cher_selected, lambda_rate=cfg.cher_lambda_rate))
         return goals, batches
+
+    def _hgg_goals_now(self) -> bool:
+        """Whether this round's training episodes get HGG's goals (cfg.hgg_stages; None = every stage)."""
+        stages = self.cfg.hgg_stages
+        return self.goals is not None and (stages is None or self.state.stage in stages)
 
     def _batch(self) -> dict[str, np.ndarray]:
         if self.batches is not None:
@@ -279,7 +288,7 @@ class Trainer:
         before = self.replay.steps_added
         random_only = before < cfg.warmup_steps
         # HGG's goals before the learner thread may start (its values read the networks)
-        options = self.goals.options(self.rollouts.num_envs) if self.goals is not None else None
+        options = self.goals.options(self.rollouts.num_envs) if self._hgg_goals_now() else None
         if cfg.overlap_updates and cfg.collector == "process":
             # The worker process plays the episodes with the weights sent now while this thread
             # runs the previous round's batches: the same numbers as the thread collector below.

@@ -83,3 +83,21 @@ def test_summary_gives_the_median_of_all_runs_while_slow_runs_are_unfinished(tmp
     s = json.loads(out.read_text())["methods"]["coher"]
     assert (s["median"], s["median_all"], s["median_all_exact"]) == (500.0, 550.0, False)
     assert "coher median of all runs >= 550.0 episodes, of the solved ones 500.0 (solved 3/5)" in p.stdout
+
+
+def test_a_forked_run_says_where_its_first_episodes_come_from(tmp_path):
+    config = tmp_path / "cfg.yaml"
+    config.write_text(yaml.safe_dump({"n_step": 3}))
+    out = tmp_path / "results.json"
+    make_run(tmp_path / "runs" / "push", "coher", 0, [100, 200, 300, 400])
+    forked = make_run(tmp_path / "runs" / "push", "coher", 1, [100, 200, 300, 600])
+    with (forked / "events.jsonl").open("a") as f:
+        f.write(json.dumps({"event": "forked", "episodes": 100, "from_run": "elsewhere/seed_1",
+                            "checkpoint": "ckpt_000000100", "changed": {"n_step": [1, 3]}}) + "\n")
+    p = collect(tmp_path / "runs", out, "0-1", config)
+    assert p.returncode == 0, p.stderr
+    d = json.loads(out.read_text())
+    assert [r["forked_from"] for r in d["runs"]] == [
+        None, {"run": "elsewhere/seed_1", "checkpoint": "ckpt_000000100", "episodes": 100, "changed": {"n_step": [1, 3]}}]
+    assert "forked (fork_run.py): coher seed 1 from seed_1 at 100 episodes" in p.stdout
+    assert d["methods"]["coher"]["median"] == 500.0  # a fork counts like any run
