@@ -1,10 +1,12 @@
-"""Where the episodes go: COHER's episodes per stage, per arm of bench_sample_efficiency.py.
+"""Where the episodes go: episodes per stage of the runs through the stages, per arm of bench_sample_efficiency.py.
 
 Run: python benchmarks/stage_breakdown.py [RESULTS.json ...]
      [--out benchmarks/results/stage_breakdown.json]
 
 Reads results files of benchmarks/bench_sample_efficiency.py (default: every
-benchmarks/results/bench_sample_efficiency*.json with COHER runs) and gives, per arm and stage, the
+benchmarks/results/bench_sample_efficiency*.json with runs through the stages: COHER's, and HGG's
+or CHER's where the file's --config sets `stage_shifts: true`; an arm is a file and one such
+method, named after the file, with " hgg" / " cher" added where the file also has COHER runs) and gives, per arm and stage, the
 episodes spent on that stage by the runs that passed it (count, median, mean, sd, min, max), the
 runs still on it (their episodes so far there are a lower bound, so they are listed apart and not
 averaged in), each stage's share of the sum of the stage means, and the same statistics of the
@@ -42,9 +44,16 @@ def stage_stats(values: list[int]) -> dict:
             "min": min(values), "max": max(values)}
 
 
-def breakdown(results: dict, n_stages: int) -> dict:
-    """Per-stage statistics of the COHER runs in one results file of bench_sample_efficiency.py."""
-    runs = [r for r in results["runs"] if r["method"] == "coher"]
+def staged_methods(results: dict) -> list[str]:
+    """The methods of a results file whose runs move through the stages, in the file's order."""
+    shifts = bool((results.get("config_overrides") or {}).get("stage_shifts"))
+    methods = list(dict.fromkeys(r["method"] for r in results["runs"]))
+    return [m for m in methods if m == "coher" or (shifts and m in ("hgg", "cher"))]
+
+
+def breakdown(results: dict, n_stages: int, method: str = "coher") -> dict:
+    """Per-stage statistics of one method's runs in one results file of bench_sample_efficiency.py."""
+    runs = [r for r in results["runs"] if r["method"] == method]
     stages = []
     for i in range(n_stages):
         done = [int(r["episodes_per_stage"][i]) for r in runs if len(r["episodes_per_stage"]) > i]
@@ -58,7 +67,7 @@ def breakdown(results: dict, n_stages: int) -> dict:
         for s in stages:
             s["share_of_mean_total"] = round(s["mean"] / total, 3)
     passed = [int(r["episodes"]) for r in runs if r["status"] == "passed"]
-    return {"runs": len(runs), "passed": len(passed), "seeds": [r["seed"] for r in runs],
+    return {"method": method, "runs": len(runs), "passed": len(passed), "seeds": [r["seed"] for r in runs],
             "config_overrides": results.get("config_overrides", {}), "stages": stages,
             "total_of_passed_runs": stage_stats(passed)}
 
@@ -83,13 +92,14 @@ def main() -> None:
             raise SystemExit(f"{path}: not a results file of bench_sample_efficiency.py ({e})") from None
         if curriculum != "push.yaml":
             raise SystemExit(f"{path}: curriculum {curriculum!r}; the paper's per-stage means are for push.yaml")
-        if not any(r["method"] == "coher" for r in results["runs"]):
-            continue
-        arm = breakdown(results, len(paper))
-        arm["file"] = path.name
-        arms[arm_name(path)] = arm
+        methods = staged_methods(results)
+        for method in methods:
+            arm = breakdown(results, len(paper), method)
+            arm["file"] = path.name
+            arms[arm_name(path) + ("" if method == "coher" or "coher" not in methods else f" {method}")] = arm
     if not arms:
-        raise SystemExit("no COHER runs in " + ", ".join(str(p) for p in paths))
+        raise SystemExit("no runs through the stages (COHER, or HGG / CHER with stage_shifts) in "
+                         + ", ".join(str(p) for p in paths))
     doc = {"benchmark": "stage_breakdown", "episode_counting": "training episodes of 100 steps; "
            "test rollouts not counted", "paper_mean_episodes_per_stage": paper, "arms": arms}
     args.out.parent.mkdir(parents=True, exist_ok=True)

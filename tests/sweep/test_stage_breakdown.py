@@ -9,9 +9,9 @@ REPO = Path(__file__).resolve().parents[2]
 SCRIPT = REPO / "benchmarks" / "stage_breakdown.py"
 
 
-def results_file(path: Path, runs: list[dict], curriculum: str = "push.yaml") -> Path:
+def results_file(path: Path, runs: list[dict], curriculum: str = "push.yaml", overrides: dict | None = None) -> Path:
     path.write_text(json.dumps({"benchmark": "bench_sample_efficiency", "curriculum": curriculum,
-                                "config_overrides": {"n_step": 3}, "runs": runs}))
+                                "config_overrides": overrides or {"n_step": 3}, "runs": runs}))
     return path
 
 
@@ -63,5 +63,21 @@ def test_bad_input_is_one_line_naming_the_file_and_writes_nothing(tmp_path):
     assert p.returncode != 0 and "pick_and_place.yaml" in p.stderr
     only_her = results_file(tmp_path / "bench_sample_efficiency_her.json", RUNS[3:])
     p = run(only_her, "--out", out)
-    assert p.returncode != 0 and "no COHER runs" in p.stderr
+    assert p.returncode != 0 and "no runs through the stages" in p.stderr
     assert out.read_text() == "earlier"
+
+
+def test_hgg_through_the_stages_is_an_arm_and_hgg_on_the_last_stage_is_not(tmp_path):
+    hgg = [{**r, "method": "hgg"} for r in RUNS[:3]]
+    staged = results_file(tmp_path / "bench_sample_efficiency_h.json", hgg, overrides={"stage_shifts": True})
+    last_only = results_file(tmp_path / "bench_sample_efficiency_l.json", [{**RUNS[3], "method": "hgg"}])
+    both = results_file(tmp_path / "bench_sample_efficiency_b.json", RUNS[:2] + hgg[:1], overrides={"stage_shifts": True})
+    out = tmp_path / "breakdown.json"
+    p = run(staged, last_only, both, "--out", out)
+    assert p.returncode == 0, p.stderr
+    arms = json.loads(out.read_text())["arms"]
+    assert sorted(arms) == ["b", "b hgg", "h"]
+    assert (arms["h"]["method"], arms["h"]["runs"], arms["h"]["stages"][0]["median"]) == ("hgg", 3, 800.0)
+    assert (arms["b"]["method"], arms["b"]["runs"], arms["b hgg"]["runs"]) == ("coher", 2, 1)
+    p = run(last_only, "--out", out)
+    assert p.returncode != 0 and "no runs through the stages" in p.stderr
