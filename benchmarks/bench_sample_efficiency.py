@@ -148,16 +148,10 @@ def run_machine(run_dir: Path) -> dict | None:
 
 
 def run_fork(run_dir: Path) -> dict | None:
-    """{run, checkpoint, episodes} of the `forked` event of a run made by fork_run.py, else None."""
-    try:
-        lines = (run_dir / "events.jsonl").read_text().splitlines()
-    except OSError:
-        return None
-    for line in lines:
-        try:
-            ev = json.loads(line)
-        except ValueError:
-            continue
+    """{run, checkpoint, episodes, changed} of the `forked` event of a run made by fork_run.py, else None."""
+    from coher_kit.train.rundir import RunDir
+
+    for ev in RunDir.events_of(run_dir):  # find_runs has read them already: a bad line was reported there
         if ev.get("event") == "forked":
             return {"run": ev.get("from_run"), "checkpoint": ev.get("checkpoint"), "episodes": ev.get("episodes"),
                     "changed": ev.get("changed")}

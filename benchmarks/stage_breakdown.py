@@ -45,10 +45,13 @@ def stage_stats(values: list[int]) -> dict:
 
 
 def staged_methods(results: dict) -> list[str]:
-    """The methods of a results file whose runs move through the stages, in the file's order."""
-    shifts = bool((results.get("config_overrides") or {}).get("stage_shifts"))
+    """The methods of a results file whose runs move through the stages (the trainer's own rule,
+    `shifts_stages`, on the file's --config overrides), in the file's order. Raises ConfigError."""
+    from coher_kit.train.config import build_config, shifts_stages
+
+    overrides = results.get("config_overrides") or {}
     methods = list(dict.fromkeys(r["method"] for r in results["runs"]))
-    return [m for m in methods if m == "coher" or (shifts and m in ("hgg", "cher"))]
+    return [m for m in methods if shifts_stages(build_config(overrides, method=m))]
 
 
 def breakdown(results: dict, n_stages: int, method: str = "coher") -> dict:
@@ -75,6 +78,7 @@ def breakdown(results: dict, n_stages: int, method: str = "coher") -> dict:
 def main() -> None:
     from coher_kit._fs import write_atomic
     from coher_kit.sweep.stats import PAPER_TABLE1
+    from coher_kit.train.config import ConfigError
 
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("results", type=Path, nargs="*")
@@ -92,7 +96,10 @@ def main() -> None:
             raise SystemExit(f"{path}: not a results file of bench_sample_efficiency.py ({e})") from None
         if curriculum != "push.yaml":
             raise SystemExit(f"{path}: curriculum {curriculum!r}; the paper's per-stage means are for push.yaml")
-        methods = staged_methods(results)
+        try:
+            methods = staged_methods(results)
+        except ConfigError as e:
+            raise SystemExit(f"{path}: config_overrides: {e}") from None
         for method in methods:
             arm = breakdown(results, len(paper), method)
             arm["file"] = path.name
