@@ -15,6 +15,10 @@
 # this arm was played, with r60hgg's seeds 0-2 already seen on stage 1 (they are this arm's
 # stage 1 too); all ten count: the arm's result is their median, compared with r60's 10,250, the
 # goal 10,225 and r60hgg.
+# Held-out check, declared in session 32 after all ten of seeds 0-9 had been seen (nine passed, the
+# tenth running): seeds 10-19 with this file unchanged, fresh runs, same runs-root, collected with
+# `--seeds 10-19 --collect --out benchmarks/results/bench_sample_efficiency_n3s50r60hgg1_heldout.json`.
+# All ten count; their median is compared with seeds 0-9's and with the goal 10,225.
 num_envs: 1
 torch_threads: 1
 parallel_grads: false
