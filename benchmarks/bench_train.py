@@ -21,7 +21,13 @@ cpu_s: the CPU time (user + system, every thread, the collector process included
 the timed run. Our best round's cpu_s divided by the number of cores is the least wall time this
 work could take here however well it overlapped; `speedup_ceiling_vs_sb3` is SB3's wall time over
 that, the most that more overlap alone could give (only less CPU work per update or per step can
-go beyond it).
+go beyond it). `speedup_floor_vs_sb3` goes one step further down: SB3's wall time over `floor_s`,
+the update's matrix products alone (their flops counted from the layer shapes as
+bench_update_flops.py does, at this core's rate on a 256 x 256 x 256 product, measured before each
+round) plus the CPU time our collector process spent on the episodes (physics, acting, the pipe),
+spread evenly over the cores: a learner that does these products at this rate and plays its
+episodes as cheaply as ours cannot get past it. `ours_wall_over_floor` is how far our best round
+is from it.
 Each learner's best round is kept (other load on a shared machine only slows rounds down); the
 speed-up is also given as the median over rounds of the ratio within each round (SB3's faster
 setting of that round over ours), which a changing load mostly cancels.
@@ -41,6 +47,7 @@ from typing import Callable
 
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
+sys.path.insert(0, str(Path(__file__).resolve().parent))  # bench_update_flops, beside this script
 
 
 def cpu_seconds(pid: int) -> float | None:
@@ -85,14 +92,54 @@ def run_ours(curriculum: Path, episodes: int, warmup: int, batches: int, num_env
     tr = Trainer(task, cfg)
     try:
         # the collector process (collector=process) started in Trainer(); its start-up is not counted
-        cpu_used = cpu_meter([os.getpid()] + ([tr.rollouts._proc.pid] if collector == "process" else []))
+        worker = [tr.rollouts._proc.pid] if collector == "process" else []
+        cpu_used, collector_used = cpu_meter([os.getpid()] + worker), cpu_meter(worker)
         t = time.perf_counter()
         res = tr.run()
         wall = time.perf_counter() - t
         cpu_s = cpu_used()
+        collector_cpu_s = collector_used() if worker else None
+        obs, goal, act = tr._dims()
     finally:
         tr.close()
-    return {"wall_s": wall, "env_steps": res.env_steps, "updates": tr.agent.updates, "cpu_s": cpu_s}
+    out = {"wall_s": wall, "env_steps": res.env_steps, "updates": tr.agent.updates, "cpu_s": cpu_s}
+    if worker:
+        # the episodes' share of cpu_s (physics, acting, the pipe), and the update's product work
+        out["collector_cpu_s"] = collector_cpu_s
+        out["flops_per_update"] = update_flops(cfg.batch_size, obs, goal, act, tuple(cfg.hidden_sizes))
+    return out
+
+
+def update_flops(batch: int, obs: int, goal: int, act: int, hidden: tuple[int, ...]) -> int:
+    """One DDPG update's matrix-product flops, counted from the layer shapes by
+    benchmarks/bench_update_flops.py (which checks that count against torch's profiler)."""
+    from bench_update_flops import counted_flops
+
+    return counted_flops(batch, obs, goal, act, hidden)
+
+
+def reference_gflops(products: int = 200) -> float:
+    """This core's fp32 rate on the networks' big layer ([256, 256] @ [256, 256], one thread), as
+    bench_update_flops.py measures it."""
+    import torch
+
+    from bench_update_flops import reference_gflops as measure
+
+    threads = torch.get_num_threads()
+    torch.set_num_threads(1)
+    try:
+        measure(products // 4)  # warm-up
+        return measure(products)
+    finally:
+        torch.set_num_threads(threads)
+
+
+def floor_s(run: dict, gflops: float, cores: int) -> float:
+    """The least wall time of this workload for any learner doing the update's matrix products at
+    `gflops` per core (nothing else: no autograd, no elementwise work, no replay sampling) while
+    its episodes cost what our collector process spent on them, all spread evenly over `cores`.
+    Faster physics would shorten SB3's run as well; this bounds only the learner's side."""
+    return (run["updates"] * run["flops_per_update"] / (gflops * 1e9) + run["collector_cpu_s"]) / cores
 
 
 def run_sb3(curriculum: Path, episodes: int, warmup: int, batches: int, threads: int = 1) -> dict:
@@ -140,7 +187,9 @@ def main() -> None:
     rounds: dict[str, list[dict]] = {"ours": [], "ours_no_yield": [], "ours_thread_collector": [], "ours_sequential": [],
                                      "ours_bf16": [], "sb3": [], "sb3_2threads": []}
     work = (args.curriculum, args.episodes, args.warmup, args.batches)
+    gflops: list[float] = []
     for _ in range(args.rounds):
+        gflops.append(reference_gflops())
         rounds["ours"].append(run_ours(*work, 1, True, collector="process"))
         rounds["ours_no_yield"].append(run_ours(*work, 1, True, collector="process", grads_yield=False))
         rounds["ours_thread_collector"].append(run_ours(*work, 1, True))
@@ -161,6 +210,9 @@ def main() -> None:
     # here; SB3's wall time over it bounds the speed-up that better overlap alone could reach
     ours_cpu, ncpu = best["ours"].get("cpu_s"), os.cpu_count()
     ceiling = sb3_wall / (ours_cpu / ncpu) if ours_cpu else None
+    # below that: the products alone at this core's rate (median over the rounds) plus the episodes
+    ref_gflops = statistics.median(gflops)
+    floor = floor_s(best["ours"], ref_gflops, ncpu) if best["ours"].get("collector_cpu_s") is not None else None
     result = {
         "benchmark": "bench_train", "curriculum": str(args.curriculum.relative_to(REPO)) if args.curriculum.is_relative_to(REPO) else str(args.curriculum),
         "workload": {"warmup_steps": args.warmup, "episodes": args.episodes, "batches_per_episode": args.batches,
@@ -168,6 +220,9 @@ def main() -> None:
         "best": best, "rounds": rounds, "sb3_reference": sb3_key, "speedup_vs_sb3": ratio,
         "speedup_vs_sb3_per_round": per_round, "speedup_vs_sb3_median_of_rounds": statistics.median(per_round),
         "speedup_ceiling_vs_sb3": ceiling,
+        "reference_gflops_per_core": gflops, "floor_s": floor,
+        "speedup_floor_vs_sb3": None if floor is None else sb3_wall / floor,
+        "ours_wall_over_floor": None if floor is None else best["ours"]["wall_s"] / floor,
         "speedup_no_yield_vs_sb3": sb3_wall / best["ours_no_yield"]["wall_s"],
         "speedup_thread_collector_vs_sb3": sb3_wall / best["ours_thread_collector"]["wall_s"],
         "speedup_sequential_vs_sb3": sb3_wall / best["ours_sequential"]["wall_s"],
@@ -182,7 +237,8 @@ def main() -> None:
     print(f"bench_train: ours {o['env_steps_per_s']:.0f} steps/s {o['updates_per_s']:.1f} updates/s | "
           f"{sb3_key} {s['env_steps_per_s']:.0f} steps/s {s['updates_per_s']:.1f} updates/s | speed-up {ratio:.2f}x "
           f"(median of rounds {result['speedup_vs_sb3_median_of_rounds']:.2f}x; ceiling on {ncpu} cores "
-          f"{'-' if ceiling is None else format(ceiling, '.2f')}x) "
+          f"{'-' if ceiling is None else format(ceiling, '.2f')}x; "
+          f"floor of the products at {ref_gflops:.0f} Gflop/s per core {'-' if floor is None else format(sb3_wall / floor, '.2f')}x) "
           f"(two gradient threads throughout: {result['speedup_no_yield_vs_sb3']:.2f}x; thread collector: {result['speedup_thread_collector_vs_sb3']:.2f}x; sequential: "
           f"{result['speedup_sequential_vs_sb3']:.2f}x; bf16: {result['speedup_bf16_vs_sb3']:.2f}x; "
           f"target 2x) -> {args.out}")

@@ -54,3 +54,28 @@ def test_cpu_seconds_of_another_process_and_of_a_missing_one():
 
 def test_cpu_meter_gives_none_when_a_process_is_missing():
     assert bench_train.cpu_meter([os.getpid(), 2**22 + 12345])() is None
+
+
+def test_floor_is_the_products_at_the_reference_rate_plus_the_episodes_over_the_cores():
+    run = {"updates": 800, "flops_per_update": 705_953_792, "collector_cpu_s": 2.0}
+    # 800 x 0.706 Gflop at 100 Gflop/s = 5.648 s of products, + 2 s of episodes, on 2 cores
+    assert bench_train.floor_s(run, 100.0, 2) == pytest.approx((5.6476303 + 2.0) / 2)
+    assert bench_train.floor_s(run, 200.0, 2) < bench_train.floor_s(run, 100.0, 2)
+    assert bench_train.floor_s(run, 100.0, 4) == pytest.approx(bench_train.floor_s(run, 100.0, 2) / 2)
+
+
+def test_update_flops_are_the_shape_count_of_bench_update_flops():
+    assert bench_train.update_flops(256, 25, 3, 4, (256, 256, 256)) == 705_953_792
+    assert bench_train.update_flops(32, 10, 2, 3, (64, 48)) < bench_train.update_flops(64, 10, 2, 3, (64, 48))
+
+
+def test_a_short_process_collector_run_reports_the_collector_share_and_the_update_flops():
+    curriculum = SCRIPT.parents[1] / "curricula" / "push.yaml"
+    run = bench_train.run_ours(curriculum, episodes=2, warmup=50, batches=2, num_envs=1, overlap=True,
+                               collector="process")
+    assert run["updates"] == 4 and run["env_steps"] == 3 * 100  # push: 100 steps, one of them warm-up
+    assert run["flops_per_update"] == 705_953_792  # push: observation 25, goal 3, action 4; 3 x 256, batch 256
+    # the collector played 300 steps (and the test round): some CPU, and part of the whole run's
+    assert 0.0 < run["collector_cpu_s"] <= run["cpu_s"]
+    thread = bench_train.run_ours(curriculum, episodes=2, warmup=50, batches=2, num_envs=1, overlap=True)
+    assert "collector_cpu_s" not in thread and "flops_per_update" not in thread
