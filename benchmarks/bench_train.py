@@ -13,8 +13,10 @@ a collector process (collector=process) and the actor's and critic's gradients a
 threads (parallel_grads) once the collector has finished its episode, on one while it plays
 (grads_yield); "ours_no_yield" keeps two gradient threads throughout; "ours_thread_collector" plays the episodes on a thread of the learner's
 process instead (same numbers, shared interpreter lock); "ours_sequential" is one thread in the
-authors' order (batches after each episode, gradients one after the other); "ours_bf16" is "ours"
-with precision=bf16. SB3 runs with 1 and with 2 torch threads and the
+authors' order (batches after each episode, gradients one after the other); "ours_onednn" is
+"ours" with cpu_linear=onednn (the same fp32 products in oneDNN's kernels instead of the BLAS torch
+was built with; other last bits, so not the same numbers); "ours_bf16" is "ours" with
+precision=bf16 (in bfloat16 only where the CPU has the instructions: machine.cpu_bf16_matmul_active). SB3 runs with 1 and with 2 torch threads and the
 speed-up is taken against the faster of the two. Our one deterministic test round at the end is
 included in our time. Rates: env steps/s and gradient updates/s over the whole run.
 cpu_s: the CPU time (user + system, every thread, the collector process included) spent inside
@@ -24,7 +26,7 @@ that, the most that more overlap alone could give (only less CPU work per update
 go beyond it). `speedup_floor_vs_sb3` goes one step further down: SB3's wall time over `floor_s`,
 the update's matrix products alone (their flops counted from the layer shapes as
 bench_update_flops.py does, at this core's rate on a 256 x 256 x 256 product, measured before each
-round) plus the CPU time our collector process spent on the episodes (physics, acting, the pipe),
+round with torch's default kernel and with oneDNN's, the faster of the two) plus the CPU time our collector process spent on the episodes (physics, acting, the pipe),
 spread evenly over the cores: a learner that does these products at this rate and plays its
 episodes as cheaply as ours cannot get past it. `ours_wall_over_floor` is how far our best round
 is from it.
@@ -118,18 +120,27 @@ def update_flops(batch: int, obs: int, goal: int, act: int, hidden: tuple[int, .
     return counted_flops(batch, obs, goal, act, hidden)
 
 
-def reference_gflops(products: int = 200) -> float:
+def reference_gflops(products: int = 200, kernel: str = "blas") -> float:
     """This core's fp32 rate on the networks' big layer ([256, 256] @ [256, 256], one thread), as
-    bench_update_flops.py measures it."""
+    bench_update_flops.py measures it (kernel blas) or in oneDNN's inner product (onednn)."""
     import torch
 
     from bench_update_flops import reference_gflops as measure
+    from coher_kit.train.networks import _onednn_linear
 
+    def onednn_rate(n: int) -> float:
+        a, w = torch.randn(256, 256), torch.randn(256, 256)
+        t = time.perf_counter()
+        for _ in range(n):
+            _onednn_linear(a, w, None)
+        return n * 2 * 256**3 / (time.perf_counter() - t) / 1e9
+
+    rate = measure if kernel == "blas" else onednn_rate
     threads = torch.get_num_threads()
     torch.set_num_threads(1)
     try:
-        measure(products // 4)  # warm-up
-        return measure(products)
+        rate(products // 4)  # warm-up
+        return rate(products)
     finally:
         torch.set_num_threads(threads)
 
@@ -185,19 +196,27 @@ def main() -> None:
     args = ap.parse_args()
 
     rounds: dict[str, list[dict]] = {"ours": [], "ours_no_yield": [], "ours_thread_collector": [], "ours_sequential": [],
-                                     "ours_bf16": [], "sb3": [], "sb3_2threads": []}
+                                     "ours_onednn": [], "ours_bf16": [], "sb3": [], "sb3_2threads": []}
     work = (args.curriculum, args.episodes, args.warmup, args.batches)
+    from coher_kit.train.networks import onednn_available
+
+    onednn = onednn_available()  # False: a torch build without oneDNN, no ours_onednn row
     gflops: list[float] = []
+    gflops_onednn: list[float] = []
     for _ in range(args.rounds):
         gflops.append(reference_gflops())
+        if onednn:
+            gflops_onednn.append(reference_gflops(kernel="onednn"))
         rounds["ours"].append(run_ours(*work, 1, True, collector="process"))
         rounds["ours_no_yield"].append(run_ours(*work, 1, True, collector="process", grads_yield=False))
         rounds["ours_thread_collector"].append(run_ours(*work, 1, True))
         rounds["ours_sequential"].append(run_ours(*work, 1, False, parallel_grads=False))
+        if onednn:
+            rounds["ours_onednn"].append(run_ours(*work, 1, True, collector="process", cpu_linear="onednn"))
         rounds["ours_bf16"].append(run_ours(*work, 1, True, "bf16", collector="process"))
         rounds["sb3"].append(run_sb3(*work))
         rounds["sb3_2threads"].append(run_sb3(*work, threads=2))
-    best = {k: min(v, key=lambda r: r["wall_s"]) for k, v in rounds.items()}
+    best = {k: min(v, key=lambda r: r["wall_s"]) for k, v in rounds.items() if v}
     for r in best.values():
         r["env_steps_per_s"] = r["env_steps"] / r["wall_s"]
         r["updates_per_s"] = r["updates"] / r["wall_s"]
@@ -210,8 +229,9 @@ def main() -> None:
     # here; SB3's wall time over it bounds the speed-up that better overlap alone could reach
     ours_cpu, ncpu = best["ours"].get("cpu_s"), os.cpu_count()
     ceiling = sb3_wall / (ours_cpu / ncpu) if ours_cpu else None
-    # below that: the products alone at this core's rate (median over the rounds) plus the episodes
-    ref_gflops = statistics.median(gflops)
+    # below that: the products alone at this core's rate (median over the rounds, the faster of
+    # the two kernels) plus the episodes
+    ref_gflops = max(statistics.median(gflops), statistics.median(gflops_onednn) if gflops_onednn else 0.0)
     floor = floor_s(best["ours"], ref_gflops, ncpu) if best["ours"].get("collector_cpu_s") is not None else None
     result = {
         "benchmark": "bench_train", "curriculum": str(args.curriculum.relative_to(REPO)) if args.curriculum.is_relative_to(REPO) else str(args.curriculum),
@@ -220,12 +240,16 @@ def main() -> None:
         "best": best, "rounds": rounds, "sb3_reference": sb3_key, "speedup_vs_sb3": ratio,
         "speedup_vs_sb3_per_round": per_round, "speedup_vs_sb3_median_of_rounds": statistics.median(per_round),
         "speedup_ceiling_vs_sb3": ceiling,
-        "reference_gflops_per_core": gflops, "floor_s": floor,
+        "reference_gflops_per_core": gflops, "reference_gflops_onednn_per_core": gflops_onednn,
+        "floor_gflops_per_core": ref_gflops, "floor_s": floor,
         "speedup_floor_vs_sb3": None if floor is None else sb3_wall / floor,
         "ours_wall_over_floor": None if floor is None else best["ours"]["wall_s"] / floor,
         "speedup_no_yield_vs_sb3": sb3_wall / best["ours_no_yield"]["wall_s"],
         "speedup_thread_collector_vs_sb3": sb3_wall / best["ours_thread_collector"]["wall_s"],
         "speedup_sequential_vs_sb3": sb3_wall / best["ours_sequential"]["wall_s"],
+        "speedup_onednn_vs_sb3": sb3_wall / best["ours_onednn"]["wall_s"] if onednn else None,
+        "speedup_onednn_vs_sb3_per_round": [min(a["wall_s"], b["wall_s"]) / o["wall_s"] for o, a, b in
+                                            zip(rounds["ours_onednn"], rounds["sb3"], rounds["sb3_2threads"])],
         "speedup_bf16_vs_sb3": sb3_wall / best["ours_bf16"]["wall_s"],
         "target_speedup": 2.0, "machine": {"python": platform.python_version(), **machine_info(),
                                            # False: ours_bf16 ran fp32 products (no bfloat16 instructions)
@@ -240,7 +264,9 @@ def main() -> None:
           f"{'-' if ceiling is None else format(ceiling, '.2f')}x; "
           f"floor of the products at {ref_gflops:.0f} Gflop/s per core {'-' if floor is None else format(sb3_wall / floor, '.2f')}x) "
           f"(two gradient threads throughout: {result['speedup_no_yield_vs_sb3']:.2f}x; thread collector: {result['speedup_thread_collector_vs_sb3']:.2f}x; sequential: "
-          f"{result['speedup_sequential_vs_sb3']:.2f}x; bf16: {result['speedup_bf16_vs_sb3']:.2f}x; "
+          f"{result['speedup_sequential_vs_sb3']:.2f}x; "
+          f"fp32 in oneDNN's kernels: {'-' if not onednn else format(result['speedup_onednn_vs_sb3'], '.2f')}x; "
+          f"bf16: {result['speedup_bf16_vs_sb3']:.2f}x; "
           f"target 2x) -> {args.out}")
 
 

@@ -51,6 +51,12 @@ class TrainConfig(BaseModel):
         "fp32", description="bf16: matrix products in bfloat16 (on a CPU through oneDNN for the whole "
         "process, acting included, where the CPU has bfloat16 instructions (avx512_bf16 / AMX; elsewhere a warning "
         "says the products stay fp32); on a GPU under autocast in the update); weights, losses and Adam stay fp32")
+    cpu_linear: Literal["blas", "onednn"] = Field(
+        "blas", description="the kernels of a CPU learner's fp32 linear layers (its products, forward and "
+        "backward, and the acting's): torch's default (the BLAS it was built with: MKL on x86) or oneDNN's inner "
+        "product. The same fp32 maths with other last bits, so the numbers of a run change. On an AMD EPYC with "
+        "AVX-512 MKL keeps to its AVX2 kernels and oneDNN's ran about 2x faster (an update 1.4-1.55x, "
+        "benchmarks/bench_train.py); elsewhere it may gain nothing. Ignored with precision bf16 and on a GPU")
     parallel_grads: bool = Field(
         True, description="compute the actor's and the critic's gradients of an update on two threads "
         "(both come from the pre-update networks, so the numbers are the same as one after the other). "

@@ -20,7 +20,7 @@ import torch
 from torch.nn import functional as F
 
 from coher_kit.train.config import TrainConfig
-from coher_kit.train.networks import Actor, Critic, network_widths
+from coher_kit.train.networks import Actor, Critic, network_widths, onednn_available
 from coher_kit.train.normalizer import RunningNormalizer
 
 NAN_MESSAGE = "training diverged: {what} is not finite at update {step}"
@@ -39,9 +39,17 @@ def _set_cpu_matmul(precision: str) -> str:
 BF16_EMULATED_MESSAGE = ("precision bf16 on {gpu}: it has no bfloat16 units (they came with Ampere), so autocast "
                          "emulates bfloat16 and is slower than fp32; use precision fp32")
 
-BF16_INACTIVE_MESSAGE = ("precision bf16 changes nothing here: this CPU keeps every matrix product of these networks in "
-                         "fp32 (bfloat16 needs avx512_bf16 or amx_bf16 instructions, and oneDNN picks it by the "
-                         "products' sizes); use precision fp32")
+BF16_INACTIVE_MESSAGE = ("precision bf16 computes nothing in bfloat16 here: this CPU keeps every matrix product of these "
+                         "networks in fp32 (bfloat16 needs avx512_bf16 or amx_bf16 instructions and oneDNN kernels that "
+                         "use them for these sizes); use precision fp32 (cpu_linear onednn for oneDNN's fp32 kernels)")
+
+# a product's largest error relative to its largest entry: fp32 gives about 1e-6 at these widths,
+# bfloat16 (8 significant bits) about 1e-3
+BF16_REL_ERROR = 1e-4
+
+
+def _rel_error(x: torch.Tensor, exact: torch.Tensor) -> float:
+    return float((x.double() - exact).abs().max() / exact.abs().max().clamp_min(1e-30))
 
 
 @functools.cache
@@ -50,32 +58,50 @@ def cpu_bf16_matmul_active(nets: tuple[tuple[int, ...], ...] = network_widths(28
     """Whether `fp32_precision = "bf16"` runs any matrix product of these networks (the layer
     widths of each; the default is push's actor and critic) in bfloat16 here: the forward product
     of every linear layer at this batch size and the two of its backward pass (its input's and its
-    weight's gradient), each compared with its fp32 result. PyTorch takes that path only on CPUs
-    with bfloat16 instructions, and there oneDNN chooses it by shape: on an AMD EPYC with
-    avx512_bf16 and no AMX (session 23) 256 x 256 x 256 and 64 x 256 x 256 products ran in
-    bfloat16, 64 x 64 x 64, 128 x 128 x 128 and 256 x 29 x 256 stayed fp32 bit for bit. Without
-    those instructions, AVX-512 CPUs included (whose `torch.ops.mkldnn._is_mkldnn_bf16_supported()`
-    still says True), every product stays fp32 (seen on a Xeon with avx512f but neither
-    avx512_bf16 nor AMX). The probe draws from its own generator, so it leaves torch's global
-    random state alone; it runs once per process for each set of sizes."""
+    weight's gradient), each compared with the exact (float64) result. PyTorch takes that path
+    only on CPUs with bfloat16 instructions, and there oneDNN chooses by CPU and shape.
+    The comparison is with float64, not with the default fp32 path: under the bf16 setting the
+    products go to oneDNN, whose fp32 kernels give other last bits than MKL's. On an AMD EPYC with
+    avx512_bf16 and no AMX (session 36) that is all it did: every product of push's networks kept
+    fp32 accuracy (relative errors near 1e-6, bit for bit oneDNN's fp32 inner product), where real
+    bfloat16 products are off by about 1e-3. Sessions 23-35 had compared bits and read that host
+    as running bfloat16. Without those instructions, AVX-512 CPUs included (whose
+    `torch.ops.mkldnn._is_mkldnn_bf16_supported()` still says True), the products stay on the
+    default path (seen on a Xeon with avx512f but neither avx512_bf16 nor AMX). The probe draws
+    from its own generator, so it leaves torch's global random state alone; it runs once per
+    process for each set of sizes."""
     g = torch.Generator().manual_seed(0)
     prior = torch.backends.mkldnn.matmul.fp32_precision
     try:
+        _set_cpu_matmul("bf16")
         for widths in nets:
             for k, m in zip(widths[:-1], widths[1:]):
                 x = torch.randn(batch, k, generator=g, requires_grad=True)
                 w = torch.randn(m, k, generator=g, requires_grad=True)
                 b, grad_y = torch.randn(m, generator=g), torch.randn(batch, m, generator=g)
-                results = []
-                for precision in ("fp32", "bf16"):
-                    _set_cpu_matmul(precision)
-                    y = F.linear(x, w, b)
-                    results.append((y.detach(), *torch.autograd.grad(y, (x, w), grad_y)))
-                if any(not torch.equal(exact, low) for exact, low in zip(*results)):
+                y = F.linear(x, w, b)
+                grad_x, grad_w = torch.autograd.grad(y, (x, w), grad_y)
+                x64, w64, g64 = x.detach().double(), w.detach().double(), grad_y.double()
+                exact = (x64 @ w64.T + b.double(), g64 @ w64, g64.T @ x64)
+                if any(_rel_error(low, ref) > BF16_REL_ERROR for low, ref in zip((y.detach(), grad_x, grad_w), exact)):
                     return True
         return False
     finally:
         torch.backends.mkldnn.matmul.fp32_precision = prior
+
+
+ONEDNN_MISSING_MESSAGE = "cpu_linear onednn: this torch build has no oneDNN (torch.backends.mkldnn); use cpu_linear blas"
+
+
+def linear_kernel(cfg: TrainConfig, device: torch.device) -> str:
+    """The linear layers' kernels for networks on `device`: cfg.cpu_linear for fp32 on a CPU, else
+    torch's default (bf16 has its own oneDNN path, a GPU its cuBLAS). Raises ValueError where
+    onednn is asked for and missing."""
+    if device.type != "cpu" or cfg.precision != "fp32" or cfg.cpu_linear == "blas":
+        return "blas"
+    if not onednn_available():
+        raise ValueError(ONEDNN_MISSING_MESSAGE)
+    return "onednn"
 
 
 def gpu_bf16_problem(device: torch.device, precision: str) -> str | None:
@@ -204,7 +230,7 @@ class PolicySnapshot(_Acting):
         """A snapshot on the CPU without an agent (the collector process), to `load` weights into."""
         snap = cls.__new__(cls)
         snap.cfg, snap.device, snap.act_dim = cfg, torch.device("cpu"), act_dim
-        snap.actor = Actor(in_dim, act_dim, cfg.hidden_sizes).requires_grad_(False)
+        snap.actor = Actor(in_dim, act_dim, cfg.hidden_sizes, linear_kernel(cfg, snap.device)).requires_grad_(False)
         snap.normalizer = RunningNormalizer(in_dim, eps=cfg.norm_eps, clip=cfg.norm_clip)
         return snap
 
@@ -225,8 +251,9 @@ class DDPGAgent(_Acting):
         self.cfg, self.device, self.act_dim = cfg, device, act_dim
         in_dim = obs_dim + goal_dim
         self.normalizer = RunningNormalizer(in_dim, eps=cfg.norm_eps, clip=cfg.norm_clip)
-        self.actor = Actor(in_dim, act_dim, cfg.hidden_sizes).to(device)
-        self.critic = Critic(in_dim, act_dim, cfg.hidden_sizes).to(device)
+        kernel = linear_kernel(cfg, device)
+        self.actor = Actor(in_dim, act_dim, cfg.hidden_sizes, kernel).to(device)
+        self.critic = Critic(in_dim, act_dim, cfg.hidden_sizes, kernel).to(device)
         self.actor_target = copy.deepcopy(self.actor)
         self.critic_target = copy.deepcopy(self.critic)
         for p in (*self.actor_target.parameters(), *self.critic_target.parameters()):
@@ -319,9 +346,10 @@ class DDPGAgent(_Acting):
     def _actor_grads(self, x) -> tuple[torch.Tensor, torch.Tensor, tuple[torch.Tensor, ...]]:
         with torch.autocast(self.device.type, dtype=torch.bfloat16, enabled=self._autocast):
             pi = self.actor(x).float()
-            q_pi = self.critic(x, pi).float()
+            q_pi = self.critic(x, pi, frozen=True).float()
         actor_loss = -q_pi.mean() + self.cfg.action_l2 * torch.mean(pi**2)
-        # only the actor's parameters are asked for: nothing is written into the critic's
+        # the critic's weights enter as constants and only the actor's parameters are asked for:
+        # nothing is computed for or written into the critic's
         return actor_loss, q_pi.mean(), torch.autograd.grad(actor_loss, list(self.actor.parameters()))
 
     def close(self) -> None:

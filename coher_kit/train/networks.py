@@ -7,20 +7,81 @@ from torch import nn
 from torch.nn import functional as F
 
 
+LINEAR_KERNELS = ("blas", "onednn")
+
+
+def onednn_available() -> bool:
+    """Whether this torch build has oneDNN's fp32 inner product (`torch.ops.mkldnn._linear_pointwise`)."""
+    if not torch.backends.mkldnn.is_available():
+        return False
+    try:
+        torch.ops.mkldnn._linear_pointwise  # noqa: B018 - raises where the op is not built in
+    except (AttributeError, RuntimeError):
+        return False
+    return True
+
+
+def _onednn_linear(x: torch.Tensor, weight: torch.Tensor, bias: torch.Tensor | None) -> torch.Tensor:
+    """x @ weight.T + bias by oneDNN's inner product, in fp32 (strided views are taken as they are)."""
+    return torch.ops.mkldnn._linear_pointwise(x, weight, bias, "none", [], "")
+
+
+class OneDNNLinear(torch.autograd.Function):
+    """`F.linear` whose three products (forward, input gradient, weight gradient) run in oneDNN.
+
+    The same fp32 maths as torch's default CPU path (the BLAS it was built with: MKL on x86), other
+    last bits. It exists for speed: on an AMD EPYC with AVX-512 (session 36) MKL keeps to its AVX2
+    kernels, 111-117 Gflop/s on one core for a 256 x 256 x 256 product, and oneDNN's ran at 230-240.
+    Gradients are computed only for the inputs that require them (a frozen weight gets none).
+    """
+
+    @staticmethod
+    def forward(x, weight, bias):
+        return _onednn_linear(x, weight, bias)
+
+    @staticmethod
+    def setup_context(ctx, inputs, output):
+        x, weight, bias = inputs
+        ctx.save_for_backward(x, weight)
+        ctx.has_bias = bias is not None
+
+    @staticmethod
+    def backward(ctx, grad):
+        x, weight = ctx.saved_tensors
+        need_x, need_w, need_b = ctx.needs_input_grad
+        # grad [n, out]: d x = grad @ W, d W = grad.T @ x, both as inner products on views
+        grad_x = _onednn_linear(grad, weight.t(), None) if need_x else None
+        grad_w = _onednn_linear(grad.t(), x.t(), None) if need_w else None
+        grad_b = grad.sum(0) if ctx.has_bias and need_b else None
+        return grad_x, grad_w, grad_b
+
+
 class MLP(nn.Sequential):
     """Linear layers with ReLUs between them. The ReLUs work in place on the layer outputs (no
     new tensor per activation; a linear layer's backward needs its input, not its output), which
     gives the same numbers as `nn.ReLU()` and cut an update's time by about 4% on a CPU.
-    The linear layers are applied with `F.linear` (the same numbers as calling them). Same
-    state-dict keys as a plain `nn.Sequential` (net.0.weight, net.2.weight, ...)."""
+    The linear layers are applied with `F.linear` (the same numbers as calling them), or with
+    `OneDNNLinear` where `kernel` is "onednn" (CPU tensors only). Same state-dict keys as a plain
+    `nn.Sequential` (net.0.weight, net.2.weight, ...)."""
 
-    def forward(self, x: torch.Tensor) -> torch.Tensor:
+    kernel = "blas"
+
+    def forward(self, x: torch.Tensor, frozen: bool = False) -> torch.Tensor:
+        """frozen: the weights as constants (no gradient flows into them; the input's still does)."""
+        onednn = self.kernel == "onednn"
+        recording = onednn and torch.is_grad_enabled()
         # F.linear on the layer's own parameters: the kernel `layer(x)` runs, without the module
         # call's hook machinery (benchmarks/bench_overheads.py on a 2-core EPYC: an explorative
         # batch-of-one act 1.10x faster, an update about 1%)
         for layer in self:
             if isinstance(layer, nn.Linear):
-                x = F.linear(x, layer.weight, layer.bias)
+                w, b = (layer.weight.detach(), layer.bias.detach()) if frozen else (layer.weight, layer.bias)
+                if recording:
+                    x = OneDNNLinear.apply(x, w, b)
+                elif onednn:
+                    x = _onednn_linear(x, w, b)
+                else:
+                    x = F.linear(x, w, b)
             elif isinstance(layer, nn.ReLU):
                 x = x.relu_()
             else:
@@ -28,7 +89,9 @@ class MLP(nn.Sequential):
         return x
 
 
-def mlp(sizes: list[int], out_act: nn.Module | None = None) -> MLP:
+def mlp(sizes: list[int], out_act: nn.Module | None = None, kernel: str = "blas") -> MLP:
+    if kernel not in LINEAR_KERNELS:
+        raise ValueError(f"unknown linear kernel {kernel!r} (choose {' or '.join(LINEAR_KERNELS)})")
     layers: list[nn.Module] = []
     for i in range(len(sizes) - 1):
         lin = nn.Linear(sizes[i], sizes[i + 1])
@@ -39,7 +102,9 @@ def mlp(sizes: list[int], out_act: nn.Module | None = None) -> MLP:
             layers.append(nn.ReLU())
     if out_act is not None:
         layers.append(out_act)
-    return MLP(*layers)
+    net = MLP(*layers)
+    net.kernel = kernel
+    return net
 
 
 def network_widths(in_dim: int, act_dim: int, hidden: tuple[int, ...]) -> tuple[tuple[int, ...], tuple[int, ...]]:
@@ -50,9 +115,9 @@ def network_widths(in_dim: int, act_dim: int, hidden: tuple[int, ...]) -> tuple[
 class Actor(nn.Module):
     """pi(normalised [o, g]) -> action in [-1, 1]^a."""
 
-    def __init__(self, in_dim: int, act_dim: int, hidden: tuple[int, ...]):
+    def __init__(self, in_dim: int, act_dim: int, hidden: tuple[int, ...], kernel: str = "blas"):
         super().__init__()
-        self.net = mlp(list(network_widths(in_dim, act_dim, hidden)[0]), nn.Tanh())
+        self.net = mlp(list(network_widths(in_dim, act_dim, hidden)[0]), nn.Tanh(), kernel)
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         return self.net(x)
@@ -61,9 +126,10 @@ class Actor(nn.Module):
 class Critic(nn.Module):
     """Q(normalised [o, g], action in [-1, 1]^a) -> [n, 1]."""
 
-    def __init__(self, in_dim: int, act_dim: int, hidden: tuple[int, ...]):
+    def __init__(self, in_dim: int, act_dim: int, hidden: tuple[int, ...], kernel: str = "blas"):
         super().__init__()
-        self.net = mlp(list(network_widths(in_dim, act_dim, hidden)[1]))
+        self.net = mlp(list(network_widths(in_dim, act_dim, hidden)[1]), kernel=kernel)
 
-    def forward(self, x: torch.Tensor, a: torch.Tensor) -> torch.Tensor:
-        return self.net(torch.cat([x, a], dim=-1))
+    def forward(self, x: torch.Tensor, a: torch.Tensor, frozen: bool = False) -> torch.Tensor:
+        """frozen: no gradient into the critic's weights (the actor's loss), only into x and a."""
+        return self.net(torch.cat([x, a], dim=-1), frozen)

@@ -10,6 +10,7 @@ import pytest
 from coher_kit.train.collector import CollectorError, ProcessRollouts
 from coher_kit.train.config import TrainConfig
 from coher_kit.train.envs import curriculum_task, toy_task
+from coher_kit.train.networks import onednn_available
 from coher_kit.train.trainer import Trainer
 
 FAST = dict(hidden_sizes=(32, 32), batch_size=64, warmup_steps=100, batches_per_episode=4,
@@ -28,10 +29,14 @@ def numbers(task, cfg: TrainConfig) -> list[dict]:
     return [{k: v for k, v in m.items() if k not in ("wall_s", "episodes_per_s")} for m in res.metrics] + [rng_after]
 
 
-@pytest.mark.parametrize("num_envs, overlap", [(1, True), (2, True), (1, False)])
-def test_the_process_collector_gives_the_numbers_of_the_thread_collector(num_envs, overlap):
+@pytest.mark.parametrize("num_envs, overlap, kernel", [(1, True, "blas"), (2, True, "blas"), (1, False, "blas"),
+                                                      (1, True, "onednn")])
+def test_the_process_collector_gives_the_numbers_of_the_thread_collector(num_envs, overlap, kernel):
+    if kernel == "onednn" and not onednn_available():
+        pytest.skip("this torch build has no oneDNN")
     task = toy_task(eval_every=4, test_rollouts=4)
-    cfg = TrainConfig(**FAST, num_envs=num_envs, overlap_updates=overlap)
+    # onednn: the worker's actor acts with the learner's kernels, so the episodes are the same too
+    cfg = TrainConfig(**FAST, num_envs=num_envs, overlap_updates=overlap, cpu_linear=kernel)
     here = numbers(task, cfg)
     there = numbers(task, cfg.model_copy(update={"collector": "process"}))
     assert there == here

@@ -8,6 +8,7 @@ import torch
 
 from coher_kit.train.config import TrainConfig
 from coher_kit.train.ddpg import DDPGAgent, DivergedError
+from coher_kit.train.networks import onednn_available
 from coher_kit.train.normalizer import RunningNormalizer
 
 
@@ -159,8 +160,27 @@ def test_bf16_update_stays_close_to_fp32_and_restores_the_matmul_setting():
                         for p, q in zip(getattr(lo, net).parameters(), getattr(hi, net).parameters()))
     if active:  # the products really ran in bfloat16
         assert (s_lo != s_hi or not weights_equal) and BF16_INACTIVE_MESSAGE not in said
-    else:  # a CPU without bfloat16 instructions (or kernels for these sizes): fp32 bit for bit, and the user is told
-        assert s_lo == s_hi and weights_equal and said.count(BF16_INACTIVE_MESSAGE) == 1
+    else:  # a CPU without bfloat16 instructions (or kernels for these sizes): fp32, and the user is told
+        # fp32 to the last bits where the products stay on the default path; where the bf16 setting
+        # sends them to oneDNN's fp32 kernels (an AMD EPYC with avx512_bf16), other last bits
+        for k in ("critic_loss", "actor_loss", "q_mean"):
+            assert s_lo[0][k] == pytest.approx(s_hi[0][k], rel=1e-5, abs=1e-7)
+        for net in ("actor", "critic"):
+            for p, q in zip(getattr(lo, net).parameters(), getattr(hi, net).parameters()):
+                torch.testing.assert_close(p, q, rtol=1e-5, atol=1e-7)
+        assert said.count(BF16_INACTIVE_MESSAGE) == 1
+
+
+def test_the_bf16_probe_tells_bfloat16_from_fp32_by_the_error_not_the_bits():
+    from coher_kit.train.ddpg import BF16_REL_ERROR, _rel_error
+
+    g = torch.Generator().manual_seed(3)
+    x, w = torch.randn(256, 256, generator=g), torch.randn(256, 256, generator=g)
+    exact = x.double() @ w.double().T
+    fp32 = x @ w.T
+    bf16 = (x.bfloat16() @ w.bfloat16().T).float()  # bfloat16 inputs, as oneDNN's bf16 kernels take them
+    assert _rel_error(fp32, exact) < BF16_REL_ERROR / 10
+    assert _rel_error(bf16, exact) > BF16_REL_ERROR * 3
 
 
 def test_in_place_relu_networks_match_plain_sequential_bit_for_bit():
@@ -341,3 +361,72 @@ def test_bf16_on_a_gpu_without_bfloat16_units_is_named(monkeypatch):
     assert gpu_bf16_problem(cuda, "fp32") is None and gpu_bf16_problem(torch.device("cpu"), "bf16") is None
     monkeypatch.setattr(torch.cuda, "get_device_capability", lambda device=None: (8, 0))
     assert gpu_bf16_problem(cuda, "bf16") is None  # Ampere and later: native bfloat16
+
+
+needs_onednn = pytest.mark.skipif(not onednn_available(), reason="this torch build has no oneDNN")
+
+
+@needs_onednn
+@pytest.mark.parametrize("frozen", [False, True])
+def test_onednn_layers_give_the_default_paths_outputs_and_gradients_in_fp32(frozen):
+    from coher_kit.train.networks import Critic
+
+    torch.manual_seed(0)
+    blas = Critic(5, 2, (64, 48))
+    onednn = Critic(5, 2, (64, 48), kernel="onednn")
+    onednn.load_state_dict(blas.state_dict())  # same keys, same weights
+    x, a = torch.randn(100, 5), torch.randn(100, 2, requires_grad=True)
+    grads = []
+    for net in (blas, onednn):
+        q = net(x, a, frozen=frozen)
+        params = [] if frozen else list(net.parameters())
+        grads.append((q.detach(), *torch.autograd.grad(q.square().sum(), [a, *params])))
+    for exact, other in zip(*grads):
+        torch.testing.assert_close(other, exact, rtol=1e-5, atol=1e-5)
+    assert len(grads[0]) == (2 if frozen else 2 + len(list(blas.parameters())))
+    if frozen:  # the weights are constants: asking for their gradient finds none
+        q = onednn(x, a, frozen=True)
+        assert torch.autograd.grad(q.sum(), list(onednn.parameters()), allow_unused=True) == (None,) * 6
+    with torch.no_grad():  # acting and the target nets: the products without the autograd records
+        torch.testing.assert_close(onednn(x, a), blas(x, a), rtol=1e-5, atol=1e-5)
+
+
+@needs_onednn
+def test_onednn_updates_stay_with_the_default_path_and_are_deterministic():
+    fast, s_fast = _trained(TrainConfig(hidden_sizes=(64, 64), cpu_linear="onednn"), steps=3)
+    again, s_again = _trained(TrainConfig(hidden_sizes=(64, 64), cpu_linear="onednn"), steps=3)
+    seq, s_seq = _trained(TrainConfig(hidden_sizes=(64, 64), cpu_linear="onednn", parallel_grads=False), steps=3)
+    blas, s_blas = _trained(TrainConfig(hidden_sizes=(64, 64)), steps=3)
+    assert fast.actor.net.kernel == fast.critic.net.kernel == "onednn" and blas.actor.net.kernel == "blas"
+    assert s_fast == s_again == s_seq  # same seed, same numbers; two gradient threads or one
+    for p, q, r in zip(fast.critic.parameters(), again.critic.parameters(), seq.critic.parameters()):
+        assert torch.equal(p, q) and torch.equal(p, r)
+    for i in range(3):
+        for k in ("critic_loss", "actor_loss", "q_mean"):
+            assert s_fast[i][k] == pytest.approx(s_blas[i][k], rel=1e-4, abs=1e-6)
+    for net in ("actor", "critic"):
+        for p, q in zip(getattr(fast, net).parameters(), getattr(blas, net).parameters()):
+            torch.testing.assert_close(p, q, rtol=1e-4, atol=1e-5)
+
+
+def test_the_linear_kernel_is_onednn_only_for_fp32_on_a_cpu(monkeypatch):
+    from coher_kit.train import ddpg
+    from coher_kit.train.ddpg import ONEDNN_MISSING_MESSAGE, linear_kernel
+
+    cpu, gpu = torch.device("cpu"), torch.device("cuda")
+    monkeypatch.setattr(ddpg, "onednn_available", lambda: True)
+    assert linear_kernel(TrainConfig(cpu_linear="onednn"), cpu) == "onednn"
+    assert linear_kernel(TrainConfig(cpu_linear="onednn", precision="bf16"), cpu) == "blas"
+    assert linear_kernel(TrainConfig(cpu_linear="onednn"), gpu) == "blas"
+    assert linear_kernel(TrainConfig(), cpu) == "blas"
+    monkeypatch.setattr(ddpg, "onednn_available", lambda: False)
+    assert linear_kernel(TrainConfig(), cpu) == "blas"
+    with pytest.raises(ValueError, match="no oneDNN"):
+        linear_kernel(TrainConfig(cpu_linear="onednn"), cpu)
+    with pytest.raises(ValueError) as err:
+        DDPGAgent(3, 2, 2, TrainConfig(hidden_sizes=(8,), cpu_linear="onednn"), cpu)
+    assert str(err.value) == ONEDNN_MISSING_MESSAGE
+    with pytest.raises(ValueError, match="unknown linear kernel 'mkl'"):
+        from coher_kit.train.networks import Actor
+
+        Actor(3, 2, (8,), kernel="mkl")

@@ -39,6 +39,21 @@ def test_same_seed_gives_the_same_metrics(num_envs, overlap):
     assert numbers(c.metrics) != numbers(a.metrics)
 
 
+def test_onednn_kernels_give_a_run_of_their_own_the_same_every_time():
+    from coher_kit.train.networks import onednn_available
+
+    if not onednn_available():
+        pytest.skip("this torch build has no oneDNN")
+    cfg = TrainConfig(**FAST, num_envs=1, overlap_updates=True, max_episodes=16, seed=3, cpu_linear="onednn")
+    a, b = run(cfg)[1], run(cfg)[1]
+    assert len(a.metrics) == 4 and numbers(a.metrics) == numbers(b.metrics)
+    blas = run(cfg.model_copy(update={"cpu_linear": "blas"}))[1]
+    # other last bits in every product: the same run up to rounding, until the episodes part
+    assert numbers(blas.metrics) != numbers(a.metrics)
+    assert [m["episodes"] for m in blas.metrics] == [m["episodes"] for m in a.metrics]
+    assert blas.metrics[0]["critic_loss"] == pytest.approx(a.metrics[0]["critic_loss"], rel=1e-3)
+
+
 def test_batched_test_envs_are_deterministic_and_play_different_tasks():
     cfg = TrainConfig(**FAST, num_envs=1, test_envs=3, max_episodes=12, seed=5)
     a, b = run(cfg)[1], run(cfg)[1]
