@@ -26,42 +26,64 @@ def _onednn_linear(x: torch.Tensor, weight: torch.Tensor, bias: torch.Tensor | N
     return torch.ops.mkldnn._linear_pointwise(x, weight, bias, "none", [], "")
 
 
-class OneDNNLinear(torch.autograd.Function):
-    """`F.linear` whose three products (forward, input gradient, weight gradient) run in oneDNN.
+class OneDNNMLP(torch.autograd.Function):
+    """A whole MLP pass (linear layers with ReLUs between them, optionally a tanh at the end) as
+    one autograd node whose products, forward and backward, run in oneDNN's inner product.
 
-    The same fp32 maths as torch's default CPU path (the BLAS it was built with: MKL on x86), other
-    last bits. It exists for speed: on an AMD EPYC with AVX-512 (session 36) MKL keeps to its AVX2
-    kernels, 111-117 Gflop/s on one core for a 256 x 256 x 256 product, and oneDNN's ran at 230-240.
-    Gradients are computed only for the inputs that require them (a frozen weight gets none).
+    The same fp32 maths as torch's default CPU path (the BLAS it was built with: MKL on x86), with
+    other last bits. It exists for speed: on an AMD EPYC with AVX-512 (session 36) MKL keeps to its
+    AVX2 kernels, 111-117 Gflop/s on one core for a 256 x 256 x 256 product, where oneDNN's ran
+    at 230-244. One node per pass, not one per layer: a Python forward and backward per layer
+    cost an update about 0.3 ms more on one thread and more on two (the gradient threads share the
+    interpreter). The backward takes autograd's own ReLU and tanh gradients (threshold_backward,
+    tanh_backward) and computes a gradient only for what requires one (frozen weights get none).
     """
 
     @staticmethod
-    def forward(x, weight, bias):
-        return _onednn_linear(x, weight, bias)
+    def forward(ctx, tanh: bool, x: torch.Tensor, *params: torch.Tensor) -> torch.Tensor:
+        layers = len(params) // 2
+        inputs = [x]  # each layer's input: x, then the ReLU outputs
+        h = x
+        for i in range(layers):
+            h = _onednn_linear(h, params[2 * i], params[2 * i + 1])
+            if i < layers - 1:
+                h = h.relu_()
+                inputs.append(h)
+        out = h.tanh() if tanh else h
+        ctx.tanh, ctx.layers = tanh, layers
+        ctx.save_for_backward(*params[0::2], out)
+        ctx.inputs = inputs  # intermediates: kept on ctx (save_for_backward is for inputs and outputs)
+        return out
 
     @staticmethod
-    def setup_context(ctx, inputs, output):
-        x, weight, bias = inputs
-        ctx.save_for_backward(x, weight)
-        ctx.has_bias = bias is not None
-
-    @staticmethod
-    def backward(ctx, grad):
-        x, weight = ctx.saved_tensors
-        need_x, need_w, need_b = ctx.needs_input_grad
-        # grad [n, out]: d x = grad @ W, d W = grad.T @ x, both as inner products on views
-        grad_x = _onednn_linear(grad, weight.t(), None) if need_x else None
-        grad_w = _onednn_linear(grad.t(), x.t(), None) if need_w else None
-        grad_b = grad.sum(0) if ctx.has_bias and need_b else None
-        return grad_x, grad_w, grad_b
+    def backward(ctx, grad: torch.Tensor):
+        *weights, out = ctx.saved_tensors
+        inputs, needs = ctx.inputs, ctx.needs_input_grad
+        g = torch.ops.aten.tanh_backward(grad, out) if ctx.tanh else grad
+        grads: list[torch.Tensor | None] = [None] * (2 * ctx.layers)
+        grad_x = None
+        for i in reversed(range(ctx.layers)):
+            h = inputs[i]
+            # g [n, out]: d W = g.T @ h, d b = sum over the batch, d h = g @ W (inner products on views)
+            if needs[2 + 2 * i]:
+                grads[2 * i] = _onednn_linear(g.t(), h.t(), None)
+            if needs[3 + 2 * i]:
+                grads[2 * i + 1] = g.sum(0)
+            if i > 0:
+                g = torch.ops.aten.threshold_backward(_onednn_linear(g, weights[i].t(), None), h, 0)
+            elif needs[1]:
+                grad_x = _onednn_linear(g, weights[0].t(), None)
+        ctx.inputs = None
+        return None, grad_x, *grads
 
 
 class MLP(nn.Sequential):
     """Linear layers with ReLUs between them. The ReLUs work in place on the layer outputs (no
     new tensor per activation; a linear layer's backward needs its input, not its output), which
     gives the same numbers as `nn.ReLU()` and cut an update's time by about 4% on a CPU.
-    The linear layers are applied with `F.linear` (the same numbers as calling them), or with
-    `OneDNNLinear` where `kernel` is "onednn" (CPU tensors only). Same state-dict keys as a plain
+    The linear layers are applied with `F.linear` (the same numbers as calling them), or where
+    `kernel` is "onednn" (CPU tensors only) by oneDNN: as one `OneDNNMLP` node when autograd
+    records, layer by layer without it (acting, targets). Same state-dict keys as a plain
     `nn.Sequential` (net.0.weight, net.2.weight, ...)."""
 
     kernel = "blas"
@@ -69,19 +91,17 @@ class MLP(nn.Sequential):
     def forward(self, x: torch.Tensor, frozen: bool = False) -> torch.Tensor:
         """frozen: the weights as constants (no gradient flows into them; the input's still does)."""
         onednn = self.kernel == "onednn"
-        recording = onednn and torch.is_grad_enabled()
+        if onednn and torch.is_grad_enabled():
+            params = [p.detach() if frozen else p for layer in self if isinstance(layer, nn.Linear)
+                      for p in (layer.weight, layer.bias)]
+            return OneDNNMLP.apply(isinstance(self[-1], nn.Tanh), x, *params)
         # F.linear on the layer's own parameters: the kernel `layer(x)` runs, without the module
         # call's hook machinery (benchmarks/bench_overheads.py on a 2-core EPYC: an explorative
         # batch-of-one act 1.10x faster, an update about 1%)
         for layer in self:
             if isinstance(layer, nn.Linear):
                 w, b = (layer.weight.detach(), layer.bias.detach()) if frozen else (layer.weight, layer.bias)
-                if recording:
-                    x = OneDNNLinear.apply(x, w, b)
-                elif onednn:
-                    x = _onednn_linear(x, w, b)
-                else:
-                    x = F.linear(x, w, b)
+                x = _onednn_linear(x, w, b) if onednn else F.linear(x, w, b)
             elif isinstance(layer, nn.ReLU):
                 x = x.relu_()
             else:

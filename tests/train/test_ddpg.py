@@ -430,3 +430,21 @@ def test_the_linear_kernel_is_onednn_only_for_fp32_on_a_cpu(monkeypatch):
         from coher_kit.train.networks import Actor
 
         Actor(3, 2, (8,), kernel="mkl")
+
+
+@needs_onednn
+def test_onednn_actor_with_its_tanh_gives_the_default_paths_gradients():
+    from coher_kit.train.networks import Actor
+
+    torch.manual_seed(1)
+    blas, onednn = Actor(6, 3, (40, 30, 20)), Actor(6, 3, (40, 30, 20), kernel="onednn")
+    onednn.load_state_dict(blas.state_dict())
+    x = torch.randn(70, 6, requires_grad=True)  # an input that wants its gradient too
+    got = []
+    for net in (blas, onednn):
+        y = net(x)
+        got.append((y.detach(), *torch.autograd.grad((y * torch.linspace(-1, 1, 3)).sum(), [x, *net.parameters()])))
+    assert len(got[1]) == 2 + 8
+    for exact, other in zip(*got):
+        torch.testing.assert_close(other, exact, rtol=1e-5, atol=1e-6)
+    assert got[1][0].abs().max() <= 1.0 and not torch.equal(got[1][1], torch.zeros_like(x))
