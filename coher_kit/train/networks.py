@@ -21,6 +21,13 @@ def onednn_available() -> bool:
     return True
 
 
+# Below this many rows (acting: one row per env copy) a pass without autograd keeps to torch's
+# default kernels even with kernel "onednn": each oneDNN call costs about 10 us more than MKL's,
+# which a small product does not win back. push's actor on the session-36 EPYC, one thread:
+# 23 vs 64 us at 1 row, 46 vs 77 at 8, 103 vs 105 at 32, 188 vs 146 at 64, 643 vs 349 at 256.
+ONEDNN_MIN_ROWS = 32
+
+
 def _onednn_linear(x: torch.Tensor, weight: torch.Tensor, bias: torch.Tensor | None) -> torch.Tensor:
     """x @ weight.T + bias by oneDNN's inner product, in fp32 (strided views are taken as they are)."""
     return torch.ops.mkldnn._linear_pointwise(x, weight, bias, "none", [], "")
@@ -83,7 +90,8 @@ class MLP(nn.Sequential):
     gives the same numbers as `nn.ReLU()` and cut an update's time by about 4% on a CPU.
     The linear layers are applied with `F.linear` (the same numbers as calling them), or where
     `kernel` is "onednn" (CPU tensors only) by oneDNN: as one `OneDNNMLP` node when autograd
-    records, layer by layer without it (acting, targets). Same state-dict keys as a plain
+    records, layer by layer without it (the target nets), except for passes of fewer than
+    ONEDNN_MIN_ROWS rows (acting), which keep to `F.linear`. Same state-dict keys as a plain
     `nn.Sequential` (net.0.weight, net.2.weight, ...)."""
 
     kernel = "blas"
@@ -98,6 +106,7 @@ class MLP(nn.Sequential):
         # F.linear on the layer's own parameters: the kernel `layer(x)` runs, without the module
         # call's hook machinery (benchmarks/bench_overheads.py on a 2-core EPYC: an explorative
         # batch-of-one act 1.10x faster, an update about 1%)
+        onednn = onednn and x.shape[0] >= ONEDNN_MIN_ROWS
         for layer in self:
             if isinstance(layer, nn.Linear):
                 w, b = (layer.weight.detach(), layer.bias.detach()) if frozen else (layer.weight, layer.bias)

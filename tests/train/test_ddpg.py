@@ -448,3 +448,22 @@ def test_onednn_actor_with_its_tanh_gives_the_default_paths_gradients():
     for exact, other in zip(*got):
         torch.testing.assert_close(other, exact, rtol=1e-5, atol=1e-6)
     assert got[1][0].abs().max() <= 1.0 and not torch.equal(got[1][1], torch.zeros_like(x))
+
+
+@needs_onednn
+def test_small_passes_without_autograd_keep_to_the_default_kernels(monkeypatch):
+    from coher_kit.train import networks
+
+    calls = []
+    real = networks._onednn_linear
+    monkeypatch.setattr(networks, "_onednn_linear", lambda *a: calls.append(a[0].shape[0]) or real(*a))
+    torch.manual_seed(2)
+    blas, onednn = networks.Actor(6, 3, (16,)), networks.Actor(6, 3, (16,), kernel="onednn")
+    onednn.load_state_dict(blas.state_dict())
+    with torch.no_grad():
+        small = torch.randn(networks.ONEDNN_MIN_ROWS - 1, 6)
+        assert torch.equal(onednn(small), blas(small)) and calls == []  # acting: bit for bit the default
+        onednn(torch.randn(networks.ONEDNN_MIN_ROWS, 6))
+    assert calls == [networks.ONEDNN_MIN_ROWS] * 2
+    onednn(torch.randn(2, 6))  # autograd records: oneDNN whatever the rows
+    assert calls[2:] == [2, 2]
