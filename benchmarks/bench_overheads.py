@@ -39,8 +39,10 @@ OBS, GOAL, ACT, BATCH = 25, 3, 4, 256
 UNITS = {"adam": "ms", "linear_act": "us", "linear_update": "ms", "env_copies": "ms"}  # per update / act / env step
 
 
-def module_call_forward(self, x):
-    """MLP.forward before session 18: every linear layer called as a module."""
+def module_call_forward(self, x, frozen=False):
+    """MLP.forward before session 18: every linear layer called as a module. `frozen` (session 36)
+    is ignored: the actor's loss asks autograd for the actor's gradients only, which leaves the
+    critic's weight gradients out either way, so the work and the numbers are the same."""
     from torch import nn
 
     for layer in self:
