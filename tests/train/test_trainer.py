@@ -10,6 +10,7 @@ import torch
 
 from coher_kit.train.config import TrainConfig
 from coher_kit.train.envs import toy_task
+from coher_kit.train.networks import onednn_available
 from coher_kit.train.rundir import RunDir, RunIdentity
 from coher_kit.train.trainer import Trainer, TrainingError
 
@@ -40,8 +41,6 @@ def test_same_seed_gives_the_same_metrics(num_envs, overlap):
 
 
 def test_onednn_kernels_give_a_run_of_their_own_the_same_every_time():
-    from coher_kit.train.networks import onednn_available
-
     if not onednn_available():
         pytest.skip("this torch build has no oneDNN")
     cfg = TrainConfig(**FAST, num_envs=1, overlap_updates=True, max_episodes=16, seed=3, cpu_linear="onednn")
@@ -264,11 +263,14 @@ def _stop_at(episodes: int, deliveries: int = 1):
 
 @pytest.mark.parametrize("extra", [dict(num_envs=1), dict(num_envs=2, overlap_updates=True, test_envs=3),
                                    dict(num_envs=1, overlap_updates=True, collector="process", n_step=3),
-                                   dict(num_envs=2, noise_color=1.0)],
-                         ids=["plain", "overlap-test-envs", "process-collector", "pink-noise"])
+                                   dict(num_envs=2, noise_color=1.0),
+                                   dict(num_envs=1, overlap_updates=True, collector="process", cpu_linear="onednn")],
+                         ids=["plain", "overlap-test-envs", "process-collector", "pink-noise", "onednn"])
 def test_a_run_stopped_and_resumed_gives_the_numbers_of_the_run_that_never_stopped(tmp_path, extra):
     # stopped between two evaluations (every 4): the reset streams of the training and test envs,
     # the owed batches and the loss sums since the last evaluation all come back from the checkpoint
+    if extra.get("cpu_linear") == "onednn" and not onednn_available():
+        pytest.skip("this torch build has no oneDNN")
     cfg = TrainConfig(**FAST, **extra, max_episodes=24, seed=2, checkpoint_every_episodes=100)
     task = toy_task(eval_every=4, test_rollouts=4)
     whole = run(cfg, RunDir.open(tmp_path / "whole", identity(), resume=False))[1]
