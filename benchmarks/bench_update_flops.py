@@ -15,7 +15,10 @@ these shapes. Reported, medians over rounds:
   means the update's products already run as fast as this core runs such products, and only
   overlap or less work per update can make training faster;
 * the update on two threads (`parallel_grads`: actor and critic gradients side by side) as a
-  speed-up over one thread, round by round.
+  speed-up over one thread, round by round;
+* where torch has oneDNN, the same on `cpu_linear: onednn` (the products in oneDNN's kernels,
+  `OneDNNMLP`), with oneDNN's own rate on the reference product, and the default kernels' update
+  time over oneDNN's, round by round (`onednn_speedup_1thread`, `onednn_speedup_2threads`).
 """
 
 from __future__ import annotations
@@ -59,15 +62,15 @@ def counted_flops(batch: int = BATCH, obs: int = OBS, goal: int = GOAL, act: int
     return forward + critic_loss + actor_loss
 
 
-def _agent(parallel: bool):
+def _agent(parallel: bool, kernel: str = "blas"):
     import torch
 
     from coher_kit.train.config import TrainConfig
     from coher_kit.train.ddpg import DDPGAgent
 
     torch.manual_seed(0)
-    return DDPGAgent(OBS, GOAL, ACT, TrainConfig(hidden_sizes=HIDDEN, batch_size=BATCH, parallel_grads=parallel),
-                     torch.device("cpu"))
+    return DDPGAgent(OBS, GOAL, ACT, TrainConfig(hidden_sizes=HIDDEN, batch_size=BATCH, parallel_grads=parallel,
+                                                 cpu_linear=kernel), torch.device("cpu"))
 
 
 def _batch(seed: int = 0) -> dict[str, np.ndarray]:
@@ -92,35 +95,51 @@ def profiled(agent, batch, updates: int) -> dict:
             "matmul_ms_per_update": matmul_us / 1e3 / updates}
 
 
-def reference_gflops(products: int) -> float:
-    """One thread's rate on the networks' big layer: [256, 256] @ [256, 256]."""
+def reference_gflops(products: int, kernel: str = "blas") -> float:
+    """One thread's rate on the networks' big layer: [256, 256] @ [256, 256] (kernel onednn: in
+    oneDNN's inner product, as `cpu_linear: onednn` runs it)."""
     import torch
+
+    from coher_kit.train.networks import _onednn_linear
 
     a, b = torch.randn(BATCH, 256), torch.randn(256, 256)
     t = time.perf_counter()
     for _ in range(products):
-        a @ b
+        if kernel == "blas":
+            a @ b
+        else:
+            _onednn_linear(a, b, None)
     return products * 2 * BATCH * 256 * 256 / (time.perf_counter() - t) / 1e9
 
 
 def run(rounds: int, updates: int = 20, products: int = 400) -> dict:
     import torch
 
+    from coher_kit.train.networks import onednn_available
+
     torch.set_num_threads(1)
-    one, two = _agent(False), _agent(True)
+    onednn = onednn_available()
+    agents = {"update_1thread_ms": _agent(False), "update_2threads_ms": _agent(True)}
+    if onednn:
+        agents.update({"update_1thread_onednn_ms": _agent(False, "onednn"),
+                       "update_2threads_onednn_ms": _agent(True, "onednn")})
     batch = _batch()
-    for agent in (one, two):
+    for agent in agents.values():
         agent.update_normalizer(batch)
-    times = {"update_1thread_ms": [], "update_2threads_ms": [], "reference_gflops": [], "matmul_gflops": [],
-             "matmul_share": []}
+    times = {**{k: [] for k in agents}, "reference_gflops": [], "matmul_gflops": [], "matmul_share": []}
+    if onednn:
+        times["reference_onednn_gflops"] = []
+    one = agents["update_1thread_ms"]
     try:
-        for agent in (one, two):  # warm-up: optimiser state, allocator, the gradient thread
+        for agent in agents.values():  # warm-up: optimiser state, allocator, the gradient thread
             for _ in range(5):
                 agent.update(batch)
         reference_gflops(products // 4)
         for _ in range(rounds):
             times["reference_gflops"].append(reference_gflops(products))
-            for key, agent in (("update_1thread_ms", one), ("update_2threads_ms", two)):
+            if onednn:
+                times["reference_onednn_gflops"].append(reference_gflops(products, "onednn"))
+            for key, agent in agents.items():
                 t = time.perf_counter()
                 for _ in range(updates):
                     agent.update(batch)
@@ -129,16 +148,23 @@ def run(rounds: int, updates: int = 20, products: int = 400) -> dict:
             times["matmul_share"].append(prof["matmul_share"])
             times["matmul_gflops"].append(prof["flops_per_update"] / prof["matmul_ms_per_update"] / 1e6)
     finally:
-        one.close()
-        two.close()
+        for agent in agents.values():
+            agent.close()
     med = {k: statistics.median(v) for k, v in times.items()}
-    return {
+
+    def ratio(num: str, den: str) -> float:
+        return statistics.median(a / b for a, b in zip(times[num], times[den]))
+
+    out = {
         "rounds": times, "medians": med,
         "matmul_fraction_of_reference": statistics.median(
             m / r for m, r in zip(times["matmul_gflops"], times["reference_gflops"])),
-        "two_threads_speedup": statistics.median(
-            a / b for a, b in zip(times["update_1thread_ms"], times["update_2threads_ms"])),
+        "two_threads_speedup": ratio("update_1thread_ms", "update_2threads_ms"),
     }
+    if onednn:
+        out["onednn_speedup_1thread"] = ratio("update_1thread_ms", "update_1thread_onednn_ms")
+        out["onednn_speedup_2threads"] = ratio("update_2threads_ms", "update_2threads_onednn_ms")
+    return out
 
 
 def main(argv: list[str] | None = None) -> dict:
@@ -174,8 +200,12 @@ def main(argv: list[str] | None = None) -> dict:
     print(f"bench_update_flops: {shapes_flops / 1e6:.0f} Mflop per update; one thread {m['update_1thread_ms']:.2f} ms, "
           f"{m['matmul_share']:.0%} of it in matrix products at {m['matmul_gflops']:.0f} Gflop/s = "
           f"{res['matmul_fraction_of_reference']:.2f} of this core's {m['reference_gflops']:.0f} Gflop/s on a 256 x 256 "
-          f"product; two threads {m['update_2threads_ms']:.2f} ms ({res['two_threads_speedup']:.2f}x), "
-          f"median of {args.rounds} rounds -> {args.out}")
+          f"product; two threads {m['update_2threads_ms']:.2f} ms ({res['two_threads_speedup']:.2f}x)"
+          + (f"; cpu_linear onednn (reference {m['reference_onednn_gflops']:.0f} Gflop/s): one thread "
+             f"{m['update_1thread_onednn_ms']:.2f} ms ({res['onednn_speedup_1thread']:.2f}x), two threads "
+             f"{m['update_2threads_onednn_ms']:.2f} ms ({res['onednn_speedup_2threads']:.2f}x)"
+             if "onednn_speedup_1thread" in res else "")
+          + f", median of {args.rounds} rounds -> {args.out}")
     return result
 
 
