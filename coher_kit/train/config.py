@@ -55,7 +55,8 @@ class TrainConfig(BaseModel):
         "blas", description="the kernels of a CPU learner's fp32 linear layers (its products, forward and "
         "backward, and the acting's): torch's default (the BLAS it was built with: MKL on x86) or oneDNN's inner "
         "product. The same fp32 maths with other last bits, so the numbers of a run change. On an AMD EPYC with "
-        "AVX-512 MKL keeps to its AVX2 kernels and oneDNN's ran about 2x faster (an update 1.4-1.55x, "
+        "AVX-512 MKL keeps to its AVX2 kernels and oneDNN's ran about 2x faster (an update 1.4-1.7x, "
+        "benchmarks/bench_update_flops.py; the throughput benchmark 2.3-2.6x SB3's instead of 1.7-1.9x, "
         "benchmarks/bench_train.py); elsewhere it may gain nothing. Ignored with precision bf16 and on a GPU")
     parallel_grads: bool = Field(
         True, description="compute the actor's and the critic's gradients of an update on two threads "

@@ -64,8 +64,8 @@ def cpu_bf16_matmul_active(nets: tuple[tuple[int, ...], ...] = network_widths(28
     products go to oneDNN, whose fp32 kernels give other last bits than MKL's. On an AMD EPYC with
     avx512_bf16 and no AMX (session 36) that is all it did: every product of push's networks kept
     fp32 accuracy (relative errors near 1e-6, bit for bit oneDNN's fp32 inner product), where real
-    bfloat16 products are off by about 1e-3. Sessions 23-35 had compared bits and read that host
-    as running bfloat16. Without those instructions, AVX-512 CPUs included (whose
+    bfloat16 products are off by about 1e-3. The probe before it compared bits and read such a
+    host as running bfloat16. Without those instructions, AVX-512 CPUs included (whose
     `torch.ops.mkldnn._is_mkldnn_bf16_supported()` still says True), the products stay on the
     default path (seen on a Xeon with avx512f but neither avx512_bf16 nor AMX). The probe draws
     from its own generator, so it leaves torch's global random state alone; it runs once per

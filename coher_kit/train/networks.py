@@ -40,9 +40,9 @@ class OneDNNMLP(torch.autograd.Function):
     The same fp32 maths as torch's default CPU path (the BLAS it was built with: MKL on x86), with
     other last bits. It exists for speed: on an AMD EPYC with AVX-512 (session 36) MKL keeps to its
     AVX2 kernels, 111-117 Gflop/s on one core for a 256 x 256 x 256 product, where oneDNN's ran
-    at 230-244. One node per pass, not one per layer: a Python forward and backward per layer
-    cost an update about 0.3 ms more on one thread and more on two (the gradient threads share the
-    interpreter). The backward takes autograd's own ReLU and tanh gradients (threshold_backward,
+    at 230-248. One node per pass, not one per layer: a Python forward and backward per layer
+    cost an update about 0.37 ms more on one thread and 0.24 ms on two gradient threads, which
+    share the interpreter (4.63 / 2.98 ms against 4.26 / 2.74). The backward takes autograd's own ReLU and tanh gradients (threshold_backward,
     tanh_backward) and computes a gradient only for what requires one (frozen weights get none).
     """
 
