@@ -126,21 +126,12 @@ def reference_gflops(products: int = 200, kernel: str = "blas") -> float:
     import torch
 
     from bench_update_flops import reference_gflops as measure
-    from coher_kit.train.networks import _onednn_linear
 
-    def onednn_rate(n: int) -> float:
-        a, w = torch.randn(256, 256), torch.randn(256, 256)
-        t = time.perf_counter()
-        for _ in range(n):
-            _onednn_linear(a, w, None)
-        return n * 2 * 256**3 / (time.perf_counter() - t) / 1e9
-
-    rate = measure if kernel == "blas" else onednn_rate
     threads = torch.get_num_threads()
     torch.set_num_threads(1)
     try:
-        rate(products // 4)  # warm-up
-        return rate(products)
+        measure(products // 4, kernel)  # warm-up
+        return measure(products, kernel)
     finally:
         torch.set_num_threads(threads)
 

@@ -412,6 +412,7 @@ def test_onednn_updates_stay_with_the_default_path_and_are_deterministic():
 def test_the_linear_kernel_is_onednn_only_for_fp32_on_a_cpu(monkeypatch):
     from coher_kit.train import ddpg
     from coher_kit.train.ddpg import ONEDNN_MISSING_MESSAGE, linear_kernel
+    from coher_kit.train.networks import Actor
 
     cpu, gpu = torch.device("cpu"), torch.device("cuda")
     monkeypatch.setattr(ddpg, "onednn_available", lambda: True)
@@ -427,8 +428,6 @@ def test_the_linear_kernel_is_onednn_only_for_fp32_on_a_cpu(monkeypatch):
         DDPGAgent(3, 2, 2, TrainConfig(hidden_sizes=(8,), cpu_linear="onednn"), cpu)
     assert str(err.value) == ONEDNN_MISSING_MESSAGE
     with pytest.raises(ValueError, match="unknown linear kernel 'mkl'"):
-        from coher_kit.train.networks import Actor
-
         Actor(3, 2, (8,), kernel="mkl")
 
 
