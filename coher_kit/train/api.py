@@ -19,6 +19,10 @@ RESUMABLE_OVERRIDES = ("max_episodes", "device", "num_envs", "torch_threads", "p
                        "keep_checkpoints", "keep_shift_checkpoints")
 
 
+# A run whose config.yaml predates these keys resumes with the behaviour it was started with.
+LEGACY_DEFAULTS = {"test_seeding": "stream", "eval_early_stop": False}
+
+
 def default_run_dir(task_name: str, method: str, seed: int) -> Path:
     return Path("runs") / f"{task_name}-{method}-s{seed}"
 
@@ -53,12 +57,14 @@ def prepare_training(file: Path, method: str | None = None, seed: int | None = N
         defaults = TrainConfig().model_dump(mode="json")
         for k in requested:
             # a key the run's config.yaml lacks (written before the key existed) resumes at its default
-            before = stored[k] if k in stored else defaults[k]
+            before = stored[k] if k in stored else LEGACY_DEFAULTS.get(k, defaults[k])
             if stored and k not in RESUMABLE_OVERRIDES and before != wanted[k]:
                 was = repr(before) if k in stored else f"{before!r}, the default: its config.yaml predates '{k}'"
                 raise ConfigError(f"{src}: '{k}' differs from the run being resumed ({was}); "
                                   f"only {', '.join(RESUMABLE_OVERRIDES)} may change on --resume")
-        values = {**stored, **{k: v for k, v in requested.items() if k in RESUMABLE_OVERRIDES}}
+        # keys added later whose defaults would change a run written without them
+        legacy = {k: v for k, v in LEGACY_DEFAULTS.items() if stored and k not in stored}
+        values = {**legacy, **stored, **{k: v for k, v in requested.items() if k in RESUMABLE_OVERRIDES}}
         cfg = build_config(values, str(root / "config.yaml"))
     else:
         cfg = build_config(overrides, src, **cli)

@@ -128,6 +128,16 @@ class TrainConfig(BaseModel):
         "the training copies (num_envs worker processes when > 1)")
     promotion: Literal[">=", ">"] = Field(
         ">=", description="shift when success >= delta (paper Algorithm 1) or > delta (code)")
+    eval_early_stop: bool = Field(
+        True, description="end an evaluation's test rollouts as soon as the promotion decision is certain "
+        "(enough failures that success < delta, or enough successes that success >= delta, whatever the "
+        "rest give): the same decisions, shifts and episode counts as playing all of them. The logged "
+        "success is then the rate over the rollouts played. false plays every rollout (smooth curves)")
+    test_seeding: Literal["evaluation", "stream"] = Field(
+        "evaluation", description="'evaluation': each evaluation's test tasks come from (seed, evaluation "
+        "number) only, so they do not depend on how many rollouts earlier evaluations played, and the "
+        "training tasks do not depend on the evaluations at all. 'stream': one stream of test tasks over "
+        "the run, as runs started before 2026-12-24 (their config.yaml lacks the key and resumes so)")
 
     # --- HGG (Ren et al. 2019; their code's defaults) ---
     hgg_c: float = Field(3.0, ge=0, description="HGG: weight of the initial-state distance in the matching cost")

@@ -39,7 +39,8 @@ from coher_kit._fs import write_atomic
 
 FORMAT = 1
 METRIC_FIELDS = ("episodes", "env_steps", "stage", "stage_name", "success", "critic_loss", "actor_loss",
-                 "q_mean", "goal_moved_share", "goal_shift", "updates", "wall_s", "episodes_per_s")
+                 "q_mean", "goal_moved_share", "goal_shift", "updates", "wall_s", "episodes_per_s",
+                 "test_played", "success_lo", "success_hi")
 
 
 class RunDirError(RuntimeError):
@@ -226,12 +227,15 @@ class RunDir:
 
     def append_metrics(self, row: dict) -> None:
         path = self.root / "metrics.csv"
-        new = not path.exists()
+        # a run started by an older version keeps its file's columns
+        lines = _whole_lines(path).splitlines() if path.exists() else []
+        new = not lines
+        fields = tuple(lines[0].split(",")) if lines else METRIC_FIELDS
         with open(path, "a", newline="") as f:
-            w = csv.DictWriter(f, fieldnames=METRIC_FIELDS)
+            w = csv.DictWriter(f, fieldnames=fields)
             if new:
                 w.writeheader()
-            w.writerow({k: row.get(k, "") for k in METRIC_FIELDS})
+            w.writerow({k: row.get(k, "") for k in fields})
         tb = self.tensorboard()
         if tb is not None:
             for k, v in row.items():

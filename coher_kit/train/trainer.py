@@ -160,6 +160,34 @@ class _GoalMoves:
                 "goal_shift": round(self.shift_sum / self.episodes, 5)}
 
 
+@dataclasses.dataclass(frozen=True)
+class EvalOutcome:
+    """One evaluation's test rollouts: `played` of `planned`, `successes` of them succeeded.
+
+    decision: True / False when the rollouts ended early because promotion was certain / out of
+    reach (then success is the rate over the rollouts played), None when all were played."""
+
+    success: float
+    played: int
+    successes: int
+    planned: int
+    decision: bool | None = None
+
+    def lower(self) -> float:
+        """The success rate over all planned rollouts if every unplayed one failed."""
+        return self.successes / self.planned
+
+    def upper(self) -> float:
+        """... and if every unplayed one succeeded."""
+        return (self.successes + self.planned - self.played) / self.planned
+
+    def decisive(self) -> float:
+        """The rate that decides promotion: the full rate, or the bound on the decided side."""
+        if self.decision is None:
+            return self.success
+        return self.lower() if self.decision else self.upper()
+
+
 class Trainer:
     """One run of (task, config). `run_dir` None: nothing written (tests, benchmarks).
 
@@ -268,18 +296,38 @@ class Trainer:
 
     def evaluate(self, stage: int | None = None, episodes: int | None = None) -> float:
         """Success rate of the deterministic policy over `episodes` test rollouts on `stage`."""
-        stage = self.state.stage if stage is None else stage
-        n = episodes or self.test_rollouts
+        return self._test_rollouts(self.state.stage if stage is None else stage, episodes or self.test_rollouts).success
+
+    def _test_rollouts(self, stage: int, n: int, decide: Callable[[int, int], bool | None] | None = None,
+                       seed: int | None = None) -> "EvalOutcome":
+        """Play up to n deterministic test rollouts on `stage`, a batch of env copies at a time.
+
+        decide(successes, played), when given, is asked after every batch and ends the rollouts
+        once it returns True or False (the decision no further rollout can change). seed: the
+        tasks of these rollouts come from it alone (copy i gets seed + i); the copies' reset
+        streams are put back afterwards, so the training tasks never depend on the evaluations.
+        """
         roll = self._test if self._test is not None else self.rollouts
         borrowed = roll is self.rollouts  # the training copies go back to the training stage
+        saved = roll.state_dict() if seed is not None else None
+        if seed is not None:
+            roll.seed(seed)
         if not borrowed or stage != self.state.stage:
             roll.set_stage(stage)
         successes: list[float] = []
-        while len(successes) < n:
-            successes.extend(roll.run(self._policy(explore=False))["success"].tolist())
-        if borrowed and stage != self.state.stage:
-            roll.set_stage(self.state.stage)
-        return float(np.mean(successes[:n]))
+        decision = None
+        try:
+            while len(successes) < n and decision is None:
+                successes.extend(roll.run(self._policy(explore=False))["success"].tolist())
+                if decide is not None and len(successes) < n:
+                    decision = decide(int(sum(successes)), len(successes))
+        finally:
+            if borrowed and stage != self.state.stage:
+                roll.set_stage(self.state.stage)
+            if saved is not None:
+                roll.load_state_dict(saved)
+        played = successes[:n]
+        return EvalOutcome(float(np.mean(played)), len(played), int(sum(played)), n, decision)
 
     # --- one round ----------------------------------------------------------------------------
 
@@ -340,12 +388,35 @@ class Trainer:
         """Wall time of the run so far, all sessions, seconds."""
         return self.wall_offset_s + time.perf_counter() - self._t0
 
+    def _evaluation_seed(self) -> int | None:
+        """The seed of this evaluation's test tasks (test_seeding 'evaluation'): from the run's seed and
+        the evaluation's number only. None ('stream'): the test copies' stream goes on."""
+        if self.cfg.test_seeding == "stream":
+            return None
+        return int(np.random.default_rng([self.cfg.seed, 5, self.state.evaluations]).integers(2**31 - 2**16))
+
+    def _decide(self, stage: int, n: int) -> Callable[[int, int], bool | None]:
+        """After `played` of n test rollouts with `successes`: True when success >= delta is
+        certain whatever the others give, False when it is out of reach, else None."""
+        def decide(successes: int, played: int) -> bool | None:
+            if self.scheduler.passes(successes / n, stage):
+                return True
+            if not self.scheduler.passes((successes + n - played) / n, stage):
+                return False
+            return None
+        return decide
+
     def _evaluate_and_schedule(self) -> None:
         self._run_pending()
         stage = self.state.stage
-        success = self.evaluate()
+        n = self.test_rollouts
+        test = self._test_rollouts(stage, n, self._decide(stage, n) if self.cfg.eval_early_stop else None,
+                                   self._evaluation_seed())
+        success = test.success
         self.last_eval_episodes = self.state.episodes
-        self.state, shift = self.scheduler.record(self.state, success)
+        # an early stop decided on bounds: the scheduler gets the bound that decided (the full
+        # rate lies on the same side of delta), the metrics the rate over the rollouts played
+        self.state, shift = self.scheduler.record(self.state, test.decisive())
         wall = self.wall_s()
         losses = self._acc.means()
         self._acc = _Accum()
@@ -354,6 +425,7 @@ class Trainer:
                "stage_name": self.task.stage_names[stage], "success": success,
                "critic_loss": losses.get("critic_loss", math.nan), "actor_loss": losses.get("actor_loss", math.nan),
                "q_mean": losses.get("q_mean", math.nan), **moves.row(), "updates": self.agent.updates,
+               "test_played": test.played, "success_lo": test.lower(), "success_hi": test.upper(),
                "wall_s": round(wall, 3),
                "episodes_per_s": round(self.state.episodes / wall, 3) if wall > 0 else 0.0}
         self.metrics.append(row)
