@@ -24,6 +24,7 @@ _COMMAND_MODULES = (
     "coher_kit.preview.commands",
     "coher_kit.train.commands",
     "coher_kit.sweep.commands",
+    "coher_kit.sweep.results_commands",
     "coher_kit.franka.commands",
 )
 

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import warnings
 
 import numpy as np
 from scipy import stats
@@ -154,3 +155,76 @@ def describe_setting_values(values: dict[str, list[int]]) -> str:
     """One setting's values and the seeds of each, as the report and the console print them:
     `1 (seeds 1); 2 (seeds 0, 2)`."""
     return "; ".join(f"{v} (seeds {', '.join(map(str, seeds))})" for v, seeds in values.items())
+
+
+# --- censored runs: Kaplan-Meier and the log-rank test (scipy.stats.ecdf / logrank) -------------
+
+
+@dataclasses.dataclass(frozen=True)
+class KaplanMeier:
+    """The Kaplan-Meier estimate of episodes to solve, where a run that stopped unsolved (at its
+    cap, or unfinished) is censored at the episodes it played: it needed more than those.
+
+    median: the first episode count where the estimated share still unsolved is <= 0.5; None when
+    it never gets there (fewer than half solved before the last censoring). ci_low / ci_high: the
+    95% interval of the median from the log-log pointwise band of the survival function
+    (Brookmeyer-Crowley); None where the band does not reach 0.5 within the data.
+    """
+
+    runs: int
+    solved: int
+    median: float | None
+    ci_low: float | None
+    ci_high: float | None
+
+    @property
+    def solved_share(self) -> float | None:
+        return self.solved / self.runs if self.runs else None
+
+
+def _censored(runs: list[RunRecord]):
+    solved = [float(r.episodes_to_solve) for r in runs if r.solved]
+    open_ = [float(r.episodes) for r in runs if not r.solved]
+    return stats.CensoredData(uncensored=solved, right=open_)
+
+
+def _first_at_or_below_half(times: np.ndarray, surv: np.ndarray) -> float | None:
+    hit = np.nonzero(surv <= 0.5 + 1e-12)[0]
+    return float(times[hit[0]]) if hit.size else None
+
+
+def kaplan_meier(runs: list[RunRecord], confidence: float = 0.95) -> KaplanMeier:
+    """Kaplan-Meier median (with its interval) of the runs' episodes to solve."""
+    solved = sum(r.solved for r in runs)
+    if not solved:
+        return KaplanMeier(len(runs), 0, None, None, None)
+    sf = stats.ecdf(_censored(runs)).sf
+    times = sf.quantiles
+    median = _first_at_or_below_half(times, sf.probabilities)
+    with np.errstate(divide="ignore", invalid="ignore"), warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)  # undefined where S is 0 or 1: no bound there
+        band = sf.confidence_interval(confidence, method="log-log")
+    low = np.nan_to_num(band.low.probabilities, nan=0.0)
+    high = np.nan_to_num(band.high.probabilities, nan=1.0)
+    return KaplanMeier(len(runs), solved, median, _first_at_or_below_half(times, low),
+                       _first_at_or_below_half(times, high))
+
+
+@dataclasses.dataclass(frozen=True)
+class LogRank:
+    a: str
+    b: str
+    statistic: float
+    p_two_sided: float
+    p_a_faster: float  # one-sided: a solves at a higher rate than b (fewer episodes)
+
+
+def log_rank(a_runs: list[RunRecord], b_runs: list[RunRecord], a: str, b: str) -> LogRank | None:
+    """The log-rank test of episodes to solve between two groups of runs, censored runs included.
+    None when a group is empty or no run of either solved."""
+    if not a_runs or not b_runs or not any(r.solved for r in [*a_runs, *b_runs]):
+        return None
+    x, y = _censored(a_runs), _censored(b_runs)
+    two = stats.logrank(x, y)
+    faster = stats.logrank(x, y, alternative="greater")  # scipy: x's failure (solve) rate is greater
+    return LogRank(a, b, float(two.statistic), float(two.pvalue), float(faster.pvalue))

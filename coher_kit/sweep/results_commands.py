@@ -1,0 +1,59 @@
+"""`coher-kit results collect|table`: per-seed records that outlive the run directories, and the
+Table 1 report made from them (see coher_kit/sweep/table1.py)."""
+
+from __future__ import annotations
+
+import datetime
+from pathlib import Path
+from typing import Annotated
+
+import typer
+
+
+def register(app: typer.Typer) -> None:
+    results = typer.Typer(help="Per-seed result records (committed) and the Table 1 made from them.",
+                          no_args_is_help=True)
+    app.add_typer(results, name="results")
+
+    @results.command()
+    def collect(
+        run_dirs: Annotated[list[Path], typer.Argument(help="run or sweep directories", show_default=False)],
+        into: Annotated[Path, typer.Option("--into", help="records file (JSON), created if missing")],
+        recipe: Annotated[str, typer.Option("--recipe", help="the recipe the runs trained with, where the run "
+                                            "does not record it")] = None,
+        cap: Annotated[int, typer.Option("--cap", min=1, help="the declared episode cap of these runs")] = None,
+    ) -> None:
+        """Add or update the records of runs; a record only moves forward (more episodes or finished).
+
+        Example: coher-kit results collect runs/table1_pnp_paper --recipe paper --cap 100000 --into docs/results/table1_runs.json
+        """
+        from coher_kit.sweep.runs import RunReadError
+        from coher_kit.sweep.table1 import RecordsError, collect as collect_runs
+
+        try:
+            changes = collect_runs(run_dirs, into, recipe, cap, datetime.date.today().isoformat())
+        except (RecordsError, RunReadError) as e:
+            typer.echo(f"error: results collect: {e}", err=True)
+            raise typer.Exit(1) from None
+        for line in changes:
+            typer.echo(line)
+        typer.echo(f"results: {len(changes)} record(s) changed in {into}")
+
+    @results.command()
+    def table(
+        records: Annotated[Path, typer.Argument(help="records file (JSON)", show_default=False)],
+        out: Annotated[Path, typer.Option("--out", help="output directory")] = Path("report"),
+    ) -> None:
+        """Table 1 (Markdown and JSON) with Kaplan-Meier medians and COHER-vs-HER tests, and figures.
+
+        Example: coher-kit results table docs/results/table1_runs.json --out docs/results
+        """
+        from coher_kit.sweep.table1 import RecordsError, write_table
+
+        try:
+            paths = write_table(records, out)
+        except RecordsError as e:
+            typer.echo(f"error: results table: {e}", err=True)
+            raise typer.Exit(1) from None
+        typer.echo((out / "table1.md").read_text(), nl=False)
+        typer.echo(f"results: wrote {len(paths)} files into {out}")
