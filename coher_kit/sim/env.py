@@ -41,13 +41,15 @@ SLIDE_JOINTS = ("robot0:slide0", "robot0:slide1", "robot0:slide2")
 SETTLE_OBJECT_TABLE_M = (-0.05, -0.22, 0.0)
 FINGER_JOINTS = ("robot0:l_gripper_finger_joint", "robot0:r_gripper_finger_joint")
 _EPS4 = 4.0 * float(np.finfo(np.float64).eps)  # gymnasium_robotics.utils.rotations
-OPTION_KEYS = ("object_pos", "goal")
+OPTION_KEYS = ("object_pos", "goal", "grasped")
+GRASP_MAX_STEPS = 40  # the scripted grasp of a `grasped` reset: above the cube, down, close
 DEFAULT_SIZE = 480
 DEFAULT_CAMERA_CONFIG = {"distance": 2.5, "azimuth": 132.0, "elevation": -14.0, "lookat": np.array([1.3, 0.75, 0.55])}
 
 ERR_OPTIONS = "reset options must be a dict with keys {keys}; got {got}"
 ERR_OPTION_VALUE = "reset option '{key}' must be {want} finite numbers (Fetch world frame, metres); got {got!r}"
 ERR_REACH_OBJECT = "reset option 'object_pos' is not available: task 'reach' has no cube"
+ERR_GRASPED = "reset option 'grasped' needs task 'pick_and_place' (the fingers of '{task}' are blocked); got {got!r}"
 ERR_FORCED_BLOCKED = "reset option '{key}' = {pos} touches an obstacle of stage {index} '{stage}'"
 ERR_NEEDS_RESET = "call reset() before step(): the stage was switched or no episode was started"
 
@@ -358,10 +360,14 @@ class StageEnv(gymnasium.Env):
 
     def _parse_options(self, options):
         if options is None:
-            return None, None
+            return None, None, False
         if not isinstance(options, Mapping) or set(options) - set(OPTION_KEYS):
             got = sorted(map(str, options)) if isinstance(options, Mapping) else type(options).__name__
             raise ValueError(ERR_OPTIONS.format(keys=", ".join(OPTION_KEYS), got=got))
+        grasped = options.get("grasped", False)
+        if not isinstance(grasped, (bool, np.bool_)) or (grasped and self.block_gripper):
+            raise ValueError(ERR_GRASPED.format(task=self.task, got=grasped) if grasped is True
+                             else f"reset option 'grasped' must be true or false; got {grasped!r}")
         parsed = []
         for key, sizes in (("object_pos", (2, 3)), ("goal", (3,))):
             value = options.get(key)
@@ -378,11 +384,11 @@ class StageEnv(gymnasium.Env):
                 want = " or ".join(map(str, sizes))
                 raise ValueError(ERR_OPTION_VALUE.format(key=key, want=want, got=value))
             parsed.append(arr)
-        return tuple(parsed)
+        return (*parsed, bool(grasped))
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         super().reset(seed=seed)
-        forced_obj, forced_goal = self._parse_options(options)
+        forced_obj, forced_goal, grasped = self._parse_options(options)
         s = self._sim
         m, d = s.model, s.data
         stage = self._stages[self._stage_index]
@@ -412,7 +418,31 @@ class StageEnv(gymnasium.Env):
             self.goal = forced_goal.copy()
         self._elapsed = 0
         self._needs_reset = False
+        if grasped:
+            self._grasp_cube()
         return self._get_obs(), {}
+
+    def _grasp_cube(self) -> None:
+        """Start the episode with the cube between the closed fingers (reset option `grasped`): a
+        scripted grasp played with this env's own actions before the episode's first step (above
+        the cube with the fingers open, down to it, close), not counted in the episode's steps. An
+        exploration aid for training: a policy that never closed on the cube sees what lifting
+        does. Test episodes do not use it."""
+        s, closing = self._sim, 0
+        for _ in range(GRASP_MAX_STEPS):
+            grip, cube = s.v_grip_xpos.copy(), s.v_obj_xpos.copy()
+            rel = cube - grip
+            if closing == 0 and math.hypot(rel[0], rel[1]) > 0.01:
+                target, g = cube + (0.0, 0.0, 0.05), 1.0
+            elif closing == 0 and abs(rel[2]) > 0.008:
+                target, g = cube, 1.0
+            else:
+                closing += 1
+                target, g = grip, -1.0
+                if closing > 5:
+                    break
+            self.step(np.array([*np.clip((target - grip) * 10.0, -1.0, 1.0), g]))
+        self._elapsed = 0
 
     # ---------------------------------------------------------------- rendering
     def render(self):

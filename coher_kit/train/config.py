@@ -109,6 +109,10 @@ class TrainConfig(BaseModel):
         "noise is all you need') is drawn for a whole episode at its first step, one sequence per action "
         "dimension and env copy, with the same standard deviation noise_std; it drifts over many steps, so "
         "the gripper covers more of the table. The random actions (random_eps) stay independent per step")
+    grasp_start_share: float = Field(
+        0.0, ge=0.0, le=1.0, description="share of the training episodes (pick-and-place) that start with the "
+        "cube already grasped, by a scripted grasp at reset; test episodes never do. 0 = none (the paper and "
+        "the authors' code). An exploration aid: a policy that has never closed on the cube sees what lifting does")
     warmup_steps: int = Field(10_000, ge=0, description="random actions and no training until the replay holds this many steps (code)")
 
     # --- normaliser (code / OpenAI baselines) ---

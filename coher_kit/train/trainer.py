@@ -226,6 +226,10 @@ class Trainer:
                 energy_clip=cfg.energy_clip, energy_dt_s=task.energy_dt_s, n_step=cfg.n_step, gamma=cfg.gamma,
                 current_share=cfg.current_stage_share)
             self.goals, self.batches = self._plugins()
+            if cfg.grasp_start_share > 0 and (not vec.call("accepts_task_options")[0]
+                                              or getattr(self._reward_env.unwrapped, "block_gripper", True)):
+                raise ValueError(f"grasp_start_share: {task.name} has no cube to grasp with free fingers "
+                                 "(a pick_and_place curriculum has)")
         except BaseException:
             self.rollouts.close()
             if self._test is not None:
@@ -337,6 +341,7 @@ class Trainer:
         random_only = before < cfg.warmup_steps
         # HGG's goals before the learner thread may start (its values read the networks)
         options = self.goals.options(self.rollouts.num_envs) if self._hgg_goals_now() else None
+        options = self._with_grasp_starts(options)
         if cfg.overlap_updates and cfg.collector == "process":
             # The worker process plays the episodes with the weights sent now while this thread
             # runs the previous round's batches: the same numbers as the thread collector below.
@@ -371,6 +376,15 @@ class Trainer:
             self._run_pending()
         self.env_steps += n * T
         self.state = self.scheduler.add_episodes(self.state, n)
+
+    def _with_grasp_starts(self, options: list[dict] | None) -> list[dict] | None:
+        """The round's reset options with `grasped` set for a grasp_start_share of the copies, drawn
+        from (seed, episodes so far) alone, so a resumed run draws the same."""
+        share, n = self.cfg.grasp_start_share, self.rollouts.num_envs
+        if share <= 0:
+            return options
+        draw = np.random.default_rng([self.cfg.seed, 6, self.state.episodes]).random(n) < share
+        return [{**(o or {}), "grasped": bool(g)} for o, g in zip(options or [None] * n, draw)]
 
     def _run_pending(self, busy: Callable[[], bool] | None = None) -> None:
         """The owed gradient batches; the polyak step after each episode's batches (or each batch).

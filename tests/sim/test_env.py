@@ -154,8 +154,8 @@ def test_reset_options_replay_a_task(push_env):
 @pytest.mark.parametrize(
     "options, message",
     [
-        ({"goal_pos": [1, 1, 1]}, "reset options must be a dict with keys object_pos, goal; got \\['goal_pos'\\]"),
-        ([1, 2, 3], "reset options must be a dict with keys object_pos, goal; got list"),
+        ({"goal_pos": [1, 1, 1]}, "reset options must be a dict with keys object_pos, goal, grasped; got \\['goal_pos'\\]"),
+        ([1, 2, 3], "reset options must be a dict with keys object_pos, goal, grasped; got list"),
         ({"goal": [1.0, 0.5]}, "reset option 'goal' must be 3 finite numbers"),
         ({"goal": [1.0, np.nan, 0.4]}, "reset option 'goal' must be 3 finite numbers"),
         ({"object_pos": "left"}, "reset option 'object_pos' must be 2 or 3 finite numbers"),
