@@ -12,12 +12,8 @@ import numpy as np
 
 from coher_kit.frames import box_footprint_xy
 from coher_kit.curriculum.models import Curriculum, Obstacle, Region, resolve_stage_problems
+from coher_kit.robots import WORKSPACES
 
-# Fetch arm: shoulder-lift joint at the initial pose, and the sum of the link offsets from there to
-# the grip site (0.219 + 0.133 + 0.197 + 0.1245 + 0.1385 + 0.1664 + 0.02), both read off
-# gymnasium-robotics' fetch/robot.xml with mujoco 4.0.1. Beyond this sphere nothing is reachable.
-FETCH_SHOULDER_TABLE_M = (-0.4585, -0.0048, 0.3873)
-FETCH_REACH_M = 0.998
 # Keep-out radius around the gripper start (the Fetch gripper's fingers span about 0.1 m).
 GRIPPER_CLEARANCE_M = 0.05
 EPS = 1e-9
@@ -101,14 +97,39 @@ def _outside_table(region: Region, half: np.ndarray) -> tuple[float, float]:
     return max(abs(region.x_m[0]), abs(region.x_m[1])) - half[0], max(abs(region.y_m[0]), abs(region.y_m[1])) - half[1]
 
 
-def _scene_names(task: str) -> frozenset[str]:
-    """The Fetch scene's body/geom/site names; none where its assets are missing (compiling says so)."""
-    from coher_kit.sim import fetch_assets
+def _scene_names(robot: str, task: str) -> frozenset[str]:
+    """The robot scene's body/geom/site names; none where its assets are missing (compiling says so)."""
+    from coher_kit.sim import fetch_assets, panda_assets
 
     try:
-        return fetch_assets.scene_names(task)
+        return (panda_assets if robot == "panda" else fetch_assets).scene_names(task)
     except (ModuleNotFoundError, FileNotFoundError):
         return frozenset()
+
+
+def _in_keep_out(ws, points: np.ndarray) -> bool:
+    """Whether any of the points (n, 3) lies inside the robot's keep-out cylinder."""
+    if ws.keep_out_axis_xy_m is None:
+        return False
+    d = np.linalg.norm(np.asarray(points)[:, :2] - np.asarray(ws.keep_out_axis_xy_m), axis=1)
+    return bool(np.any(d < ws.keep_out_radius_m - EPS))
+
+
+def _footprint_in_keep_out(ws, corners: np.ndarray) -> bool:
+    """Whether a (yawed) rectangle, corners (4, 2), comes closer to the keep-out axis than its radius."""
+    if ws.keep_out_axis_xy_m is None:
+        return False
+    p = np.asarray(ws.keep_out_axis_xy_m)
+    dist = min(_segment_distance(p, a, b) for a, b in zip(corners, np.roll(corners, -1, axis=0)))
+    edges = zip(corners, np.roll(corners, -1, axis=0))  # counter-clockwise: inside is left of every edge
+    inside = all((b[0] - a[0]) * (p[1] - a[1]) - (b[1] - a[1]) * (p[0] - a[0]) >= 0 for a, b in edges)
+    return inside or dist < ws.keep_out_radius_m - EPS
+
+
+def _segment_distance(p: np.ndarray, a: np.ndarray, b: np.ndarray) -> float:
+    ab = b - a
+    t = float(np.clip(np.dot(p - a, ab) / max(float(np.dot(ab, ab)), EPS), 0.0, 1.0))
+    return float(np.linalg.norm(p - (a + t * ab)))
 
 
 def _sampler_probe(cur: Curriculum, stage) -> list[tuple[str, str]]:
@@ -117,7 +138,9 @@ def _sampler_probe(cur: Curriculum, stage) -> list[tuple[str, str]]:
     would raise SamplingError when the env is made)."""
     from coher_kit.sim.sampling import BATCH, CONTACT_MARGIN_M, MAX_BATCHES, Boxes, SamplingError, stage_samplers
 
-    boxes = Boxes.of_stage(stage)
+    from coher_kit.frames import world_from_table_m
+
+    boxes = Boxes.of_stage(stage, world_from_table_m(cur.robot))
     if not boxes.names:
         return []
     cube, goal = stage_samplers(cur, boxes, {"index": stage.index, "stage": stage.name})
@@ -161,32 +184,39 @@ def check_curriculum(cur: Curriculum) -> list[Check]:
         if over > EPS:
             out.append(("goal.region", f"extends {over:.3f} m beyond the table edge", "error"))
 
-    shoulder = np.asarray(FETCH_SHOULDER_TABLE_M)
+    ws = WORKSPACES[cur.robot]
+    shoulder = np.asarray(ws.shoulder_table_m)
     for path, label, region, rest in regions:
         lift = cur.goal.air_height_m[1] if label == "goal region" and cur.goal.air_probability > 0 else 0.0
         corners = _region_corners(region, rest)
         corners = np.vstack([corners, corners + [0.0, 0.0, lift]])
         far = float(np.max(np.linalg.norm(corners - shoulder, axis=1)))
-        if far > FETCH_REACH_M:
-            out.append((path, f"parts are {far:.3f} m from the Fetch shoulder, beyond its {FETCH_REACH_M} m reach", "warning"))
+        if far > ws.reach_m:
+            out.append((path, f"parts are {far:.3f} m from the {ws.title} shoulder, beyond its {ws.reach_m} m reach", "warning"))
+        if _in_keep_out(ws, corners):
+            out.append((path, f"reaches within {ws.keep_out_radius_m} m of the {ws.title} base axis, where the arm "
+                        "itself stands", "warning"))
 
     grip = np.asarray(cur.gripper.start_m, dtype=float)
-    far = math.dist(cur.gripper.start_m, FETCH_SHOULDER_TABLE_M)
-    grip_near = far <= 10 * FETCH_REACH_M  # False for inf and nan too
+    far = math.dist(cur.gripper.start_m, ws.shoulder_table_m)
+    grip_near = far <= 10 * ws.reach_m  # False for inf and nan too
     if not grip_near:
-        out.append(("gripper.start_m", f"is {far:.3g} m from the Fetch shoulder: not a place by the table", "error"))
-    elif far > FETCH_REACH_M:
-        out.append(("gripper.start_m", f"is {far:.3f} m from the Fetch shoulder, beyond its {FETCH_REACH_M} m reach "
+        out.append(("gripper.start_m", f"is {far:.3g} m from the {ws.title} shoulder: not a place by the table", "error"))
+    elif far > ws.reach_m:
+        out.append(("gripper.start_m", f"is {far:.3f} m from the {ws.title} shoulder, beyond its {ws.reach_m} m reach "
                     "(the arm stops short of it)", "warning"))
-    reserved = _scene_names(cur.task)
+    reserved = _scene_names(cur.robot, cur.task)
     covered: set[tuple[int, str]] = set()  # (stage, region label) that one of its own obstacles covers
     for i, st in enumerate(cur.stages):
         key, items = ("obstacles", st.obstacles) if st.obstacles is not None else ("add", st.add)
         for j, ob in enumerate(items):
             p = f"stages[{i}].{key}[{j}]"
             if ob.name in reserved:
-                out.append((p + ".name", f"obstacle name '{ob.name}' is used by the Fetch scene; pick another", "error"))
+                out.append((p + ".name", f"obstacle name '{ob.name}' is used by the {ws.title} scene; pick another", "error"))
             corners = box_footprint_xy(ob.center_m[:2], ob.size_m[:2], ob.yaw_deg)
+            if _footprint_in_keep_out(ws, corners):
+                out.append((p, f"'{ob.name}' stands within {ws.keep_out_radius_m} m of the {ws.title} base axis, "
+                            "where the arm itself stands", "error"))
             over = float(np.max(np.abs(corners) - half))
             if over > EPS:
                 out.append((p, f"footprint of '{ob.name}' extends {over:.3f} m beyond the table edge", "error"))

@@ -42,7 +42,7 @@ Friction = Annotated[
 
 MAGENTA_RGBA = (1.0, 0.0, 1.0, 1.0)
 TASKS = ("push", "pick_and_place", "reach")
-ROBOTS = ("fetch",)  # "panda" is the next one; the Literal below is the only place to extend
+ROBOTS = ("fetch", "panda")
 
 
 class _Model(BaseModel):
@@ -242,7 +242,12 @@ class Curriculum(_Model):
     name: Name
     description: str = ""
     task: Literal["push", "pick_and_place", "reach"]
-    robot: Literal["fetch"] = "fetch"
+    robot: Literal["fetch", "panda"] = Field(
+        default="fetch",
+        description="fetch: gymnasium-robotics' Fetch (scene world = table frame + (1.30, 0.75, 0.40)); "
+        "panda: a Franka Panda whose base is the scene world, 0.40 m behind the table centre on the "
+        "table-top plane (the COHER authors' set-up)",
+    )
     episode_steps: Count = Field(description="steps per episode (T); 0.04 s of simulated time each")
     distance_threshold_m: Positive = Field(
         default=0.05, description="success when |achieved - desired| < this, metres"

@@ -23,6 +23,8 @@ from coher_kit.curriculum.models import Curriculum, Region, ResolvedStage
 from coher_kit.frames import box_footprint_xy
 from coher_kit.franka._io import write_atomic
 from coher_kit.franka.mounting import Mounting
+# Panda reach: a sphere around joint 2 (the shoulder); numbers and sources in coher_kit.robots.
+from coher_kit.robots import PANDA_REACH_M, PANDA_SHOULDER_BASE_M
 
 LAYOUT_FORMAT = "coher-kit/franka-layout"
 LAYOUT_VERSION = 1
@@ -41,10 +43,6 @@ EDITING_NOTE = (
     "`coher-kit import-franka layout.json`. min/max corners and heights are derived: import-franka ignores "
     "them (it warns when they disagree with the centre). The table item defines the table frame on import."
 )
-# Panda reach: 0.855 m (Franka datasheet via secondary sources, shared ecosystem-facts), taken as a
-# sphere around joint 2 (the shoulder), 0.333 m above the base origin (Panda DH parameter d1).
-PANDA_REACH_M = 0.855
-PANDA_SHOULDER_BASE_M = (0.0, 0.0, 0.333)
 TABLE_RGBA = (0.55, 0.42, 0.30, 1.0)
 REGION_RGBA = {"object_region": (1.0, 0.85, 0.0, 0.5), "goal_region": (0.1, 0.4, 1.0, 0.5)}
 DIGITS = 6  # micrometres: far below what a tape measure gives, and round trips stay exact

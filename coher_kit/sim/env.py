@@ -8,6 +8,8 @@ quaternion (1, 0, 1, 0), fingers as relative position targets (blocked closed fo
 reward -(d > threshold) and is_success = d < threshold. What differs is where things come from: the
 scene is a compiled curriculum stage, cube and goal are sampled from the curriculum's regions clear
 of the obstacles, and episodes are truncated after the curriculum's `episode_steps`.
+`robot: panda` runs the same code on coher_kit.sim.panda_assets' Franka Panda (same element
+names, same action and observation), in the Panda base frame instead of the Fetch world frame.
 """
 
 from __future__ import annotations
@@ -25,7 +27,7 @@ import numpy as np
 from gymnasium import spaces
 
 from coher_kit.curriculum.models import Curriculum
-from coher_kit.frames import table_to_fetch_world
+from coher_kit.frames import table_to_world, world_from_table_m
 from coher_kit.sim.compiler import check_stage_index, compile_stage
 from coher_kit.sim.export import SCENE_FILE, load_scene, model_from_root, stage_dir
 from coher_kit.sim.sampling import Boxes, PointSampler, describe, stage_samplers
@@ -40,10 +42,17 @@ SLIDE_JOINTS = ("robot0:slide0", "robot0:slide1", "robot0:slide2")
 # Fetch starts the cube at world (1.25, 0.53, 0.4) during set-up: table frame (-0.05, -0.22, 0).
 SETTLE_OBJECT_TABLE_M = (-0.05, -0.22, 0.0)
 FINGER_JOINTS = ("robot0:l_gripper_finger_joint", "robot0:r_gripper_finger_joint")
+# Panda: the set-up starts from Franka's "ready" pose, hand pointing down (this model's joint 6 is
+# offset by about -pi/2 from the real robot's), fingers open; the mocap then pulls the hand to the start.
+PANDA_ARM_JOINTS = tuple(f"robot:panda0_joint{i}" for i in range(1, 8))
+PANDA_INITIAL_ARM = (0.0, -0.785, 0.0, -2.356, 0.0, 0.0, 0.0)
+PANDA_FINGER_JOINTS = ("robot:panda0_finger_joint1", "robot:panda0_finger_joint2")
+PANDA_SETTLE_STEPS = 25  # from the ready pose the hand needs about 20 steps to reach the start
 _EPS4 = 4.0 * float(np.finfo(np.float64).eps)  # gymnasium_robotics.utils.rotations
 OPTION_KEYS = ("object_pos", "goal")
 DEFAULT_SIZE = 480
 DEFAULT_CAMERA_CONFIG = {"distance": 2.5, "azimuth": 132.0, "elevation": -14.0, "lookat": np.array([1.3, 0.75, 0.55])}
+CAMERA_LOOKAT_TABLE_M = (0.0, 0.0, 0.15)  # Fetch's lookat, in the table frame
 
 ERR_OPTIONS = "reset options must be a dict with keys {keys}; got {got}"
 ERR_OPTION_VALUE = "reset option '{key}' must be {want} finite numbers (Fetch world frame, metres); got {got!r}"
@@ -95,6 +104,13 @@ def mat2euler(mat) -> tuple[float, float, float]:
     return (0.0, -math.atan2(-m02, cy), -math.atan2(-m10, m11))
 
 
+def initial_joints(robot: str, task: str) -> tuple[tuple[str, float], ...]:
+    """(joint name, value) set before the set-up steps: Fetch's slides, or the Panda's ready pose."""
+    if robot == "panda":
+        return tuple(zip(PANDA_ARM_JOINTS + PANDA_FINGER_JOINTS, PANDA_INITIAL_ARM + (0.04, 0.04)))
+    return tuple(zip(SLIDE_JOINTS, INITIAL_SLIDES[task]))
+
+
 def compile_models(curriculum: Curriculum, scenes_dir: str | os.PathLike | None = None) -> list[mujoco.MjModel]:
     """Every stage's MjModel: compiled in memory, or loaded (and checked) from an export root."""
     if scenes_dir is None:
@@ -133,6 +149,8 @@ class StageEnv(gymnasium.Env):
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(f"render_mode must be one of {self.metadata['render_modes']} or None; got {render_mode!r}")
         self.curriculum = curriculum
+        self.robot = curriculum.robot
+        self.world_from_table_m = world_from_table_m(curriculum.robot)
         self.task = curriculum.task
         self.has_object = curriculum.task != "reach"
         self.block_gripper = curriculum.task != "pick_and_place"
@@ -164,13 +182,13 @@ class StageEnv(gymnasium.Env):
     def _build(self, index: int, model: mujoco.MjModel) -> _Sim:
         cur, stage = self.curriculum, self._stages[index]
         data = mujoco.MjData(model)
-        boxes = Boxes.of_stage(stage)
+        boxes = Boxes.of_stage(stage, self.world_from_table_m)
         ctx = dict(index=index, stage=stage.name)
         sim = _Sim(model, data, None, None)  # samplers need the settled heights, set below
         self._cache_indices(sim)
 
         # gymnasium-robotics _env_setup: joints, mocap welds, 10 x 20 substeps at the start target.
-        for name, value in zip(SLIDE_JOINTS, INITIAL_SLIDES[cur.task]):
+        for name, value in initial_joints(cur.robot, cur.task):
             data.qpos[model.jnt_qposadr[_id(model, mujoco.mjtObj.mjOBJ_JOINT, name)]] = value
         if self.has_object:
             half = cur.object.half_size_m
@@ -180,9 +198,9 @@ class StageEnv(gymnasium.Env):
             if int(model.eq_type[i]) == int(mujoco.mjtEq.mjEQ_WELD):
                 model.eq_data[i, :7] = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0)
         mujoco.mj_forward(model, data)
-        data.mocap_pos[sim.mocap] = table_to_fetch_world(cur.gripper.start_m)
+        data.mocap_pos[sim.mocap] = table_to_world(cur.gripper.start_m, cur.robot)
         data.mocap_quat[sim.mocap] = GRIPPER_QUAT
-        for _ in range(SETTLE_STEPS):
+        for _ in range(PANDA_SETTLE_STEPS if cur.robot == "panda" else SETTLE_STEPS):
             mujoco.mj_step(model, data, nstep=SUBSTEPS)
         sim.initial_gripper_xpos = data.site_xpos[sim.grip_site].copy()
         sim.init_time = data.time
@@ -200,15 +218,14 @@ class StageEnv(gymnasium.Env):
                 sampler.sample(probe)
         return sim
 
-    @staticmethod
-    def _settle_spot(cur: Curriculum, boxes: Boxes, half: float, ctx: dict) -> tuple[float, float, float]:
+    def _settle_spot(self, cur: Curriculum, boxes: Boxes, half: float, ctx: dict) -> tuple[float, float, float]:
         # Fetch's own spot unless an obstacle is there; else a free spot of the object region.
         # Fetch drops the cube in at table height (z = table top), the set-up pushes it out.
-        world = table_to_fetch_world(SETTLE_OBJECT_TABLE_M)
+        world = table_to_world(SETTLE_OBJECT_TABLE_M, cur.robot)
         resting = world + (0.0, 0.0, half)
         if boxes.overlaps(resting, half)[0]:
             region = dict(ctx, what="object", region=describe(cur.object.region, "object.region"))
-            sampler = PointSampler(cur.object.region, float(resting[2]), half, boxes, region)
+            sampler = PointSampler(cur.object.region, float(resting[2]), half, boxes, region, origin=self.world_from_table_m)
             world = sampler.sample(np.random.default_rng(0)) - (0.0, 0.0, half)
         return tuple(float(v) for v in world)
 
@@ -222,7 +239,8 @@ class StageEnv(gymnasium.Env):
         robot = [j for j in range(m.njnt) if mujoco.mj_id2name(m, joint, j).startswith("robot")]
         s.grip_state_qadr = _as_slice([m.jnt_qposadr[j] for j in robot[-2:]])
         s.grip_state_dadr = _as_slice([m.jnt_dofadr[j] for j in robot[-2:]])
-        s.finger_qadr = _as_slice(sorted(m.jnt_qposadr[_id(m, joint, n)] for n in FINGER_JOINTS))
+        fingers = PANDA_FINGER_JOINTS if self.robot == "panda" else FINGER_JOINTS
+        s.finger_qadr = _as_slice(sorted(m.jnt_qposadr[_id(m, joint, n)] for n in fingers))
         s.ctrl_qadr = np.array([m.jnt_qposadr[m.actuator_trnid[i, 0]] for i in range(m.nu)], dtype=int)
         s.ctrl_relative = np.array([int(m.actuator_biastype[i]) != 0 for i in range(m.nu)], dtype=bool)
         if self.has_object:
@@ -430,7 +448,8 @@ class StageEnv(gymnasium.Env):
             from gymnasium.envs.mujoco.mujoco_rendering import MujocoRenderer
 
             m.vis.global_.offwidth, m.vis.global_.offheight = self.width, self.height
-            renderer = MujocoRenderer(m, d, DEFAULT_CAMERA_CONFIG, width=self.width, height=self.height)
+            camera = dict(DEFAULT_CAMERA_CONFIG, lookat=table_to_world(CAMERA_LOOKAT_TABLE_M, self.robot))
+            renderer = MujocoRenderer(m, d, camera, width=self.width, height=self.height)
             self._renderers[self._stage_index] = renderer
         return renderer.render(self.render_mode)
 

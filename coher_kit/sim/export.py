@@ -24,6 +24,7 @@ from coher_kit.sim.compiler import (
     compile_stage,
     curriculum_digest,
 )
+from coher_kit.sim.panda_assets import ROBOT_SOURCE_TEXT
 
 FLOAT_PRECISION = 8  # significant digits; Fetch's own XML uses at most 5
 ZERO_THRESHOLD = 1e-12  # |x| below this is written as 0 (no "-1.2e-17" from frame arithmetic)
@@ -61,6 +62,11 @@ def scene_xml(root: mjcf.RootElement, assets_rel: str) -> bytes:
     compiler = tree.find("compiler")
     compiler.set("meshdir", assets_rel)
     compiler.set("texturedir", assets_rel)
+    source = tree.find(f"custom/text[@name='{ROBOT_SOURCE_TEXT}']")
+    if source is not None:  # say where the robot model comes from, and its licence, up front
+        comment = etree.Comment(f" {source.get('data')} ")
+        comment.tail = "\n  "
+        tree.insert(0, comment)
     return etree.tostring(tree, pretty_print=True, xml_declaration=False, encoding="utf-8")
 
 

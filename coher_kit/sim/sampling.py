@@ -1,6 +1,7 @@
 """Rejection sampling of cube and goal positions clear of a stage's obstacles.
 
-Everything here is in the Fetch world frame, metres. Obstacles are boxes yawed about +z, the cube
+Everything here is in the scene's world frame (the Fetch world, or the Panda base frame for
+`robot: panda`; coher_kit.frames.world_from_table_m), metres. Obstacles are boxes yawed about +z, the cube
 is axis-aligned (Fetch resets it with the identity orientation), so a separating-axis test in the
 xy plane plus an interval test in z decides overlap exactly, for many candidates at once.
 """
@@ -12,7 +13,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from coher_kit.curriculum.models import Curriculum, Region, ResolvedStage
-from coher_kit.frames import FETCH_WORLD_FROM_TABLE_M
+from coher_kit.frames import FETCH_WORLD_FROM_TABLE_M, world_from_table_m
 
 # "Touching" counts as blocked: a cube closer than this to an obstacle face is rejected.
 CONTACT_MARGIN_M = 0.001
@@ -33,7 +34,7 @@ class SamplingError(ValueError):
 
 @dataclass(frozen=True)
 class Boxes:
-    """Obstacle boxes in the Fetch world frame: centres (n, 3), half sizes (n, 3), yaw cos/sin (n,)."""
+    """Obstacle boxes in the world frame: centres (n, 3), half sizes (n, 3), yaw cos/sin (n,)."""
 
     centre: np.ndarray
     half: np.ndarray
@@ -42,11 +43,12 @@ class Boxes:
     names: tuple[str, ...]
 
     @classmethod
-    def of_stage(cls, stage: ResolvedStage) -> Boxes:
+    def of_stage(cls, stage: ResolvedStage, origin=FETCH_WORLD_FROM_TABLE_M) -> Boxes:
+        """The stage's obstacles; origin: the table frame's origin in the world frame, metres."""
         obs = stage.obstacles
         yaw = np.radians([o.yaw_deg for o in obs]) if obs else np.zeros(0)
         return cls(
-            centre=np.array([o.center_m for o in obs], dtype=float).reshape(-1, 3) + FETCH_WORLD_FROM_TABLE_M,
+            centre=np.array([o.center_m for o in obs], dtype=float).reshape(-1, 3) + np.asarray(origin),
             half=np.array([o.size_m for o in obs], dtype=float).reshape(-1, 3) / 2.0,
             cos=np.cos(yaw),
             sin=np.sin(yaw),
@@ -85,7 +87,7 @@ class PointSampler:
 
     base_z_m: world z of a resting point (Fetch's `height_offset` for a cube); region.z_m, when
     given, replaces it by table top + U(z_m). air_probability/air_height_m lift the point as
-    gymnasium-robotics' pick-and-place goal does.
+    gymnasium-robotics' pick-and-place goal does. origin: the table frame's origin in the world.
     """
 
     region: Region
@@ -95,9 +97,10 @@ class PointSampler:
     error_context: dict
     air_probability: float = 0.0
     air_height_m: tuple[float, float] = (0.0, 0.0)
+    origin: tuple[float, float, float] = FETCH_WORLD_FROM_TABLE_M
 
     def _draw(self, rng: np.random.Generator, n: int) -> np.ndarray:
-        ox, oy, oz = FETCH_WORLD_FROM_TABLE_M
+        ox, oy, oz = self.origin
         x = rng.uniform(self.region.x_m[0] + ox, self.region.x_m[1] + ox, n)
         y = rng.uniform(self.region.y_m[0] + oy, self.region.y_m[1] + oy, n)
         if self.region.z_m is None:
@@ -110,7 +113,7 @@ class PointSampler:
         return np.stack([x, y, z], axis=1)
 
     def sample(self, rng: np.random.Generator) -> np.ndarray:
-        """One point (3,), Fetch world frame; SamplingError after MAX_BATCHES * BATCH tries."""
+        """One point (3,), world frame; SamplingError after MAX_BATCHES * BATCH tries."""
         if not self.boxes.names:
             return self._draw(rng, 1)[0]
         for _ in range(MAX_BATCHES):
@@ -139,19 +142,21 @@ def stage_samplers(
     centre; the env passes the settled cube's (Fetch's `height_offset`), None takes the nominal
     table top + half edge (what `validate` checks without a simulation).
     """
-    top = FETCH_WORLD_FROM_TABLE_M[2]
+    origin = world_from_table_m(cur.robot)
+    top = origin[2]
     object_sampler = None
     if cur.task != "reach":
         half = cur.object.half_size_m
         rest = top + half if rest_z_m is None else rest_z_m
         ob_ctx = dict(ctx, what="object", region=describe(cur.object.region, "object.region"))
-        object_sampler = PointSampler(cur.object.region, rest, half, boxes, ob_ctx)
+        object_sampler = PointSampler(cur.object.region, rest, half, boxes, ob_ctx, origin=origin)
         clearance, base_z = half, rest
     else:
         clearance = REACH_GOAL_CLEARANCE_M
         base_z = top + clearance
     goal_ctx = dict(ctx, what="goal", region=describe(cur.goal.region, "goal.region"))
     goal_sampler = PointSampler(
-        cur.goal.region, base_z, clearance, boxes, goal_ctx, cur.goal.air_probability, cur.goal.air_height_m
+        cur.goal.region, base_z, clearance, boxes, goal_ctx, cur.goal.air_probability, cur.goal.air_height_m,
+        origin,
     )
     return object_sampler, goal_sampler
