@@ -1,6 +1,7 @@
 """Sim-to-real command adapter: a Fetch-style policy action -> what a Franka Cartesian controller takes.
 
-The policy was trained in the Fetch world frame (coher_kit.sim.env): action (dx, dy, dz, g) in
+The policy was trained in its scene's world frame (coher_kit.sim.env: the Fetch world, or the
+Panda base frame of a `robot: panda` curriculum; `policy_origin_m` says which): action (dx, dy, dz, g) in
 [-1, 1], the gripper moving by (dx, dy, dz) * 0.05 m from where it is, g > 0 opening and g < 0
 closing the fingers. The paper sent such relative motions to a real Franka and thresholded the
 gripper value into clamp/release (threshold not published). Here:
@@ -24,7 +25,7 @@ from typing import Literal, Protocol
 
 import numpy as np
 
-from coher_kit.frames import fetch_world_to_table, table_to_fetch_world
+from coher_kit.frames import FETCH_WORLD_FROM_TABLE_M, world_from_table_m
 from coher_kit.franka.layout import PANDA_REACH_M, PANDA_SHOULDER_BASE_M, LayoutDoc, box_corners
 from coher_kit.franka.mounting import DEFAULT_MOUNTING, Mounting
 
@@ -127,14 +128,18 @@ class CommandAdapter:
         mount: Mounting = DEFAULT_MOUNTING,
         action_scale_m: float = ACTION_SCALE_M,
         latch: GripperLatch | None = None,
+        policy_origin_m: tuple[float, float, float] = FETCH_WORLD_FROM_TABLE_M,
     ):
         self.workspace, self.mount, self.action_scale_m = workspace, mount, action_scale_m
+        self.policy_origin_m = np.asarray(policy_origin_m, dtype=float)  # table origin in the policy's frame
         self.latch = latch or GripperLatch()
         self._initial_state = self.latch.state
 
     @classmethod
     def from_layout(cls, doc: LayoutDoc, **kw) -> CommandAdapter:
-        """Adapter for an exported (or measured) layout: its mounting and the workspace over its table."""
+        """Adapter for an exported (or measured) layout: its mounting, the workspace over its table and
+        the policy frame of its curriculum's robot."""
+        kw.setdefault("policy_origin_m", world_from_table_m(doc.settings.robot))
         return cls(Workspace.over_table(doc), doc.table_mounting(), **kw)
 
     def reset(self, gripper: GripperCommand | None = None) -> None:
@@ -159,11 +164,11 @@ class CommandAdapter:
         backend.apply(cmd)
         return cmd
 
-    # The policy observes the Fetch world frame; these convert positions for it (metres).
+    # The policy observes its scene's world frame; these convert positions for it (metres).
     def base_to_policy(self, p_base_m) -> np.ndarray:
-        """Franka base frame -> Fetch world frame (what the policy observes)."""
-        return table_to_fetch_world(self.mount.point_to_table(p_base_m))
+        """Franka base frame -> the policy's world frame (what the policy observes)."""
+        return self.mount.point_to_table(p_base_m) + self.policy_origin_m
 
-    def policy_to_base(self, p_fetch_m) -> np.ndarray:
-        """Fetch world frame -> Franka base frame."""
-        return self.mount.point_to_base(fetch_world_to_table(p_fetch_m))
+    def policy_to_base(self, p_policy_m) -> np.ndarray:
+        """The policy's world frame -> Franka base frame."""
+        return self.mount.point_to_base(np.asarray(p_policy_m, dtype=float) - self.policy_origin_m)

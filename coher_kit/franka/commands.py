@@ -34,7 +34,7 @@ def register(app: typer.Typer) -> None:
         from coher_kit.franka.mounting import MountError, parse_mount
 
         try:
-            result = export_franka(file, stage, out, parse_mount(mount))
+            result = export_franka(file, stage, out, None if mount is None else parse_mount(mount))
         except (CurriculumError, StageError, MountError) as e:
             _fail(str(e))
         except OSError as e:

@@ -20,7 +20,7 @@ from coher_kit.curriculum.loader import load_curriculum
 from coher_kit.franka._io import select_stage, sha256_of, write_atomic
 from coher_kit.franka.importer import LayoutImportError, curriculum_yaml, import_layout
 from coher_kit.franka.layout import LayoutDoc, build_layout, layout_files, read_layout, write_layout
-from coher_kit.franka.mounting import Mounting
+from coher_kit.franka.mounting import DEFAULT_MOUNTING, WARN_MOUNT_DIFFERS, Mounting, curriculum_mounting
 
 ERR_LAYOUT_JSON = "{path}:{line}: not valid JSON: {msg}"
 ERR_LAYOUT_FIELD = "{path}: {where}: {msg}"
@@ -38,12 +38,24 @@ class ExportResult:
 
 
 def export_franka(
-    curriculum_path: str | os.PathLike, stage: str | int | None, out_dir: str | os.PathLike, mount: Mounting
+    curriculum_path: str | os.PathLike, stage: str | int | None, out_dir: str | os.PathLike,
+    mount: Mounting | None = None,
 ) -> ExportResult:
-    """Write every export artefact of one stage into out_dir (raises CurriculumError / StageError)."""
+    """Write every export artefact of one stage into out_dir (raises CurriculumError / StageError).
+
+    mount None: the curriculum's own mounting (`robot: panda`: where its scenes put the base), else
+    the authors' set-up (DEFAULT_MOUNTING). A given mount that differs from a Panda curriculum's own
+    is used, with a warning in the layout.
+    """
     cur = load_curriculum(curriculum_path)
     st = select_stage(cur, stage)
+    trained = curriculum_mounting(cur.robot)
+    if mount is None:
+        mount = trained or DEFAULT_MOUNTING
     doc = build_layout(cur, st, mount, os.fspath(curriculum_path), sha256_of(curriculum_path))
+    if trained is not None and mount != trained:
+        warn = WARN_MOUNT_DIFFERS.format(given=mount.as_mount_string(), name=cur.name, trained=trained.as_mount_string())
+        doc = doc.model_copy(update={"warnings": (*doc.warnings, warn)})
     out = Path(out_dir)
     before = _previous_export(out)
     files = [p for _, write, sub in _parts() for p in write(doc, out / sub)]

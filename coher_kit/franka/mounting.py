@@ -20,14 +20,15 @@ import math
 
 import numpy as np
 
-from coher_kit.frames import FRANKA_BASE_FROM_TABLE_M
+from coher_kit.frames import FRANKA_BASE_FROM_TABLE_M, world_from_table_m
 
 MOUNT_KEYS = ("x", "y", "z", "yaw")
 MOUNT_HELP = (
     "Franka base pose in the TABLE frame (origin: centre of the table top, +x away from the robot, "
     "+y to the robot's left, +z up): 'x=-0.40,y=0,z=0,yaw=0' in metres and degrees (yaw: rotation of "
     "the base axes about +z relative to the table axes). Keys left out keep the default, the authors' "
-    "set-up: base 0.40 m behind the table centre on the table-top plane, axes aligned."
+    "set-up: base 0.40 m behind the table centre on the table-top plane, axes aligned (for a 'robot: "
+    "panda' curriculum, its own mounting)."
 )
 ERR_MOUNT_ITEM = "--mount: '{item}' is not KEY=NUMBER (keys: x, y, z, yaw)"
 ERR_MOUNT_KEY = "--mount: unknown key '{key}' (keys: x, y, z, yaw)"
@@ -130,6 +131,19 @@ class Mounting:
 
 
 DEFAULT_MOUNTING = Mounting()
+WARN_MOUNT_DIFFERS = (
+    "--mount {given} differs from the mounting {name} was simulated (and trained) with, {trained}: "
+    "the real Panda then reaches the table from another place than the policy learnt"
+)
+
+
+def curriculum_mounting(robot: str) -> Mounting | None:
+    """The Franka mounting a curriculum's scenes are built with: `robot: panda` puts the Panda base
+    at the scene's origin (coher_kit.frames.world_from_table_m); None for a robot that is no Franka."""
+    if robot != "panda":
+        return None
+    x, y, z = world_from_table_m(robot)
+    return Mounting(-x + 0.0, -y + 0.0, -z + 0.0, 0.0)
 
 
 def parse_mount(text: str | None) -> Mounting:

@@ -8,8 +8,8 @@ here and nowhere else:
   (w, x, y, z); both are right-handed, no axis swap (the scene is shown with +z up);
 * colours: MuJoCo rgba floats in [0, 1]; viser reads float tuples as 0-1 (ints as 0-255), so colours
   are always returned as Python floats, with alpha split off as `opacity`.
-Positions are in the Fetch world frame (= table frame + coher_kit.frames.FETCH_WORLD_FROM_TABLE_M),
-metres.
+Positions are in the compiled scene's world frame (the Fetch world = table frame +
+coher_kit.frames.FETCH_WORLD_FROM_TABLE_M, or the Panda base frame for `robot: panda`), metres.
 """
 
 from __future__ import annotations
@@ -37,6 +37,7 @@ REGION_ROLES = (ROLE_OBJECT_REGION, ROLE_GOAL_REGION)
 # The mocap body's marker geoms (Fetch: translucent 2 m axes): the controller's target, not a part.
 ROLE_MOCAP = "mocap"
 ROBOT_PREFIX = "robot0:"
+PANDA_PREFIX = "panda"  # the Panda's links (panda0_link*) and its stand (coher_kit.sim.panda_assets)
 MJCF_PLACEHOLDER = "//unnamed"  # dm_control's names for unnamed elements: shown as "geom 22"
 
 
@@ -148,7 +149,8 @@ def _role(model: mujoco.MjModel, kind: str, idx: int, name: str, obstacles: set[
         return "table"
     if int(model.geom_type[idx]) == int(mujoco.mjtGeom.mjGEOM_PLANE):
         return "floor"
-    return "robot" if body.startswith(ROBOT_PREFIX) or name.startswith(ROBOT_PREFIX) else "other"
+    robot = (ROBOT_PREFIX, PANDA_PREFIX)
+    return "robot" if body.startswith(robot) or name.startswith(robot) else "other"
 
 
 def _shape_mesh(model: mujoco.MjModel, gtype: int, size, dataid: int) -> trimesh.Trimesh | None:
@@ -244,12 +246,15 @@ def primitives(
     return out
 
 
-def obstacle_infos(prims: list[Primitive]) -> list[ObstacleInfo]:
-    """The obstacles among the primitives, as the side panel lists them (table frame)."""
+def obstacle_infos(prims: list[Primitive], table_origin_m=FETCH_WORLD_FROM_TABLE_M) -> list[ObstacleInfo]:
+    """The obstacles among the primitives, as the side panel lists them (table frame).
+
+    table_origin_m: the table-top centre in the scene's world frame (coher_kit.frames.world_from_table_m).
+    """
     rows = []
     for p in prims:
         if p.role == ROLE_OBSTACLE and isinstance(p, Box):
-            centre = tuple(round(a - b, 6) for a, b in zip(p.position, FETCH_WORLD_FROM_TABLE_M))
+            centre = tuple(round(a - b, 6) for a, b in zip(p.position, table_origin_m))
             rows.append(ObstacleInfo(p.label, tuple(round(v, 6) for v in p.dimensions), centre, yaw_deg_of(p.wxyz)))
     return rows
 

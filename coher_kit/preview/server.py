@@ -102,8 +102,10 @@ class PreviewServer:
             self.server = viser.ViserServer(host=host, port=port, verbose=False)
         self.host = host
         self.server.scene.set_up_direction("+z")
-        self.server.initial_camera.position = CAMERA_POSITION
-        self.server.initial_camera.look_at = CAMERA_LOOK_AT
+        # The cameras are given for the Fetch world; the same view of the table in the scene's frame.
+        shift = np.subtract(self.env.world_from_table_m, FETCH_WORLD_FROM_TABLE_M)
+        self.server.initial_camera.position = tuple(np.add(CAMERA_POSITION, shift))
+        self.server.initial_camera.look_at = tuple(np.add(CAMERA_LOOK_AT, shift))
         self.drawer = SceneDrawer(self.server.scene)
         self._build_gui()
         self._show_problems(problems)

@@ -14,6 +14,7 @@ import mujoco
 import numpy as np
 
 from coher_kit.curriculum.models import Curriculum
+from coher_kit.frames import FETCH_WORLD_FROM_TABLE_M
 from coher_kit.preview import convert
 from coher_kit.sim.env import StageEnv
 
@@ -32,6 +33,7 @@ class StageScene:
     prims: tuple[convert.Primitive, ...]
     obstacles: tuple[convert.ObstacleInfo, ...]
     cube_contact: str | None = None  # the cube's condim and friction in the compiled model
+    table_origin_m: tuple[float, float, float] = FETCH_WORLD_FROM_TABLE_M  # table-top centre, world frame
 
     @property
     def title(self) -> str:
@@ -66,8 +68,9 @@ def build_stage(env: StageEnv, index: int, seed: int = SCENE_SEED) -> StageScene
         model=env.model,
         data=copy.copy(env.data),  # a snapshot: later resets and rollouts move env.data
         prims=prims,
-        obstacles=tuple(convert.obstacle_infos(list(prims))),
+        obstacles=tuple(convert.obstacle_infos(list(prims), env.world_from_table_m)),
         cube_contact=_cube_contact(env.model),
+        table_origin_m=env.world_from_table_m,
     )
 
 

@@ -44,14 +44,15 @@ def html_page(scenes: list[StageScene], title: str) -> str:
     try:
         server.scene.set_up_direction("+z")
         mid = stage_offset(len(scenes) - 1)[1] / 2.0
+        centre = scenes[0].table_origin_m if scenes else TABLE_CENTRE_WORLD
         # From in front of the tables (+x, facing the robots): the stages read left to right.
-        server.initial_camera.position = (TABLE_CENTRE_WORLD[0] + 1.0 + 0.3 * len(scenes), TABLE_CENTRE_WORLD[1] + mid, 2.4)
-        server.initial_camera.look_at = (TABLE_CENTRE_WORLD[0], TABLE_CENTRE_WORLD[1] + mid, 0.45)
+        server.initial_camera.position = (centre[0] + 1.0 + 0.3 * len(scenes), centre[1] + mid, centre[2] + 2.0)
+        server.initial_camera.look_at = (centre[0], centre[1] + mid, centre[2] + 0.05)
         for scene in scenes:
             root = f"/stage_{scene.index}"
             server.scene.add_frame(root, show_axes=False, position=stage_offset(scene.index))
             SceneDrawer(server.scene, root=root).sync(scene.prims)
-            top = (TABLE_CENTRE_WORLD[0], TABLE_CENTRE_WORLD[1], TABLE_CENTRE_WORLD[2] + HTML_LABEL_HEIGHT_M)
+            top = (centre[0], centre[1], centre[2] + HTML_LABEL_HEIGHT_M)
             server.scene.add_label(f"{root}/title", f"stage {scene.title} (delta {scene.delta:g})",
                                    position=top, anchor="bottom-center")
         return server.scene.as_html()
@@ -80,7 +81,8 @@ def render_thumbnail(scene: StageScene, size=THUMB_SIZE) -> np.ndarray:
     model.vis.global_.offheight = max(int(model.vis.global_.offheight), height)
     camera = mujoco.MjvCamera()
     camera.type = int(mujoco.mjtCamera.mjCAMERA_FREE)
-    camera.lookat[:] = THUMB_CAMERA["lookat"]
+    # THUMB_CAMERA is given for the Fetch world; the same view of the table in the scene's frame
+    camera.lookat[:] = np.add(np.subtract(THUMB_CAMERA["lookat"], TABLE_CENTRE_WORLD), scene.table_origin_m)
     camera.distance, camera.azimuth, camera.elevation = (
         THUMB_CAMERA["distance"], THUMB_CAMERA["azimuth"], THUMB_CAMERA["elevation"])
     with mujoco.Renderer(model, height=height, width=width) as renderer:
