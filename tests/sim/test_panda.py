@@ -177,3 +177,29 @@ def test_validate_knows_the_panda_workspace(tmp_path):
     # the shipped Panda curricula are inside the reach and clear of the base
     for path in (PICK, PUSH):
         assert not [p for p in check_curriculum(load_curriculum(path)) if "Panda" in p[1]]
+
+
+def test_preview_draws_the_panda_and_lists_obstacles_in_the_table_frame(pick_env):
+    from coher_kit.preview import stages
+
+    scene = stages.build_stage(pick_env, 3)
+    links = {p.label for p in scene.prims if p.role == "robot"}
+    assert {"panda0_link0", "panda0_link7"} <= {pick_env.model.body(int(pick_env.model.geom_bodyid[p.source[1]])).name
+                                               for p in scene.prims if p.role == "robot" and p.source[0] == "geom"}
+    assert len(links) >= 10
+    listed = {o.name: o.center_table_m for o in scene.obstacles}
+    assert listed == {"obstacle0": (0.15, 0.05, 0.25), "obstacle1": (-0.1, 0.05, 0.15), "obstacle2": (0.15, -0.1, 0.45)}
+
+
+def test_export_franka_takes_the_mounting_from_a_panda_curriculum(tmp_path):
+    from coher_kit.franka.export import export_franka
+    from coher_kit.franka.mounting import Mounting
+
+    doc = export_franka(PICK, 3, tmp_path / "own").layout
+    assert (doc.mounting.x_m, doc.mounting.y_m, doc.mounting.z_m, doc.mounting.yaw_deg) == (-0.4, 0.0, 0.0, 0.0)
+    walls = {it.name: tuple(it.center_m) for it in doc.items if it.kind == "obstacle"}
+    assert walls == {name: c for name, (c, _) in PAPER_WALLS.items()}
+    assert not [w for w in doc.warnings if "--mount" in w]
+    other = export_franka(PICK, 3, tmp_path / "other", Mounting(-0.5, 0.0, 0.0, 0.0)).layout
+    assert [w for w in other.warnings if w.startswith("--mount x=-0.5,y=0,z=0,yaw=0 differs from the mounting "
+                                                      "panda_pick_and_place was simulated")]
