@@ -191,7 +191,8 @@ def test_preview_draws_the_panda_and_lists_obstacles_in_the_table_frame(pick_env
     assert listed == {"obstacle0": (0.15, 0.05, 0.25), "obstacle1": (-0.1, 0.05, 0.15), "obstacle2": (0.15, -0.1, 0.45)}
 
 
-def test_export_franka_takes_the_mounting_from_a_panda_curriculum(tmp_path):
+def test_export_franka_takes_the_mounting_from_a_panda_curriculum(tmp_path, monkeypatch):
+    from coher_kit.franka import export
     from coher_kit.franka.export import export_franka
     from coher_kit.franka.mounting import Mounting
 
@@ -200,6 +201,7 @@ def test_export_franka_takes_the_mounting_from_a_panda_curriculum(tmp_path):
     walls = {it.name: tuple(it.center_m) for it in doc.items if it.kind == "obstacle"}
     assert walls == {name: c for name, (c, _) in PAPER_WALLS.items()}
     assert not [w for w in doc.warnings if "--mount" in w]
+    monkeypatch.setattr(export, "_parts", lambda: ())  # the layout only: the files were checked above
     other = export_franka(PICK, 3, tmp_path / "other", Mounting(-0.5, 0.0, 0.0, 0.0)).layout
     assert [w for w in other.warnings if w.startswith("--mount x=-0.5,y=0,z=0,yaw=0 differs from the mounting "
                                                       "panda_pick_and_place was simulated")]
