@@ -201,6 +201,12 @@ def test_export_franka_takes_the_mounting_from_a_panda_curriculum(tmp_path, monk
     walls = {it.name: tuple(it.center_m) for it in doc.items if it.kind == "obstacle"}
     assert walls == {name: c for name, (c, _) in PAPER_WALLS.items()}
     assert not [w for w in doc.warnings if "--mount" in w]
+    # the adapter maps the real base frame onto the Panda policy's frame: the same frame, here
+    from coher_kit.franka.adapter import CommandAdapter
+
+    adapter = CommandAdapter.from_layout(doc)
+    np.testing.assert_allclose(adapter.base_to_policy((0.55, -0.10, 0.45)), (0.55, -0.10, 0.45), atol=1e-12)
+    np.testing.assert_allclose(adapter.policy_to_base(PAPER_GRIPPER_START), PAPER_GRIPPER_START, atol=1e-12)
     monkeypatch.setattr(export, "_parts", lambda: ())  # the layout only: the files were checked above
     other = export_franka(PICK, 3, tmp_path / "other", Mounting(-0.5, 0.0, 0.0, 0.0)).layout
     assert [w for w in other.warnings if w.startswith("--mount x=-0.5,y=0,z=0,yaw=0 differs from the mounting "
