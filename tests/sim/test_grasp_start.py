@@ -21,7 +21,15 @@ def pick_env():
     e.close()
 
 
-def test_a_grasped_reset_holds_the_cube_when_lifted(pick_env):
+@pytest.fixture(scope="module", params=["pick_and_place.yaml", "panda_pick_and_place.yaml"])
+def any_pick_env(request):
+    e = StageEnv(REPO / "curricula" / request.param, stage=0)
+    yield e
+    e.close()
+
+
+def test_a_grasped_reset_holds_the_cube_when_lifted(any_pick_env):
+    pick_env = any_pick_env  # Fetch and Panda: the same scripted grasp
     held = 0
     for seed in range(8):
         plain, _ = pick_env.reset(seed=seed)
