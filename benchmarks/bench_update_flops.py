@@ -100,7 +100,7 @@ def reference_gflops(products: int, kernel: str = "blas") -> float:
     oneDNN's inner product, as `cpu_linear: onednn` runs it)."""
     import torch
 
-    from coher_kit.train.networks import _onednn_linear
+    from coher_kit.train.runtime import onednn_linear
 
     a, b = torch.randn(BATCH, 256), torch.randn(256, 256)
     t = time.perf_counter()
@@ -108,14 +108,14 @@ def reference_gflops(products: int, kernel: str = "blas") -> float:
         if kernel == "blas":
             a @ b
         else:
-            _onednn_linear(a, b, None)
+            onednn_linear(a, b, None)
     return products * 2 * BATCH * 256 * 256 / (time.perf_counter() - t) / 1e9
 
 
 def run(rounds: int, updates: int = 20, products: int = 400) -> dict:
     import torch
 
-    from coher_kit.train.networks import onednn_available
+    from coher_kit.train.runtime import onednn_available
 
     torch.set_num_threads(1)
     onednn = onednn_available()

@@ -130,13 +130,13 @@ class CHERBatches:
         self.cfg = cfg
         self.step = 0
 
-    def sample(self, replay, rng: np.random.Generator) -> dict[str, np.ndarray]:
+    def sample(self, replay, rng: np.random.Generator):
         cand = replay.sample(self.cfg.candidates, rng)
-        achieved = replay.ag[cand["episode"], cand["t"]]  # achieved goal of each candidate transition
-        idx = cher_lib.select(cand["g"], achieved, self.cfg.selected, cher_lib.lambda_at(self.step, self.cfg),
+        achieved = replay.ag[cand.episode, cand.t]  # achieved goal of each candidate transition
+        idx = cher_lib.select(cand.g, achieved, self.cfg.selected, cher_lib.lambda_at(self.step, self.cfg),
                               rng, self.cfg.sub_size)
         self.step += 1
-        return {k: v[idx] for k, v in cand.items()}
+        return cand.take(idx)
 
     def state_dict(self) -> dict:
         return {"step": self.step}

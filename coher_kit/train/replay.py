@@ -16,7 +16,7 @@ part; with s = 0 (the paper) the tags are not used and the draws are as without 
 
 from __future__ import annotations
 
-from typing import Callable
+from typing import Callable, NamedTuple
 
 import numpy as np
 
@@ -26,6 +26,32 @@ EMPTY_MESSAGE = "cannot sample: the replay buffer holds no complete episode yet 
 
 class EmptyReplayError(RuntimeError):
     """Sampling before the first episode was stored."""
+
+
+class ReplaySamples(NamedTuple):
+    """A sampled batch of n transitions (as Stable-Baselines3's ReplayBufferSamples), numpy arrays.
+
+    With n_step 1, k = 1 everywhere: r is r1, o2 is o_next and discount is gamma.
+    """
+
+    o: np.ndarray  # [n, o] observation at step t
+    g: np.ndarray  # [n, g] the goal: the episode's desired goal, or a relabelled 'future' one
+    a: np.ndarray  # [n, a] the action taken at t
+    r: np.ndarray  # [n] the k-step return under g (k = min(n_step, T - t))
+    o2: np.ndarray  # [n, o] the observation k steps on: where the critic target bootstraps
+    discount: np.ndarray  # [n] gamma^k, float32: multiplies the target's Q
+    steps: np.ndarray  # [n] k
+    r1: np.ndarray  # [n] the 1-step reward under g
+    o_next: np.ndarray  # [n, o] the observation at t + 1 (the normaliser's and the 1-step target's)
+    ag2: np.ndarray  # [n, g] the achieved goal after the step
+    episode: np.ndarray  # [n] slot of the episode drawn
+    t: np.ndarray  # [n] step drawn
+    future: np.ndarray  # [n] step of the relabelling goal (used where her is True)
+    her: np.ndarray  # [n] bool: the goal was relabelled
+
+    def take(self, idx: np.ndarray) -> "ReplaySamples":
+        """The transitions at positions idx (CHER's selection from its candidates)."""
+        return ReplaySamples(*(field[idx] for field in self))
 
 
 def trajectory_energy(ag: np.ndarray, dt_s: float, clip: float, mass_kg: float = 1.0) -> np.ndarray:
@@ -123,11 +149,9 @@ class EpisodeReplay:
                 return rng.choice(size, size=n, p=e / total)
         return rng.integers(0, size, size=n)
 
-    def sample(self, n: int, rng: np.random.Generator) -> dict[str, np.ndarray]:
-        """n transitions: o, g, a, r, o2 (next observation) and ag2 (achieved goal after the step).
-        With n_step > 1: r is the n-step return, o2 the observation k steps on, and `discount`
-        [n] = gamma^k multiplies the target's Q (the random draws are the same as with n_step 1);
-        r1 and o2_1 keep the 1-step reward and next observation (for the agent's n_step_max)."""
+    def sample(self, n: int, rng: np.random.Generator) -> ReplaySamples:
+        """n transitions (see ReplaySamples). With n_step > 1 the return, the bootstrap observation
+        and the discount are the n-step ones; the random draws are the same as with n_step 1."""
         if self.size == 0:
             raise EmptyReplayError(EMPTY_MESSAGE)
         ep = self._episodes(n, rng)
@@ -137,22 +161,25 @@ class EpisodeReplay:
         goal = np.where(her[:, None], self.ag[ep, future], self.g[ep, t])
         ag2 = self.ag[ep, t + 1]
         reward = np.asarray(self.reward_fn(ag2, goal, np.array([{}] * n)), dtype=np.float32).reshape(n)
-        batch = {"o": self.obs[ep, t], "g": goal, "a": self.actions[ep, t], "r": reward,
-                 "o2": self.obs[ep, t + 1], "ag2": ag2, "episode": ep, "t": t, "future": future, "her": her}
-        if self.n_step > 1:
-            steps = np.minimum(self.n_step, self.T - t)  # k per sample, >= 1
-            ret = reward.astype(np.float64)
-            for i in range(1, self.n_step):
-                live = np.flatnonzero(steps > i)
-                if live.size == 0:
-                    break
-                r_i = self.reward_fn(self.ag[ep[live], t[live] + i + 1], goal[live], np.array([{}] * live.size))
-                ret[live] += self.gamma**i * np.asarray(r_i, dtype=np.float64).reshape(live.size)
-            # the 1-step pair moves to r1 / o2_1 (the arguments are read before the keys are replaced)
-            batch.update(r=ret.astype(np.float32), o2=self.obs[ep, t + steps],
-                         discount=(self.gamma ** steps).astype(np.float32), steps=steps,
-                         r1=batch["r"], o2_1=batch["o2"])
-        return batch
+        o_next = self.obs[ep, t + 1]
+        steps = np.minimum(self.n_step, self.T - t)  # k per sample, >= 1
+        ret = reward if self.n_step == 1 else self._n_step_return(reward, ep, t, goal, steps)
+        o2 = o_next if self.n_step == 1 else self.obs[ep, t + steps]
+        return ReplaySamples(o=self.obs[ep, t], g=goal, a=self.actions[ep, t], r=ret, o2=o2,
+                             discount=(self.gamma ** steps).astype(np.float32), steps=steps, r1=reward,
+                             o_next=o_next, ag2=ag2, episode=ep, t=t, future=future, her=her)
+
+    def _n_step_return(self, reward: np.ndarray, ep: np.ndarray, t: np.ndarray, goal: np.ndarray,
+                       steps: np.ndarray) -> np.ndarray:
+        """sum over i < k of gamma^i r(ag_t+i+1, goal), from the 1-step rewards `reward` (float32)."""
+        ret = reward.astype(np.float64)
+        for i in range(1, self.n_step):
+            live = np.flatnonzero(steps > i)
+            if live.size == 0:
+                break
+            r_i = self.reward_fn(self.ag[ep[live], t[live] + i + 1], goal[live], np.array([{}] * live.size))
+            ret[live] += self.gamma**i * np.asarray(r_i, dtype=np.float64).reshape(live.size)
+        return ret.astype(np.float32)
 
     # --- checkpointing ------------------------------------------------------------------------
 

@@ -33,7 +33,7 @@ from coher_kit.train.config import TrainConfig, shifts_stages
 from coher_kit.train.collector import EpisodePolicy, ProcessRollouts
 from coher_kit.train.ddpg import DDPGAgent, DivergedError, PolicySnapshot
 from coher_kit.train.envs import STOP_SIGNALS, Rollouts, TrainTask
-from coher_kit.train.replay import EpisodeReplay, scaled_threshold
+from coher_kit.train.replay import EpisodeReplay, ReplaySamples, scaled_threshold
 from coher_kit.train.rundir import RunDir
 from coher_kit.train.scheduler import SchedulerState, Shift, StageScheduler
 
@@ -288,7 +288,7 @@ class Trainer:
         stages = self.cfg.hgg_stages
         return self.goals is not None and (stages is None or self.state.stage in stages)
 
-    def _batch(self) -> dict[str, np.ndarray]:
+    def _batch(self) -> ReplaySamples:
         if self.batches is not None:
             return self.batches.sample(self.replay, self.rng)
         return self.replay.sample(self.cfg.batch_size, self.rng)

@@ -8,7 +8,8 @@ import torch
 
 from coher_kit.train.config import TrainConfig
 from coher_kit.train.ddpg import DDPGAgent, DivergedError
-from coher_kit.train.networks import onednn_available
+from coher_kit.train.replay import ReplaySamples
+from coher_kit.train.runtime import onednn_available
 from coher_kit.train.normalizer import RunningNormalizer
 
 
@@ -32,10 +33,15 @@ def small_cfg(**kw):
     return TrainConfig(hidden_sizes=(16, 16), batch_size=8, **kw)
 
 
-def batch(rng, n=8, r=-1.0):
-    return {"o": rng.normal(size=(n, 3)).astype(np.float32), "g": rng.normal(size=(n, 2)).astype(np.float32),
-            "a": rng.uniform(-1, 1, (n, 2)).astype(np.float32), "r": np.full(n, r, np.float32),
-            "o2": rng.normal(size=(n, 3)).astype(np.float32)}
+def batch(rng, n=8, r=-1.0, gamma=0.98):
+    """A 1-step batch of n transitions (the fields the agent reads, the rest placeholders)."""
+    o2 = rng.normal(size=(n, 3)).astype(np.float32)
+    rew = np.full(n, r, np.float32)
+    idx = np.zeros(n, np.int64)
+    return ReplaySamples(o=rng.normal(size=(n, 3)).astype(np.float32), g=rng.normal(size=(n, 2)).astype(np.float32),
+                         a=rng.uniform(-1, 1, (n, 2)).astype(np.float32), r=rew, o2=o2,
+                         discount=np.full(n, gamma, np.float32), steps=np.ones(n, np.int64), r1=rew, o_next=o2,
+                         ag2=np.zeros((n, 2), np.float32), episode=idx, t=idx, future=idx + 1, her=idx > 0)
 
 
 def test_critic_target_is_clipped_to_the_return_range():
@@ -45,14 +51,14 @@ def test_critic_target_is_clipped_to_the_return_range():
         agent.critic_target.net[-1].bias.fill_(100.0)
         agent.critic_target.net[-1].weight.zero_()
     rng = np.random.default_rng(0)
-    b = batch(rng, r=-1.0)
-    x = agent._input(b["o"], b["g"])
-    q = agent.critic(x, torch.as_tensor(b["a"])).detach()
+    b = batch(rng, r=-1.0, gamma=0.9)
+    x = agent._input(b.o, b.g)
+    q = agent.critic(x, torch.as_tensor(b.a)).detach()
     stats = agent.update(b)
     assert stats["critic_loss"] == pytest.approx(torch.mean((q - (-1.0 + 0.9 * 0.0)) ** 2).item(), rel=1e-5)
     with torch.no_grad():
         agent.critic_target.net[-1].bias.fill_(-100.0)
-    q = agent.critic(x, torch.as_tensor(b["a"])).detach()
+    q = agent.critic(x, torch.as_tensor(b.a)).detach()
     stats = agent.update(b)
     assert stats["critic_loss"] == pytest.approx(torch.mean((q - (-1.0 + 0.9 * -10.0)) ** 2).item(), rel=1e-5)
 
@@ -61,7 +67,7 @@ def test_actor_loss_has_the_action_l2_term():
     torch.manual_seed(0)
     agent = DDPGAgent(3, 2, 2, small_cfg(action_l2=2.0), torch.device("cpu"))
     b = batch(np.random.default_rng(1))
-    x = agent._input(b["o"], b["g"])
+    x = agent._input(b.o, b.g)
     with torch.no_grad():
         pi = agent.actor(x)
         expected = (-agent.critic(x, pi).mean() + 2.0 * (pi**2).mean()).item()
@@ -110,7 +116,7 @@ def test_exploration_random_actions_with_probability_eps_and_gaussian_noise():
 def test_nan_loss_stops_with_a_clear_error():
     agent = DDPGAgent(3, 2, 2, small_cfg(), torch.device("cpu"))
     b = batch(np.random.default_rng(5))
-    b["r"][:] = math.nan
+    b.r[:] = math.nan
     with pytest.raises(DivergedError, match="critic_loss is not finite at update 1"):
         agent.update(b)
 
@@ -139,7 +145,7 @@ def test_parallel_gradients_give_the_same_update_as_sequential_ones():
 
 
 def test_bf16_update_stays_close_to_fp32_and_restores_the_matmul_setting():
-    from coher_kit.train.ddpg import BF16_INACTIVE_MESSAGE, cpu_bf16_matmul_active
+    from coher_kit.train.runtime import BF16_INACTIVE_MESSAGE, cpu_bf16_matmul_active
     from coher_kit.train.networks import network_widths
 
     before = torch.backends.mkldnn.matmul.fp32_precision
@@ -172,7 +178,7 @@ def test_bf16_update_stays_close_to_fp32_and_restores_the_matmul_setting():
 
 
 def test_the_bf16_probe_tells_bfloat16_from_fp32_by_the_error_not_the_bits():
-    from coher_kit.train.ddpg import BF16_REL_ERROR, _rel_error
+    from coher_kit.train.runtime import BF16_REL_ERROR, _rel_error
 
     g = torch.Generator().manual_seed(3)
     x, w = torch.randn(256, 256, generator=g), torch.randn(256, 256, generator=g)
@@ -211,24 +217,27 @@ def test_in_place_relu_networks_match_plain_sequential_bit_for_bit():
         assert torch.equal(actor(x), torch.nn.Sequential(*actor.net)(x))
 
 
-def test_a_per_sample_discount_replaces_gamma_in_the_critic_target():
-    """n-step batches carry gamma^k per sample: with k = 1 everywhere the update is the 1-step one,
-    and a discount of 0 makes the target the reward alone (the critic then regresses to r)."""
-    def run(extra):
+def test_the_batch_discount_multiplies_the_target_q_bit_for_bit_as_gamma_did():
+    """Every batch carries gamma^k per sample (k = 1 for 1-step targets): a discount of gamma
+    gives exactly the numbers of r + gamma Q' (the float32 product of the scalar), and a discount
+    of 0 makes the target the reward alone (the critic then regresses to r)."""
+    def run(discount):
         torch.manual_seed(0)
         agent = DDPGAgent(3, 2, 2, small_cfg(gamma=0.9, parallel_grads=False), torch.device("cpu"))
-        b = {**batch(np.random.default_rng(8), r=-0.5), **extra}
+        b = batch(np.random.default_rng(8), r=-0.5)._replace(discount=np.full(8, discount, np.float32))
         stats = [agent.update(b) for _ in range(200)]
         with torch.no_grad():
-            q = agent.critic(agent._input(b["o"], b["g"]), torch.as_tensor(b["a"]))
+            q = agent.critic(agent._input(b.o, b.g), torch.as_tensor(b.a))
         return stats, q
 
-    s_plain, q_plain = run({})
-    s_one, q_one = run({"discount": np.full(8, 0.9, np.float32)})
-    assert np.allclose([s["critic_loss"] for s in s_plain], [s["critic_loss"] for s in s_one], rtol=1e-5, atol=1e-7)
-    _, q_zero = run({"discount": np.zeros(8, np.float32)})
+    s_one, q_one = run(0.9)
+    torch.manual_seed(0)
+    q_next = torch.randn(64, 1) * 10
+    r = -torch.rand(64, 1)
+    assert torch.equal(r + 0.9 * q_next, r + torch.full((64, 1), 0.9) * q_next)
+    _, q_zero = run(0.0)
     assert torch.allclose(q_zero, torch.full_like(q_zero, -0.5), atol=0.05)  # y = r
-    assert not torch.allclose(q_plain, torch.full_like(q_plain, -0.5), atol=0.05)  # y = r + 0.9 Q' drifts lower
+    assert not torch.allclose(q_one, torch.full_like(q_one, -0.5), atol=0.05)  # y = r + 0.9 Q' drifts lower
 
 
 def test_n_step_max_takes_the_larger_of_the_n_step_and_the_one_step_target():
@@ -239,13 +248,13 @@ def test_n_step_max_takes_the_larger_of_the_n_step_and_the_one_step_target():
     r = torch.as_tensor(rng.uniform(-2.7, 0, (16, 1)).astype(np.float32))  # 3-step returns
     r1 = torch.as_tensor(-(rng.random((16, 1)) < 0.5).astype(np.float32))  # 1-step rewards
     disc = torch.full((16, 1), 0.9**3)
-    y_n, y_1 = agent._target(x2, r, disc), agent._target(x2_1, r1)
+    y_n, y_1 = agent._target(x2, r, disc), agent._target(x2_1, r1, torch.full((16, 1), 0.9))
     y = agent._target(x2, r, disc, (x2_1, r1))
     assert torch.allclose(y, torch.maximum(y_n, y_1), atol=1e-6)
     assert (y_n > y_1).any() and (y_1 > y_n).any()  # both sides win somewhere: the max is not one of them
-    # through update(): the agent builds the 1-step pair from the batch's r1 / o2_1 only when asked
-    b = {**batch(rng), "discount": np.full(8, 0.9**3, np.float32), "r1": np.zeros(8, np.float32),
-         "o2_1": rng.normal(size=(8, 3)).astype(np.float32)}
+    # through update(): the agent builds the 1-step pair from the batch's r1 / o_next only when asked
+    b = batch(rng)._replace(discount=np.full(8, 0.9**3, np.float32), r1=np.zeros(8, np.float32),
+                            o_next=rng.normal(size=(8, 3)).astype(np.float32))
     seen = []
     agent._target = lambda *args: seen.append(args[3]) or DDPGAgent._target(agent, *args)
     agent.update(b)
@@ -269,7 +278,7 @@ def _grads(net, x):
 
 
 def test_fused_adam_step_matches_the_optimiser_bit_for_bit_and_skips_its_step():
-    from coher_kit.train.ddpg import FusedAdamStep
+    from coher_kit.train.runtime import FusedAdamStep
 
     (ref, net), (ref_opt, opt) = _adam_pair()
     fast = FusedAdamStep(opt)
@@ -311,7 +320,7 @@ def test_fused_adam_step_matches_the_optimiser_bit_for_bit_and_skips_its_step():
 
 
 def test_fused_adam_step_falls_back_to_the_optimiser_where_it_does_not_apply():
-    from coher_kit.train.ddpg import FusedAdamStep
+    from coher_kit.train.runtime import FusedAdamStep
 
     (ref, net), _ = _adam_pair()
     opt = torch.optim.Adam(net.parameters(), lr=1e-3, fused=True, amsgrad=True)
@@ -350,7 +359,7 @@ def test_saved_states_keep_their_structure_and_module_metadata_on_the_cpu():
 
 
 def test_bf16_on_a_gpu_without_bfloat16_units_is_named(monkeypatch):
-    from coher_kit.train.ddpg import gpu_bf16_problem
+    from coher_kit.train.runtime import gpu_bf16_problem
 
     cuda = torch.device("cuda")
     asked = []
@@ -410,17 +419,17 @@ def test_onednn_updates_stay_with_the_default_path_and_are_deterministic():
 
 
 def test_the_linear_kernel_is_onednn_only_for_fp32_on_a_cpu(monkeypatch):
-    from coher_kit.train import ddpg
-    from coher_kit.train.ddpg import ONEDNN_MISSING_MESSAGE, linear_kernel
+    from coher_kit.train import runtime
+    from coher_kit.train.runtime import ONEDNN_MISSING_MESSAGE, linear_kernel
     from coher_kit.train.networks import Actor
 
     cpu, gpu = torch.device("cpu"), torch.device("cuda")
-    monkeypatch.setattr(ddpg, "onednn_available", lambda: True)
+    monkeypatch.setattr(runtime, "onednn_available", lambda: True)
     assert linear_kernel(TrainConfig(cpu_linear="onednn"), cpu) == "onednn"
     assert linear_kernel(TrainConfig(cpu_linear="onednn", precision="bf16"), cpu) == "blas"
     assert linear_kernel(TrainConfig(cpu_linear="onednn"), gpu) == "blas"
     assert linear_kernel(TrainConfig(), cpu) == "blas"
-    monkeypatch.setattr(ddpg, "onednn_available", lambda: False)
+    monkeypatch.setattr(runtime, "onednn_available", lambda: False)
     assert linear_kernel(TrainConfig(), cpu) == "blas"
     with pytest.raises(ValueError, match="no oneDNN"):
         linear_kernel(TrainConfig(cpu_linear="onednn"), cpu)
@@ -451,18 +460,18 @@ def test_onednn_actor_with_its_tanh_gives_the_default_paths_gradients():
 
 @needs_onednn
 def test_small_passes_without_autograd_keep_to_the_default_kernels(monkeypatch):
-    from coher_kit.train import networks
+    from coher_kit.train import networks, runtime
 
     calls = []
-    real = networks._onednn_linear
-    monkeypatch.setattr(networks, "_onednn_linear", lambda *a: calls.append(a[0].shape[0]) or real(*a))
+    real = runtime.onednn_linear
+    monkeypatch.setattr(runtime, "onednn_linear", lambda *a: calls.append(a[0].shape[0]) or real(*a))
     torch.manual_seed(2)
     blas, onednn = networks.Actor(6, 3, (16,)), networks.Actor(6, 3, (16,), kernel="onednn")
     onednn.load_state_dict(blas.state_dict())
     with torch.no_grad():
-        small = torch.randn(networks.ONEDNN_MIN_ROWS - 1, 6)
+        small = torch.randn(runtime.ONEDNN_MIN_ROWS - 1, 6)
         assert torch.equal(onednn(small), blas(small)) and calls == []  # acting: bit for bit the default
-        onednn(torch.randn(networks.ONEDNN_MIN_ROWS, 6))
-    assert calls == [networks.ONEDNN_MIN_ROWS] * 2
+        onednn(torch.randn(runtime.ONEDNN_MIN_ROWS, 6))
+    assert calls == [runtime.ONEDNN_MIN_ROWS] * 2
     onednn(torch.randn(2, 6))  # autograd records: oneDNN whatever the rows
     assert calls[2:] == [2, 2]

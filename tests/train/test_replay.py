@@ -40,7 +40,7 @@ def test_wrap_around_overwrites_the_oldest_episode():
     assert buf.size == 3 and buf.episodes_added == 5 and buf.steps_added == 5 * T
     # slots: 30 went to slot 0, 40 to slot 1, 20 stays in slot 2
     assert buf.obs[:, 0, 0].tolist() == [30, 40, 20]
-    tags = buf.sample(500, np.random.default_rng(1))["o"][:, 0]
+    tags = buf.sample(500, np.random.default_rng(1)).o[:, 0]
     assert set(np.unique(tags)) == {20, 30, 40}
 
 
@@ -57,24 +57,24 @@ def test_future_goals_stay_inside_their_episode_and_after_the_step():
     for tag in (0, 10, 20, 30):
         buf.add(*episode(tag))
     b = buf.sample(2000, np.random.default_rng(2))
-    assert np.all(b["g"][:, 0] == b["o"][:, 0])  # relabelled goal from the same episode
-    t, future = b["o"][:, 1], b["g"][:, 1]
+    assert np.all(b.g[:, 0] == b.o[:, 0])  # relabelled goal from the same episode
+    t, future = b.o[:, 1], b.g[:, 1]
     assert np.all(future >= t + 1) and np.all(future <= T)
     assert set(np.unique(future - t)) >= {1.0}  # the very next step is a possible goal
-    assert np.all(b["o2"][:, 1] == t + 1)
+    assert np.all(b.o2[:, 1] == t + 1)
     # the reward is recomputed for the relabelled goal: 0 exactly when the goal is the next step
-    assert np.array_equal(b["r"] == 0, future == t + 1)
+    assert np.array_equal(b.r == 0, future == t + 1)
 
 
 def test_her_ratio_zero_keeps_the_desired_goal_and_ratio_is_respected():
     buf = make(her_ratio=0.0)
     buf.add(*episode(0))
     b = buf.sample(100, np.random.default_rng(3))
-    assert np.all(b["g"][:, 1] == -1.0) and np.all(b["r"] == -1.0)
+    assert np.all(b.g[:, 1] == -1.0) and np.all(b.r == -1.0)
     buf = make(her_ratio=0.8)
     buf.add(*episode(0))
     b = buf.sample(20000, np.random.default_rng(4))
-    assert abs(np.mean(b["g"][:, 1] != -1.0) - 0.8) < 0.02
+    assert abs(np.mean(b.g[:, 1] != -1.0) - 0.8) < 0.02
 
 
 def test_wrong_episode_length_is_refused():
@@ -107,7 +107,7 @@ def test_energy_prioritisation_never_replays_still_episodes():
     buf.add(obs, ag, g, act)
     assert buf.energy[1] == 0.0 and buf.energy[0] > 0
     b = buf.sample(300, np.random.default_rng(5))
-    assert set(np.unique(b["episode"])) == {0}
+    assert set(np.unique(b.episode)) == {0}
 
 
 def test_energy_prioritisation_falls_back_to_uniform_when_nothing_moved():
@@ -116,7 +116,7 @@ def test_energy_prioritisation_falls_back_to_uniform_when_nothing_moved():
     ag[:] = 0.0
     buf.add(obs, ag, g, act)
     b = buf.sample(300, np.random.default_rng(6))
-    assert set(np.unique(b["episode"])) == {0, 1}
+    assert set(np.unique(b.episode)) == {0, 1}
 
 
 def test_state_dict_round_trip_keeps_samples_identical():
@@ -126,8 +126,8 @@ def test_state_dict_round_trip_keeps_samples_identical():
     other = make(capacity=3, prioritization="energy")
     other.load_state_dict(buf.state_dict())
     a, b = buf.sample(64, np.random.default_rng(7)), other.sample(64, np.random.default_rng(7))
-    for k in a:
-        assert np.array_equal(a[k], b[k]), k
+    for k, (x, y) in zip(a._fields, zip(a, b)):
+        assert np.array_equal(x, y), k
     assert (other.size, other.next, other.episodes_added) == (3, 1, 4)
 
 
@@ -137,20 +137,20 @@ def test_n_step_return_sums_the_discounted_rewards_and_stops_at_the_episode_end(
     for tag in (0, 10, 20, 30):
         buf.add(*episode(tag))
     b = buf.sample(3000, np.random.default_rng(7))
-    t, future = b["t"], b["future"]
+    t, future = b.t, b.future
     k = np.minimum(3, T - t)
     assert set(np.unique(k)) == {1, 2, 3}  # samples near the end are cut short
-    assert np.array_equal(b["steps"], k)
-    assert np.array_equal(b["o2"][:, 1], t + k)  # the observation k steps on, same episode
-    assert np.all(b["o2"][:, 0] == b["o"][:, 0])
-    assert np.allclose(b["discount"], gamma**k)
+    assert np.array_equal(b.steps, k)
+    assert np.array_equal(b.o2[:, 1], t + k)  # the observation k steps on, same episode
+    assert np.all(b.o2[:, 0] == b.o[:, 0])
+    assert np.allclose(b.discount, gamma**k)
     # brute force: the reward of step t+i is 0 exactly when its achieved goal (index t+i+1) is the goal
     expected = np.array([sum(gamma**i * (0.0 if tt + i + 1 == ff else -1.0) for i in range(kk))
                          for tt, ff, kk in zip(t, future, k)])
-    assert np.allclose(b["r"], expected)
-    assert np.any(b["r"] == -1.75) and np.any((b["r"] > -1.75) & (b["r"] < 0))  # whole and partial returns
+    assert np.allclose(b.r, expected)
+    assert np.any(b.r == -1.75) and np.any((b.r > -1.75) & (b.r < 0))  # whole and partial returns
     # the 1-step pair stays along (n_step_max): next observation and the first reward alone
-    assert np.array_equal(b["o2_1"][:, 1], t + 1) and np.array_equal(b["r1"], np.where(future == t + 1, 0.0, -1.0))
+    assert np.array_equal(b.o_next[:, 1], t + 1) and np.array_equal(b.r1, np.where(future == t + 1, 0.0, -1.0))
 
 
 def test_n_step_one_is_the_one_step_sample_and_uses_the_same_random_draws():
@@ -159,10 +159,11 @@ def test_n_step_one_is_the_one_step_sample_and_uses_the_same_random_draws():
         one.add(*episode(tag))
         three.add(*episode(tag))
     a, b = one.sample(64, np.random.default_rng(3)), three.sample(64, np.random.default_rng(3))
-    assert "discount" not in a  # the agent then uses the plain gamma, exactly as before
-    for key in ("o", "g", "a", "episode", "t", "future", "her"):
-        assert np.array_equal(a[key], b[key])
-    assert np.array_equal(b["discount"] == np.float32(0.98), b["steps"] == 1)
+    assert np.all(a.discount == np.float32(0.98)) and np.all(a.steps == 1)  # gamma^1: the plain gamma
+    assert a.r is a.r1 and a.o2 is a.o_next  # 1-step: the bootstrap pair is the next step's
+    for key in ("o", "g", "a", "r1", "o_next", "episode", "t", "future", "her"):
+        assert np.array_equal(getattr(a, key), getattr(b, key)), key
+    assert np.array_equal(b.discount == np.float32(0.98), b.steps == 1)
     with pytest.raises(ValueError, match="n_step must be >= 1"):
         make(n_step=0)
 
@@ -179,7 +180,7 @@ def test_current_share_zero_ignores_the_stage_tags_and_draws_as_before():
     tagged, plain = staged(), staged(stages=(0,) * 10)
     assert tagged.stage[:10].tolist() == [0] * 8 + [1] * 2 and tagged.current_stage == 1
     a, b = tagged.sample(256, np.random.default_rng(11)), plain.sample(256, np.random.default_rng(11))
-    assert all(np.array_equal(a[k], b[k]) for k in a)
+    assert all(np.array_equal(x, y) for x, y in zip(a, b))
 
 
 @pytest.mark.parametrize("prioritization", ["uniform", "energy"])
@@ -187,9 +188,9 @@ def test_current_share_draws_that_share_from_the_current_stage(prioritization):
     # 2 of 10 episodes are on the current stage: a share of 0.5 gives 0.5 + 0.5 * 0.2 = 0.6 of the batch
     buf = staged(current_share=0.5, prioritization=prioritization, energy_dt_s=1.0)
     rng = np.random.default_rng(12)
-    on_current = np.concatenate([buf.stage[buf.sample(256, rng)["episode"]] == 1 for _ in range(40)])
+    on_current = np.concatenate([buf.stage[buf.sample(256, rng).episode] == 1 for _ in range(40)])
     assert on_current.mean() == pytest.approx(0.6, abs=0.02)
-    ep = buf.sample(256, rng)["episode"]
+    ep = buf.sample(256, rng).episode
     assert np.all(buf.stage[ep[:128]] == 1)  # round(0.5 * 256) from the current stage
     assert set(np.unique(ep)) == set(range(10))  # the rest from the whole buffer
 
@@ -200,13 +201,13 @@ def test_current_share_keeps_the_energy_prioritisation_inside_the_current_stage(
     obs, ag, g, act = episode(100, n=2)
     ag[1, :, 1] = 0.0  # the second episode of the current stage never moves
     buf.add(obs, ag, g, act, stage=1)
-    assert set(np.unique(buf.sample(300, np.random.default_rng(13))["episode"])) == {4}
+    assert set(np.unique(buf.sample(300, np.random.default_rng(13)).episode)) == {4}
 
 
 def test_current_share_uses_the_whole_buffer_when_one_stage_holds_everything():
     one, plain = staged(stages=(2,) * 6, current_share=0.5), staged(stages=(2,) * 6)
     a, b = one.sample(64, np.random.default_rng(14)), plain.sample(64, np.random.default_rng(14))
-    assert all(np.array_equal(a[k], b[k]) for k in a)
+    assert all(np.array_equal(x, y) for x, y in zip(a, b))
 
 
 def test_stage_tags_survive_the_state_dict_and_are_rebuilt_for_old_states():
@@ -218,7 +219,7 @@ def test_stage_tags_survive_the_state_dict_and_are_rebuilt_for_old_states():
     other.load_state_dict(buf.state_dict())
     assert other.stage.tolist() == [2, 2, 1, 1] and other.current_stage == 2
     a, b = buf.sample(64, np.random.default_rng(15)), other.sample(64, np.random.default_rng(15))
-    assert all(np.array_equal(a[k], b[k]) for k in a)
+    assert all(np.array_equal(x, y) for x, y in zip(a, b))
     old = {k: v for k, v in buf.state_dict().items() if k != "stage"}  # saved before the tags existed
     rebuilt = make(capacity=4)
     rebuilt.load_state_dict(old, stages=lambda numbers: numbers // 2)
@@ -263,7 +264,7 @@ def test_the_replay_relabels_with_the_scaled_reward():
         buf = EpisodeReplay(3, T, OBS, GOAL, ACT, scaled_threshold(reward_fn, scale), her_ratio=1.0)
         buf.add(obs, ag, g, act)
         b = buf.sample(2000, np.random.default_rng(0))
-        gap = b["future"] - (b["t"] + 1)  # steps between the achieved goal after the step and the goal
-        assert (b["r"][gap == 0] == 0).all()
-        assert (b["r"][gap >= 2] == -1).all()
-        assert (b["r"][gap == 1] == (0.0 if scale == 1.0 else -1.0)).all() and (gap == 1).any()
+        gap = b.future - (b.t + 1)  # steps between the achieved goal after the step and the goal
+        assert (b.r[gap == 0] == 0).all()
+        assert (b.r[gap >= 2] == -1).all()
+        assert (b.r[gap == 1] == (0.0 if scale == 1.0 else -1.0)).all() and (gap == 1).any()

@@ -10,7 +10,7 @@ import torch
 
 from coher_kit.train.config import TrainConfig
 from coher_kit.train.envs import toy_task
-from coher_kit.train.networks import onednn_available
+from coher_kit.train.runtime import onednn_available
 from coher_kit.train.rundir import RunDir, RunIdentity
 from coher_kit.train.trainer import Trainer, TrainingError
 
@@ -107,7 +107,7 @@ def test_checkpoint_round_trip_restores_everything(tmp_path):
         # the next sampled batch and update are identical: rng, optimiser and targets restored
         tr.rng.bit_generator.state = state["rng"]
         ba, bb = tr.replay.sample(64, tr.rng), other.replay.sample(64, other.rng)
-        assert all(np.array_equal(ba[k], bb[k]) for k in ba)
+        assert all(np.array_equal(x, y) for x, y in zip(ba, bb))
         assert tr.agent.update(ba) == other.agent.update(bb)
     finally:
         other.close()
