@@ -475,3 +475,21 @@ def test_small_passes_without_autograd_keep_to_the_default_kernels(monkeypatch):
     assert calls == [runtime.ONEDNN_MIN_ROWS] * 2
     onednn(torch.randn(2, 6))  # autograd records: oneDNN whatever the rows
     assert calls[2:] == [2, 2]
+
+
+def test_with_n_step_targets_the_normaliser_sees_the_next_observation_not_the_one_n_steps_on():
+    """The code updates the normaliser with [o_t, g] and [o_t+1, g]; an n-step batch bootstraps
+    from o_t+k, which must not replace o_t+1 there (with n_step 1 both are the same)."""
+    from tests.train.test_replay import episode, make
+
+    buf = make(capacity=4, n_step=3)
+    for tag in (0, 10, 20, 30):
+        buf.add(*episode(tag))
+    b = buf.sample(256, np.random.default_rng(4))
+    assert (b.o2[:, 1] != b.o_next[:, 1]).any()  # some samples bootstrap more than one step on
+    agent = DDPGAgent(3, 2, 2, small_cfg(n_step=3), torch.device("cpu"))
+    agent.update_normalizer(b)
+    want = RunningNormalizer(5)
+    want.update(np.concatenate([b.o, b.g], -1))
+    want.update(np.concatenate([b.o_next, b.g], -1))
+    assert np.array_equal(agent.normalizer.mean, want.mean) and np.array_equal(agent.normalizer.std, want.std)
