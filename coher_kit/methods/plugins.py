@@ -107,6 +107,11 @@ class HGGGoals:
             out.append(self.queue.popleft())
         return out
 
+    def new_stage(self) -> None:
+        """A stage shift: the goals still queued were matched for the old stage's tasks, so they
+        are dropped; the next episodes get goals matched for the new stage's."""
+        self.queue.clear()
+
     def observe(self, episodes: dict[str, np.ndarray]) -> None:
         for ag, obs in zip(episodes["ag"], episodes["obs"]):
             self.pool.admit(ag, obs[0], self.cfg.min_move_m)
@@ -119,7 +124,7 @@ class HGGGoals:
         self.pool.load(state["pool"])
         self.queue = deque(state["queue"])
         self.max_dis = float(state["max_dis"])
-        if "rng" in state:  # checkpoints before session 19 lack it: their noise restarts on resume
+        if "rng" in state:  # checkpoints of older versions lack it: their noise restarts on resume
             self.rng.bit_generator.state = state["rng"]
 
 

@@ -1,9 +1,12 @@
 """Training configuration: one frozen model, defaults from the COHER paper (Table 2) and the authors' code.
 
-Sources: paper Table 2 / Algorithm 1 ("paper"), the authors' published code erdiphd/COHER,
-folder code/coher (a fork of the HGG code; "code"). Where the two differ the field says which
-one the default follows and how to get the other. An override file (`--config FILE.yaml`) holds
-a subset of these fields; an unknown key is an error, not silently ignored.
+Sources: paper Table 2 / Algorithm 1 ("Table 2", "the paper"), the authors' published code
+erdiphd/COHER, folder code/coher (a fork of the HGG code; "the authors' code"). Where the two differ
+the field says which one the default follows. The fields are flat (a YAML file or a run's
+config.yaml is one mapping) and grouped into SECTIONS; `section_of` names a field's section and
+`coher-kit config show` prints a config by section. An override file (`--config FILE.yaml`) holds a
+subset of these fields; an unknown key is an error, not silently ignored. Named partial configs
+(recipes) are in coher_kit/train/recipes.py, the runtime profiles in coher_kit/train/runtime.py.
 """
 
 from __future__ import annotations
@@ -11,153 +14,189 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Literal
 
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, ValidationInfo, field_validator
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, ValidationInfo, field_validator, model_validator
 
 METHODS = ("coher", "her", "hgg", "cher")
+SECTIONS = {
+    "run": "what is trained, on what, for how long",
+    "agent": "the DDPG learner: networks, update, targets, normaliser",
+    "replay": "what the learner's batches are drawn from",
+    "exploration": "how the training episodes act",
+    "evaluation": "the test rollouts and the COHER scheduler",
+    "methods": "settings of one method each (the others ignore them)",
+    "runtime": "how one run uses the machine (a runtime profile; see coher_kit/train/runtime.py)",
+    "checkpoints": "what is saved to resume and fork a run",
+}
 # Fields that never change a run's numbers (each is tested to give the same numbers either way, on a
 # CPU learner: with a CUDA learner `collector` does, see its description) and pure bookkeeping:
 # comparisons of runs' settings leave them out.
 SAME_NUMBERS_FIELDS = ("parallel_grads", "grads_yield", "collector", "keep_checkpoints", "keep_shift_checkpoints")
+CHER_GAMMA = 0.99  # the authors' CHER code: gamma = 1 - 1/T, for the 100-step episodes of push and pick and place
+POOL_TOO_SMALL = ("hgg_pool_size ({pool}) is smaller than hgg_goals_per_cycle ({k}): HGG matches each goal of a "
+                  "cycle to a distinct trajectory of the pool")
 
 
 class ConfigError(ValueError):
     """A bad override file or value; the message names the file and the key."""
 
 
+def _f(section: str, default, description: str, **kw):
+    """A TrainConfig field in `section` (recorded in its JSON schema as "section")."""
+    return Field(default, description=description, json_schema_extra={"section": section}, **kw)
+
+
+def _stage_list(v: tuple[int, ...]) -> tuple[int, ...]:
+    if min(v, default=0) < 0 or len(set(v)) != len(v):
+        raise ValueError(f"must be distinct stage numbers from 0, got {list(v)}")
+    return tuple(sorted(v))
+
+
 class TrainConfig(BaseModel):
-    """Every knob of one training run. Same (curriculum, config) -> same run."""
+    """Every knob of one training run, grouped into SECTIONS. Same (curriculum, config) -> same run."""
 
     model_config = ConfigDict(frozen=True, extra="forbid", allow_inf_nan=False)
 
-    method: Literal["coher", "her", "hgg", "cher"] = Field(
-        "coher", description="coher: start on stage 1 and shift at success >= delta; her: the paper's "
-        "baseline, the same learner trained directly on the last stage; hgg / cher: the paper's other "
-        "baselines (goal-selection plug-ins of this learner, coher_kit/methods), on the last stage")
-    stage_shifts: bool | None = Field(
-        None, description="train through the stages with COHER's shifts; None = only for method coher. "
-        "True with hgg or cher combines them with the curriculum")
-    seed: int = Field(0, ge=0, description="seeds torch, numpy and the envs")
-    device: Literal["auto", "cpu", "cuda"] = Field("auto", description="learner device; auto = cuda when present")
-    max_episodes: int | None = Field(None, gt=0, description="episode budget; None = until the last stage is passed")
+    # --- run ---
+    method: Literal["coher", "her", "hgg", "cher"] = _f(
+        "run", "coher", "coher: train through the curriculum's stages, shifting at test success >= delta (the paper); "
+        "her, hgg, cher: the paper's baselines, trained on the last stage (hgg and cher are plug-ins of this learner)")
+    stage_shifts: bool | None = _f(
+        "run", None, "train through the stages with COHER's shifts; None = only for method coher. True with hgg or "
+        "cher combines them with the curriculum")
+    seed: int = _f("run", 0, "seeds torch, numpy and the envs: the same (curriculum, config, seed) gives the same run",
+                   ge=0)
+    device: Literal["auto", "cpu", "cuda"] = _f("run", "auto", "the learner's device; auto = cuda when torch sees one")
+    max_episodes: int | None = _f("run", None, "training-episode budget; None = until the last stage is passed", gt=0)
 
-    # --- networks and DDPG update (paper Table 2; code: params.yaml) ---
-    hidden_sizes: tuple[int, ...] = Field((256, 256, 256), description="ReLU MLP widths of actor and critic")
-    actor_lr: float = Field(1e-3, gt=0)
-    critic_lr: float = Field(1e-3, gt=0)
-    gamma: float = Field(0.98, gt=0, lt=1)
-    polyak: float = Field(0.95, ge=0, le=1, description="target <- polyak * target + (1 - polyak) * main")
-    action_l2: float = Field(1.0, ge=0, description="weight of mean(pi^2) in the actor loss")
-    precision: Literal["fp32", "bf16"] = Field(
-        "fp32", description="bf16: matrix products in bfloat16 (on a CPU through oneDNN for the whole "
-        "process, acting included, where the CPU has bfloat16 instructions (avx512_bf16 / AMX; elsewhere a warning "
-        "says the products stay fp32); on a GPU under autocast in the update); weights, losses and Adam stay fp32")
-    cpu_linear: Literal["blas", "onednn"] = Field(
-        "blas", description="the kernels of a CPU learner's fp32 linear layers (its products, forward and "
-        "backward, and the acting's): torch's default (the BLAS it was built with: MKL on x86) or oneDNN's inner "
-        "product. The same fp32 maths with other last bits, so the numbers of a run change. On an AMD EPYC with "
-        "AVX-512 MKL keeps to its AVX2 kernels and oneDNN's ran about 2x faster (an update 1.4-1.7x, "
-        "benchmarks/bench_update_flops.py; the throughput benchmark 2.3-2.6x SB3's instead of 1.7-1.9x, "
-        "benchmarks/bench_train.py); elsewhere it may gain nothing. Ignored with precision bf16 and on a GPU")
-    parallel_grads: bool = Field(
-        True, description="compute the actor's and the critic's gradients of an update on two threads "
-        "(both come from the pre-update networks, so the numbers are the same as one after the other). "
-        "False for one core per run (sweeps with --workers = cores)")
-    grads_yield: bool = Field(
-        True, description="with parallel_grads and collector 'process': an update computes its gradients on "
-        "one thread while the collector process is still playing its episode (that core is busy) and on two "
-        "once it has finished. Same numbers; False = always two threads")
-    clip_return: bool = Field(True, description="clip the target net's Q to [-1/(1-gamma), 0] (code)")
-    batch_size: int = Field(256, gt=0)
-    batches_per_episode: int = Field(20, gt=0, description="gradient batches after each training episode (code)")
-    target_update: Literal["episode", "batch"] = Field(
-        "episode", description="polyak step after each episode's batches (code) or after every batch")
+    # --- agent (paper Table 2; the authors' code: params.yaml) ---
+    hidden_sizes: tuple[int, ...] = _f("agent", (256, 256, 256), "ReLU MLP widths of actor and critic (Table 2: 3 x 256)")
+    actor_lr: float = _f("agent", 1e-3, "Adam learning rate of the actor (Table 2)", gt=0)
+    critic_lr: float = _f("agent", 1e-3, "Adam learning rate of the critic (Table 2)", gt=0)
+    gamma: float = _f(
+        "agent", 0.98, "discount factor (Table 2: 0.98). Method cher: 0.99 unless given, the authors' CHER code's "
+        "1 - 1/T for the 100-step episodes of push and pick and place", gt=0, lt=1)
+    polyak: float = _f("agent", 0.95, "target <- polyak * target + (1 - polyak) * main (Table 2)", ge=0, le=1)
+    action_l2: float = _f("agent", 1.0, "weight of mean(pi^2) in the actor loss (the authors' code)", ge=0)
+    clip_return: bool = _f("agent", True, "clip the target nets' Q to the return range [-1/(1-gamma), 0] (the authors' "
+                           "code)")
+    batch_size: int = _f("agent", 256, "transitions per gradient batch (Table 2)", gt=0)
+    batches_per_episode: int = _f("agent", 20, "gradient batches after each training episode (the authors' code)", gt=0)
+    target_update: Literal["episode", "batch"] = _f(
+        "agent", "episode", "when the target nets take their polyak step: after each episode's batches (the authors' "
+        "code) or after every batch")
+    n_step: int = _f(
+        "agent", 1, "critic targets from the next n rewards under the (relabelled) goal plus gamma^n Q' of the "
+        "observation n steps on, cut at the episode's end (n-step HER, Yang et al. 2021). The paper and the code: 1",
+        ge=1, le=50)
+    n_step_max: bool = _f(
+        "agent", False, "with n_step > 1: the target is the larger of the n-step and the 1-step one (not in the paper "
+        "or the code)")
+    norm_clip: float = _f("agent", 5.0, "normalised inputs are clipped to +-norm_clip (the authors' code)", gt=0)
+    norm_eps: float = _f("agent", 1e-2, "the normaliser's minimum standard deviation (the authors' code)", gt=0)
 
     # --- replay (paper Table 2) ---
-    buffer_episodes: int = Field(10_000, gt=0, description="replay capacity in episodes (Table 2: 10^4)")
-    her_ratio: float = Field(0.8, ge=0, le=1, description="share of samples relabelled with a 'future' goal (k = 4)")
-    prioritization: Literal["energy", "uniform"] = Field(
-        "energy", description="episode sampling: energy-based prioritisation (Table 2) or uniform")
-    energy_clip: float = Field(0.5, gt=0, description="EBP: per-transition energy clip (code: 0.5)")
-    n_step: int = Field(
-        1, ge=1, le=50, description="n-step targets (not in the paper or the code, which use 1): y = sum of the "
-        "next n rewards under the (relabelled) goal, discounted, + gamma^n Q'(o_t+n); cut at the episode's "
-        "end. Off-policy bias (the stored actions were exploratory); n-step HER as in Yang et al. 2021 (MHER)")
-    n_step_max: bool = Field(
-        False, description="with n_step > 1: the target is the larger of the n-step and the 1-step one. On "
-        "deterministic dynamics the n-step return of the exploring behaviour bootstrapped with V* is a lower "
-        "bound of Q*, so the max keeps its fast propagation without its pessimism (one more target-net pass "
-        "over the 1-step next states); ignored with n_step 1")
-    current_stage_share: float = Field(
-        0.0, ge=0, le=1, description="share of each batch's episodes drawn from those played on the current "
-        "stage, the rest from the whole buffer (not in the paper or the code, which draw from the whole buffer: "
-        "0). After a shift the new stage's episodes are a small part of the carried-over buffer; a share "
-        "makes the learner see them at once (as RLPD's symmetric sampling of online and offline data)")
-    reward_threshold_scale: float = Field(
-        1.0, gt=0, le=1, description="the training reward (HER's recomputed one) counts a goal as reached within "
-        "this fraction of the env's distance threshold; test success and promotion keep the env's threshold "
-        "(not in the paper or the code: 1). Below 1 the learner aims closer than the success radius, for "
-        "policies that stop just outside it. Needs a reward that depends on |achieved - desired| only "
-        "(Fetch-style sparse rewards): the displacement is divided by the scale before the env's compute_reward")
+    buffer_episodes: int = _f("replay", 10_000, "replay capacity in episodes (Table 2: 10^4)", gt=0)
+    her_ratio: float = _f("replay", 0.8, "share of samples relabelled with a 'future' achieved goal (Table 2: k = 4)",
+                          ge=0, le=1)
+    prioritization: Literal["energy", "uniform"] = _f(
+        "replay", "energy", "episode sampling: energy-based prioritisation (Table 2) or uniform. Method cher: uniform "
+        "unless given, as the original CHER")
+    energy_clip: float = _f("replay", 0.5, "EBP: the clip of each transition's energy (the authors' code)", gt=0)
+    current_stage_share: float = _f(
+        "replay", 0.0, "share of each batch's episodes drawn from those played on the current stage, the rest from "
+        "the whole buffer, as RLPD's symmetric sampling (the paper and the code: 0, the whole buffer)", ge=0, le=1)
+    reward_threshold_scale: float = _f(
+        "replay", 1.0, "the training reward (HER's recomputed one) counts a goal as reached within this fraction of "
+        "the env's distance threshold; test success and promotion keep the env's (the paper and the code: 1). Needs a "
+        "reward of |achieved - desired| only (Fetch-style)", gt=0, le=1)
 
-    # --- exploration (code: eps_act, std_act, warmup) ---
-    random_eps: float = Field(0.3, ge=0, le=1, description="probability of a uniform random action")
-    noise_std: float = Field(0.2, ge=0, description="Gaussian action noise, in action units ([-1, 1])")
-    noise_color: float = Field(
-        0.0, ge=0, le=2,
-        description="exponent beta of the Gaussian action noise's power spectrum, 1/f^beta: 0 = white, a new "
-        "draw at every step (paper and code); 1 = pink, 2 = red. Coloured noise (Eberhard et al. 2023, 'Pink "
-        "noise is all you need') is drawn for a whole episode at its first step, one sequence per action "
-        "dimension and env copy, with the same standard deviation noise_std; it drifts over many steps, so "
-        "the gripper covers more of the table. The random actions (random_eps) stay independent per step")
-    grasp_start_share: float = Field(
-        0.0, ge=0.0, le=1.0, description="share of the training episodes (pick-and-place) that start with the "
-        "cube already grasped, by a scripted grasp at reset; test episodes never do. 0 = none (the paper and "
-        "the authors' code). An exploration aid: a policy that has never closed on the cube sees what lifting does")
-    warmup_steps: int = Field(10_000, ge=0, description="random actions and no training until the replay holds this many steps (code)")
-
-    # --- normaliser (code / OpenAI baselines) ---
-    norm_clip: float = Field(5.0, gt=0)
-    norm_eps: float = Field(1e-2, gt=0, description="minimum standard deviation")
+    # --- exploration (the authors' code: eps_act, std_act, warmup) ---
+    random_eps: float = _f("exploration", 0.3, "probability of a uniform random action (the authors' code)", ge=0, le=1)
+    noise_std: float = _f("exploration", 0.2, "Gaussian action noise in action units [-1, 1] (the authors' code)", ge=0)
+    noise_color: float = _f(
+        "exploration", 0.0, "exponent beta of the Gaussian noise's 1/f^beta spectrum, drawn for a whole episode: 0 = "
+        "white, a new draw every step (the paper and the code), 1 = pink, 2 = red (Eberhard et al. 2023)", ge=0, le=2)
+    grasp_start_share: float = _f(
+        "exploration", 0.0, "share of the training episodes (pick-and-place) that start with the cube already grasped, "
+        "by a scripted grasp at reset; test episodes never do (the paper and the authors' code: 0)", ge=0.0, le=1.0)
+    warmup_steps: int = _f("exploration", 10_000, "random actions and no training until the replay holds this many "
+                           "steps (the authors' code)", ge=0)
 
     # --- evaluation and the COHER scheduler ---
-    eval_every_episodes: int | None = Field(
-        None, gt=0, description="training episodes between evaluations; None = the curriculum's value "
-        "(50 in the shipped ones, as the code's cycles). The paper's Algorithm 1 tests after every episode: set 1")
-    test_rollouts: int | None = Field(
-        None, gt=0, description="deterministic test rollouts per evaluation; None = the curriculum's "
-        "value (100, as the code; the paper's Algorithm 1 says 99)")
-    test_envs: int | None = Field(
-        None, gt=0, description="env copies in the learner's process that play the test rollouts together "
-        "(one batched policy call per step; about 25% less time per evaluation than one copy). None = "
-        "the training copies (num_envs worker processes when > 1)")
-    promotion: Literal[">=", ">"] = Field(
-        ">=", description="shift when success >= delta (paper Algorithm 1) or > delta (code)")
-    eval_early_stop: bool = Field(
-        True, description="end an evaluation's test rollouts as soon as the promotion decision is certain "
-        "(enough failures that success < delta, or enough successes that success >= delta, whatever the "
-        "rest give): the same decisions, shifts and episode counts as playing all of them. The logged "
-        "success is then the rate over the rollouts played. false plays every rollout (smooth curves)")
-    test_seeding: Literal["evaluation", "stream"] = Field(
-        "evaluation", description="'evaluation': each evaluation's test tasks come from (seed, evaluation "
-        "number) only, so they do not depend on how many rollouts earlier evaluations played, and the "
-        "training tasks do not depend on the evaluations at all. 'stream': one stream of test tasks over "
-        "the run, as runs started before 2026-12-24 (their config.yaml lacks the key and resumes so)")
+    eval_every_episodes: int | None = _f(
+        "evaluation", None, "training episodes between evaluations; None = the curriculum's value (50 in the shipped "
+        "ones, as the code's cycles; the paper's Algorithm 1 tests after every episode: 1)", gt=0)
+    test_rollouts: int | None = _f(
+        "evaluation", None, "deterministic test rollouts per evaluation; None = the curriculum's value (100, as the "
+        "code; the paper's Algorithm 1 says 99)", gt=0)
+    promotion: Literal[">=", ">"] = _f(
+        "evaluation", ">=", "shift when success >= delta (the paper's Algorithm 1) or > delta (the authors' code)")
+    eval_early_stop: bool = _f(
+        "evaluation", True, "end an evaluation's test rollouts once the promotion decision is certain: the same "
+        "decisions, shifts and episode counts as playing all; the logged success is then the rate over those "
+        "played. False plays every rollout (smooth curves)")
+    test_seeding: Literal["evaluation", "stream"] = _f(
+        "evaluation", "evaluation", "'evaluation': each evaluation's test tasks come from (seed, evaluation number) "
+        "only, so neither they nor the training tasks depend on earlier evaluations. 'stream': one stream of test "
+        "tasks over the run, as runs started before 2026-12-24 (their config.yaml lacks the key and resumes so)")
 
-    # --- HGG (Ren et al. 2019; their code's defaults) ---
-    hgg_c: float = Field(3.0, ge=0, description="HGG: weight of the initial-state distance in the matching cost")
-    hgg_L: float = Field(5.0, gt=0, description="HGG: Lipschitz constant of the value term")
-    hgg_pool_size: int = Field(1000, gt=0, description="HGG: achieved trajectories kept for matching")
-    hgg_goals_per_cycle: int = Field(50, gt=0, description="HGG: K goals matched at once (one per episode)")
-    hgg_stages: tuple[int, ...] | None = Field(
-        None, description="HGG: the stages (numbered from 0) whose training episodes get HGG's matched goals; "
-        "on the others they get the stage's own goals (HGG still watches what they achieve). None = every "
-        "stage. With stage_shifts, e.g. [0]: HGG on the open table only, plain COHER after the first shift")
+    # --- per-method settings ---
+    coher_hgg_stages: tuple[int, ...] = _f(
+        "methods", (), "method coher: the stages (from 0) whose training episodes explore towards HGG's matched goals "
+        "(Ren et al. 2019) instead of the stage's own; empty = none, COHER as in the paper")
+    hgg_c: float = _f("methods", 3.0, "HGG: weight of the initial-state distance in the matching cost (HGG's code)", ge=0)
+    hgg_L: float = _f("methods", 5.0, "HGG: Lipschitz constant of the value term (HGG's code)", gt=0)
+    hgg_pool_size: int = _f("methods", 1000, "HGG: achieved trajectories kept for matching (HGG's code)", gt=0)
+    hgg_goals_per_cycle: int = _f("methods", 50, "HGG: K goals matched at once, one per episode (HGG's code)", gt=0)
+    hgg_stages: tuple[int, ...] | None = _f(
+        "methods", None, "method hgg with stage_shifts: the stages (from 0) whose training episodes get HGG's goals, "
+        "the others the stage's own (HGG still watches what they achieve); None = every stage")
+    cher_candidates: int = _f("methods", 128, "CHER: relabelled candidate transitions per batch (CHER's code)", gt=1)
+    cher_selected: int = _f("methods", 64, "CHER: transitions selected from them, CHER's batch size (CHER's code); "
+                            "batch_size still sizes the normaliser batches", gt=0)
+    cher_lambda_rate: float = _f("methods", 1e-4, "CHER: lambda = (1 + rate)^batches (CHER's code)", ge=0)
 
-    # --- CHER (Fang et al. 2019; their code's defaults) ---
-    cher_candidates: int = Field(128, gt=1, description="CHER: relabelled candidate transitions per batch")
-    cher_selected: int = Field(64, gt=0, description="CHER: transitions selected from them (CHER's batch size; "
-                               "batch_size still sizes the normaliser batches)")
-    cher_lambda_rate: float = Field(1e-4, ge=0, description="CHER: lambda = (1 + rate)^batches")
+    # --- runtime (a runtime profile; coher_kit/train/runtime.py) ---
+    num_envs: int = _f("runtime", 2, "env copies stepped together (worker processes when > 1). Changes the numbers: "
+                       "the order of episodes and updates", gt=0)
+    collector: Literal["thread", "process"] = _f(
+        "runtime", "thread", "where the training episodes are played: in this process or in a worker process that "
+        "holds the env copies and a copy of the actor. The same numbers on a CPU learner (a CUDA learner's thread "
+        "acts on the GPU, the worker on the CPU)")
+    overlap_updates: bool = _f(
+        "runtime", False, "a learner thread runs the previous round's gradient batches while this round is played "
+        "with a snapshot of the policy. Changes the numbers (one round of policy lag); False = the authors' order")
+    parallel_grads: bool = _f("runtime", True, "compute an update's actor and critic gradients on two threads (both "
+                              "from the pre-update networks: the same numbers)")
+    grads_yield: bool = _f("runtime", True, "with parallel_grads and collector 'process': one gradient thread while "
+                           "the collector's episode plays, two once it has finished (the same numbers)")
+    torch_threads: int | None = _f("runtime", None, "torch CPU threads; None = half the cores (at most 4)", gt=0)
+    test_envs: int | None = _f(
+        "runtime", None, "env copies in the learner's process that play the test rollouts together, with their own "
+        "stream of test tasks; None = the training copies. Changes the numbers (other test tasks)", gt=0)
+    cpu_linear: Literal["blas", "onednn"] = _f(
+        "runtime", "blas", "kernels of a CPU learner's fp32 linear layers: torch's default BLAS (MKL on x86) or "
+        "oneDNN's inner product. The same maths with other last bits, so it changes the numbers; ignored with bf16 "
+        "and on a GPU")
+    precision: Literal["fp32", "bf16"] = _f(
+        "runtime", "fp32", "bf16: matrix products in bfloat16 (on a CPU process-wide through oneDNN, where the CPU "
+        "has bfloat16 instructions; on a GPU under autocast); weights, losses and Adam stay fp32. Changes the numbers")
+
+    # --- checkpoints ---
+    checkpoint_every_episodes: int = _f("checkpoints", 1000, "checkpoint cadence in episodes (also at each shift and "
+                                        "at the end)", gt=0)
+    keep_checkpoints: int = _f("checkpoints", 2, "the newest checkpoints kept on disk", gt=0)
+    keep_shift_checkpoints: bool = _f(
+        "checkpoints", True, "never delete the checkpoint written at a stage shift (the start of each stage, to fork "
+        "a run there); the others follow keep_checkpoints")
+
+    @model_validator(mode="before")
+    @classmethod
+    def _method_defaults(cls, data):
+        """Method cher follows the authors' CHER where a value is not given: gamma 0.99, uniform replay."""
+        if isinstance(data, dict) and data.get("method") == "cher":
+            data = {"gamma": CHER_GAMMA, "prioritization": "uniform", **data}
+        return data
 
     @field_validator("hgg_stages")
     @classmethod
@@ -165,12 +204,16 @@ class TrainConfig(BaseModel):
         if v is None:
             return v
         if info.data.get("method") != "hgg":
-            raise ValueError(f"is for method hgg (this run's method is {info.data.get('method')})")
+            raise ValueError(f"is for method hgg (this run's method is {info.data.get('method')}); "
+                             "method coher takes coher_hgg_stages")
         if not v:
             raise ValueError("must name at least one stage (None = every stage); for no HGG goals use another method")
-        if min(v) < 0 or len(set(v)) != len(v):
-            raise ValueError(f"must be distinct stage numbers from 0, got {list(v)}")
-        return tuple(sorted(v))
+        return _stage_list(v)
+
+    @field_validator("coher_hgg_stages")
+    @classmethod
+    def _coher_hgg_stages(cls, v: tuple[int, ...]) -> tuple[int, ...]:
+        return _stage_list(v)
 
     @field_validator("cher_selected")
     @classmethod
@@ -180,27 +223,32 @@ class TrainConfig(BaseModel):
             raise ValueError(f"must not exceed cher_candidates ({cand}): CHER selects from them")
         return v
 
-    # --- machinery ---
-    num_envs: int = Field(2, gt=0, description="env copies stepped together (worker processes when > 1)")
-    overlap_updates: bool = Field(
-        False, description="a learner thread runs the previous round's gradient batches while the "
-        "episodes of this round are played with a snapshot of the policy (one round of policy lag; "
-        "still deterministic). With 2 cores use num_envs 1: one core steps, one learns. False = the "
-        "code's order: the batches right after each episode")
-    collector: Literal["thread", "process"] = Field(
-        "thread", description="where the training episodes are played: in this process (with "
-        "overlap_updates on a thread beside the learner's) or in a worker process that holds the env "
-        "copies and a copy of the actor, sent with each episode (no interpreter lock shared with the "
-        "learner; about 3 s to start; its copies step one after the other). Same numbers either way on "
-        "a CPU learner; with device cuda the worker still acts on the CPU and the thread on the GPU, "
-        "whose products differ in the last bits, so the runs part. "
-        "Worth it with overlap_updates and few copies")
-    torch_threads: int | None = Field(None, gt=0, description="torch CPU threads; None = half the cores (max 4)")
-    checkpoint_every_episodes: int = Field(1000, gt=0, description="checkpoint cadence (also at each shift and at the end)")
-    keep_checkpoints: int = Field(2, gt=0, description="newest checkpoints kept on disk")
-    keep_shift_checkpoints: bool = Field(
-        True, description="never delete the checkpoint written at a stage shift (the start of each stage, to "
-        "fork a run there: benchmarks/fork_run.py); the others follow keep_checkpoints")
+    @model_validator(mode="after")
+    def _pool_holds_a_cycle(self) -> "TrainConfig":
+        if self.hgg_pool_size < self.hgg_goals_per_cycle:
+            raise ValueError(POOL_TOO_SMALL.format(pool=self.hgg_pool_size, k=self.hgg_goals_per_cycle))
+        return self
+
+
+def section_of(name: str) -> str:
+    """The section of a TrainConfig field (a key of SECTIONS)."""
+    return TrainConfig.model_fields[name].json_schema_extra["section"]
+
+
+def by_section(values: dict) -> dict[str, dict]:
+    """A config's values (field -> value) grouped by section, in SECTIONS' and the fields' order."""
+    out: dict[str, dict] = {name: {} for name in SECTIONS}
+    for key in TrainConfig.model_fields:
+        if key in values:
+            out[section_of(key)][key] = values[key]
+    return {k: v for k, v in out.items() if v}
+
+
+def hgg_goal_stages(cfg: TrainConfig) -> tuple[int, ...] | None:
+    """The stages whose training episodes get HGG's goals: None = every stage, () = none."""
+    if cfg.method == "hgg":
+        return cfg.hgg_stages
+    return cfg.coher_hgg_stages if cfg.method == "coher" else ()
 
 
 def load_overrides(path: Path) -> dict:
@@ -238,7 +286,8 @@ def build_config(overrides: dict | None = None, source: str = "config", **cli: o
             hint = f"did you mean '{near[0]}'? " if near else ""
             known = ", ".join(TrainConfig.model_fields)
             raise ConfigError(f"{source}: unknown key '{key}' ({hint}known: {known})") from None
-        raise ConfigError(f"{source}: {key}: {err['msg'].removeprefix('Value error, ')}") from None
+        message = err["msg"].removeprefix("Value error, ")
+        raise ConfigError(f"{source}: {key}: {message}" if err["loc"] else f"{source}: {message}") from None
 
 
 def comparable_settings(config: dict, leave_out: tuple[str, ...] = ()) -> dict:
@@ -246,7 +295,8 @@ def comparable_settings(config: dict, leave_out: tuple[str, ...] = ()) -> dict:
     with another run's: every field, a missing one at its default, without the seed, the
     SAME_NUMBERS_FIELDS and `leave_out`."""
     drop = {"seed", *SAME_NUMBERS_FIELDS, *leave_out}
-    return {k: v for k, v in {**TrainConfig().model_dump(mode="json"), **config}.items() if k not in drop}
+    defaults = TrainConfig(method=config.get("method", "coher")).model_dump(mode="json")  # cher has its own
+    return {k: v for k, v in {**defaults, **config}.items() if k not in drop}
 
 
 def shifts_stages(cfg: TrainConfig) -> bool:

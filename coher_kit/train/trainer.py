@@ -29,7 +29,7 @@ from typing import Callable
 import numpy as np
 import torch
 
-from coher_kit.train.config import TrainConfig, shifts_stages
+from coher_kit.train.config import TrainConfig, hgg_goal_stages, shifts_stages
 from coher_kit.train.collector import EpisodePolicy, ProcessRollouts
 from coher_kit.train.ddpg import DDPGAgent, DivergedError, PolicySnapshot
 from coher_kit.train.envs import STOP_SIGNALS, Rollouts, TrainTask
@@ -263,11 +263,12 @@ class Trainer:
         from coher_kit.methods import plugins
 
         cfg, goals, batches = self.cfg, None, None
-        if cfg.method == "hgg":
+        stages = hgg_goal_stages(cfg)
+        if stages != ():  # method hgg, or coher with coher_hgg_stages
             n = self.task.num_stages
-            if cfg.hgg_stages is not None and max(cfg.hgg_stages) >= n:
-                raise ValueError(f"hgg_stages: stage {max(cfg.hgg_stages)} does not exist: {self.task.name} has "
-                                 f"stages 0-{n - 1}")
+            if stages is not None and max(stages) >= n:
+                key = "hgg_stages" if cfg.method == "hgg" else "coher_hgg_stages"
+                raise ValueError(f"{key}: stage {max(stages)} does not exist: {self.task.name} has stages 0-{n - 1}")
             vec = self.rollouts.vec
             if not vec.call("accepts_task_options")[0]:
                 raise ValueError(plugins.ERR_NO_OPTIONS.format(env=self.task.name))
@@ -284,8 +285,8 @@ class Trainer:
         return goals, batches
 
     def _hgg_goals_now(self) -> bool:
-        """Whether this round's training episodes get HGG's goals (cfg.hgg_stages; None = every stage)."""
-        stages = self.cfg.hgg_stages
+        """Whether this round's training episodes get HGG's goals (hgg_stages / coher_hgg_stages)."""
+        stages = hgg_goal_stages(self.cfg)
         return self.goals is not None and (stages is None or self.state.stage in stages)
 
     def _batch(self) -> ReplaySamples:
@@ -455,6 +456,8 @@ class Trainer:
                                            **dataclasses.asdict(shift), "env_steps": self.env_steps})
             if shift.to_stage is not None:
                 self.rollouts.set_stage(shift.to_stage)
+                if self.goals is not None:
+                    self.goals.new_stage()
         if self.reporter is not None:
             self.reporter({"kind": "evaluation", **row, "finished": self.state.finished})
         if shift is not None and self.run_dir is not None:
@@ -553,7 +556,7 @@ class Trainer:
     def load_state_dict(self, state: dict, replay: dict[str, np.ndarray]) -> None:
         self.agent.load_state_dict(state["agent"])
         sched = dict(state["scheduler"])
-        # checkpoints before session 19 lack it: the last evaluation's episodes, kept beside
+        # checkpoints of older versions lack it: the last evaluation's episodes, kept beside
         sched.setdefault("evaluated_at", max(0, int(state["last_eval_episodes"])))
         self.state = SchedulerState(**sched)
         self.replay.load_state_dict(replay, stages=self._stages_of(state["shifts"]))

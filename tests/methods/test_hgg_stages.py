@@ -55,7 +55,12 @@ def test_unlisted_stages_train_on_the_stages_own_goals():
 
 
 @pytest.mark.parametrize("values, message", [
-    ({"method": "coher", "hgg_stages": [0]}, "hgg_stages: is for method hgg (this run's method is coher)"),
+    ({"method": "coher", "hgg_stages": [0]}, "hgg_stages: is for method hgg (this run's method is coher); method "
+     "coher takes coher_hgg_stages"),
+    ({"method": "coher", "coher_hgg_stages": [1, 1]}, "coher_hgg_stages: must be distinct stage numbers from 0"),
+    ({"method": "hgg", "hgg_pool_size": 10, "hgg_goals_per_cycle": 50},
+     "hgg_pool_size (10) is smaller than hgg_goals_per_cycle (50): HGG matches each goal of a cycle to a distinct "
+     "trajectory of the pool"),
     ({"method": "hgg", "hgg_stages": []}, "hgg_stages: must name at least one stage"),
     ({"method": "hgg", "hgg_stages": [0, 0]}, "hgg_stages: must be distinct stage numbers from 0, got [0, 0]"),
     ({"method": "hgg", "hgg_stages": [-1]}, "hgg_stages: must be distinct stage numbers from 0, got [-1]"),
@@ -74,3 +79,38 @@ def test_a_stage_the_curriculum_lacks_is_refused():
 def test_old_configs_mean_every_stage():
     assert TrainConfig(method="hgg").hgg_stages is None
     assert build_config({"method": "hgg", "hgg_stages": [1, 0]}).hgg_stages == (0, 1)
+
+
+def test_a_stage_shift_drops_the_goals_matched_for_the_old_stage():
+    """The queue holds the rest of a cycle's goals, matched for stage 0's tasks: after the shift
+    the next episode gets a goal matched anew (a fresh cycle), not one of those."""
+    tr = Trainer(curriculum_task(REACH_WALL), TrainConfig(**FAST))
+    try:
+        tr.goals.options(1)  # a cycle of K = 4 goals matched, one taken
+        assert len(tr.goals.queue) == 3
+        tr.evaluate = lambda *args, **kw: 1.0  # stage 0 passed at this evaluation
+        tr._evaluate_and_schedule()
+        assert tr.state.stage == 1 and len(tr.goals.queue) == 0
+        tr.goals.options(1)
+        assert len(tr.goals.queue) == 3  # a new cycle
+    finally:
+        tr.close()
+
+
+def test_coher_hgg_stages_is_the_hgg_method_through_the_stages_number_for_number():
+    """What makes `--method coher --recipe fast` the earlier `--method hgg` with stage_shifts and
+    hgg_stages [0]: the same plug-in, seeded the same way, on the same stages."""
+    hgg = numbers(TrainConfig(**FAST, hgg_stages=(0,)))
+    coher = numbers(TrainConfig(**{**FAST, "method": "coher", "stage_shifts": None}, coher_hgg_stages=(0,)))
+    assert coher == hgg
+    assert numbers(TrainConfig(**{**FAST, "method": "coher", "stage_shifts": None})) != hgg  # HGG's goals matter
+
+
+def test_other_methods_ignore_coher_hgg_stages():
+    for method in ("her", "cher"):
+        tr = Trainer(curriculum_task(REACH_WALL), TrainConfig(**{**FAST, "method": method, "stage_shifts": None},
+                                                              coher_hgg_stages=(0,)))
+        try:
+            assert tr.goals is None
+        finally:
+            tr.close()
