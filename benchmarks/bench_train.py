@@ -174,7 +174,7 @@ def run_sb3(curriculum: Path, episodes: int, warmup: int, batches: int, threads:
 
 def main() -> None:
     from coher_kit._fs import write_atomic
-    from coher_kit.train.runtime import cpu_bf16_matmul_active
+    from coher_kit.train.runtime.kernels import cpu_bf16_matmul_active
     from coher_kit.train.rundir import library_versions, machine_info
 
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
@@ -189,7 +189,7 @@ def main() -> None:
     rounds: dict[str, list[dict]] = {"ours": [], "ours_no_yield": [], "ours_thread_collector": [], "ours_sequential": [],
                                      "ours_onednn": [], "ours_bf16": [], "sb3": [], "sb3_2threads": []}
     work = (args.curriculum, args.episodes, args.warmup, args.batches)
-    from coher_kit.train.runtime import onednn_available
+    from coher_kit.train.runtime.kernels import onednn_available
 
     onednn = onednn_available()  # False: a torch build without oneDNN, no ours_onednn row
     gflops: list[float] = []

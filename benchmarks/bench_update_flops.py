@@ -100,7 +100,7 @@ def reference_gflops(products: int, kernel: str = "blas") -> float:
     oneDNN's inner product, as `cpu_linear: onednn` runs it)."""
     import torch
 
-    from coher_kit.train.runtime import onednn_linear
+    from coher_kit.train.runtime.kernels import onednn_linear
 
     a, b = torch.randn(BATCH, 256), torch.randn(256, 256)
     t = time.perf_counter()
@@ -115,7 +115,7 @@ def reference_gflops(products: int, kernel: str = "blas") -> float:
 def run(rounds: int, updates: int = 20, products: int = 400) -> dict:
     import torch
 
-    from coher_kit.train.runtime import onednn_available
+    from coher_kit.train.runtime.kernels import onednn_available
 
     torch.set_num_threads(1)
     onednn = onednn_available()

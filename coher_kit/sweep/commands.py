@@ -9,74 +9,98 @@ import typer
 
 
 def register(app: typer.Typer) -> None:
-    @app.command()
-    def sweep(
-        file: Annotated[Path, typer.Argument(help="curriculum YAML file", show_default=False)],
-        methods: Annotated[str, typer.Option("--methods", help="comma-separated, e.g. coher,her")] = "coher,her",
-        seeds: Annotated[str, typer.Option("--seeds", help="e.g. 0-19 or 0,3,7")] = "0-2",
-        workers: Annotated[int, typer.Option("--workers", min=1, help="parallel local runs (default: cores)")] = None,
-        out: Annotated[Path, typer.Option("--out", help="sweep directory (default runs/sweep_<curriculum>)")] = None,
-        ray_address: Annotated[str, typer.Option("--ray-address", help="Ray cluster address, 'auto', or 'local'")] = None,
-        gpus_per_run: Annotated[float, typer.Option("--gpus-per-run", help="with --ray-address: GPUs reserved per run "
-                                                    "(0.25 = four runs share one); 0 = the runs train on CPUs")] = 0.0,
-        max_episodes: Annotated[int, typer.Option("--max-episodes", min=1, help="episode budget per run")] = None,
-        config: Annotated[Path, typer.Option("--config", help="train override YAML passed to every run")] = None,
-        report: Annotated[bool, typer.Option("--report", help="also write the report into OUT/report")] = False,
-    ) -> None:
-        """Run every (method, seed); finished runs are skipped, unfinished ones resume."""
-        from coher_kit.curriculum.loader import load_curriculum
-        from coher_kit.curriculum.problems import CurriculumError
-        from coher_kit.sweep.sweep import SweepError, parse_seeds, run_sweep
-        from coher_kit.train.config import METHODS, ConfigError
+    app.command()(sweep)
+    app.command()(report)
 
-        try:
-            cur = load_curriculum(file)
-            method_list = [m.strip() for m in methods.split(",") if m.strip()]
-            bad = [m for m in method_list if m not in METHODS]
-            if bad or not method_list:
-                raise SweepError(f"--methods: unknown method '{bad[0] if bad else methods}' (known: {', '.join(METHODS)})")
-            seed_list = parse_seeds(seeds)
-            if config is not None and not config.is_file():
-                raise SweepError(f"--config: {config}: no such file")
-            if config is not None:  # every run would fail on it: checked once, here
-                from coher_kit.train.config import build_config, load_overrides
 
-                # each run's --method and --seed replace the file's, as they do in train
-                values = {k: v for k, v in load_overrides(config).items() if k not in ("method", "seed")}
-                build_config(values, str(config), max_episodes=max_episodes)
-        except (CurriculumError, SweepError, ConfigError) as e:
-            typer.echo(str(e), err=True)
-            raise typer.Exit(1) from None
-        out = out or Path("runs") / f"sweep_{cur.name}"
-        if out.exists() and not out.is_dir():
-            typer.echo(f"--out {out}: is a file, not a sweep directory", err=True)
-            raise typer.Exit(1)
-        if report and (out / "report").exists() and not (out / "report").is_dir():
-            typer.echo(f"{out / 'report'}: is a file, not a report directory", err=True)
-            raise typer.Exit(1)
-        extra = (["--max-episodes", str(max_episodes)] if max_episodes else []) + (["--config", str(config.resolve())] if config else [])
-        try:
-            result = run_sweep(file.resolve(), method_list, seed_list, out, workers, ray_address, extra, echo=typer.echo,
-                               gpus_per_run=gpus_per_run)
-        except SweepError as e:
-            typer.echo(str(e), err=True)
-            raise typer.Exit(1) from None
-        except KeyboardInterrupt:
-            raise typer.Exit(130) from None
-        typer.echo(f"sweep: results in {out}")
-        if report:
-            _report([out], out / "report")
-        else:
-            typer.echo(f"sweep: report with: coher-kit report {out} --out {out / 'report'}")
-        raise typer.Exit(1 if result["failed"] else 0)
+def _fail(message: str) -> None:
+    typer.echo(message, err=True)
+    raise typer.Exit(1)
 
-    @app.command()
-    def report(
-        run_dirs: Annotated[list[Path], typer.Argument(help="run or sweep directories", show_default=False)],
-        out: Annotated[Path, typer.Option("--out", help="report directory")] = Path("report"),
-    ) -> None:
-        """Table 1 statistics (with a Wilcoxon rank-sum test) and Fig. 3/4-style plots over runs."""
-        _report(run_dirs, out)
+
+def _check_sweep_args(file: Path, methods: str, seeds: str, config: Path | None, recipe: str | None,
+                      runtime: str | None, max_episodes: int | None):
+    """(curriculum, methods, seeds) of a sweep, every value checked once here (each run would fail
+    on it). Raises CurriculumError, SweepError, ConfigError."""
+    from coher_kit.curriculum.loader import load_curriculum
+    from coher_kit.sweep.sweep import SweepError, parse_seeds
+    from coher_kit.train.api import compose_config
+    from coher_kit.train.config import METHODS, load_overrides
+
+    cur = load_curriculum(file)
+    method_list = [m.strip() for m in methods.split(",") if m.strip()]
+    bad = [m for m in method_list if m not in METHODS]
+    if bad or not method_list:
+        raise SweepError(f"--methods: unknown method '{bad[0] if bad else methods}' (known: {', '.join(METHODS)})")
+    seed_list = parse_seeds(seeds)
+    if config is not None and not config.is_file():
+        raise SweepError(f"--config: {config}: no such file")
+    # each run's --method and --seed replace the file's, as they do in train
+    values = {k: v for k, v in load_overrides(config).items() if k not in ("method", "seed")} if config else {}
+    compose_config(recipe, runtime, values, str(config or "command line"), max_episodes=max_episodes)
+    return cur, method_list, seed_list
+
+
+def _train_args(recipe: str | None, max_episodes: int | None, config: Path | None) -> list[str]:
+    """The `coher-kit train` arguments every run gets (the runtime profile is added per new run)."""
+    return ((["--recipe", recipe] if recipe else []) + (["--max-episodes", str(max_episodes)] if max_episodes else [])
+            + (["--config", str(config.resolve())] if config else []))
+
+
+def sweep(
+    file: Annotated[Path, typer.Argument(help="curriculum YAML file", show_default=False)],
+    methods: Annotated[str, typer.Option("--methods", help="comma-separated, e.g. coher,her")] = "coher,her",
+    seeds: Annotated[str, typer.Option("--seeds", help="e.g. 0-19 or 0,3,7")] = "0-2",
+    recipe: Annotated[str, typer.Option("--recipe", help="fast (default) or paper, for every run; see coher-kit recipes")] = None,
+    workers: Annotated[int, typer.Option("--workers", min=1, help="parallel local runs (default: cores)")] = None,
+    out: Annotated[Path, typer.Option("--out", help="sweep directory (default runs/sweep_<curriculum>)")] = None,
+    ray_address: Annotated[str, typer.Option("--ray-address", help="Ray cluster address, 'auto', or 'local'")] = None,
+    gpus_per_run: Annotated[float, typer.Option("--gpus-per-run", help="with --ray-address: GPUs reserved per run "
+                                                "(0.25 = four runs share one); 0 = the runs train on CPUs")] = 0.0,
+    max_episodes: Annotated[int, typer.Option("--max-episodes", min=1, help="episode budget per run")] = None,
+    config: Annotated[Path, typer.Option("--config", help="train override YAML passed to every run")] = None,
+    runtime: Annotated[str, typer.Option("--runtime", help="runtime profile of new runs: auto (default: one-core "
+                                         "when each run has one core), standard or one-core")] = None,
+    report: Annotated[bool, typer.Option("--report", help="also write the report into OUT/report")] = False,
+) -> None:
+    """Run every (method, seed); finished runs are skipped, unfinished ones resume with their recorded config."""
+    from coher_kit.curriculum.problems import CurriculumError
+    from coher_kit.sweep.sweep import SweepError, run_sweep
+    from coher_kit.train.commands import _check_recipe_and_runtime
+    from coher_kit.train.config import ConfigError
+
+    _check_recipe_and_runtime(recipe, runtime)
+    try:
+        cur, method_list, seed_list = _check_sweep_args(file, methods, seeds, config, recipe, runtime, max_episodes)
+    except (CurriculumError, SweepError, ConfigError) as e:
+        _fail(str(e))
+    out = out or Path("runs") / f"sweep_{cur.name}"
+    if out.exists() and not out.is_dir():
+        _fail(f"--out {out}: is a file, not a sweep directory")
+    if report and (out / "report").exists() and not (out / "report").is_dir():
+        _fail(f"{out / 'report'}: is a file, not a report directory")
+    try:
+        result = run_sweep(file.resolve(), method_list, seed_list, out, workers, ray_address,
+                           _train_args(recipe, max_episodes, config), echo=typer.echo, gpus_per_run=gpus_per_run,
+                           runtime=None if runtime in (None, "auto") else runtime)
+    except SweepError as e:
+        _fail(str(e))
+    except KeyboardInterrupt:
+        raise typer.Exit(130) from None
+    typer.echo(f"sweep: results in {out}")
+    if report:
+        _report([out], out / "report")
+    else:
+        typer.echo(f"sweep: report with: coher-kit report {out} --out {out / 'report'}")
+    raise typer.Exit(1 if result["failed"] else 0)
+
+
+def report(
+    run_dirs: Annotated[list[Path], typer.Argument(help="run or sweep directories", show_default=False)],
+    out: Annotated[Path, typer.Option("--out", help="report directory")] = Path("report"),
+) -> None:
+    """Table 1 statistics (with a Wilcoxon rank-sum test) and Fig. 3/4-style plots over runs."""
+    _report(run_dirs, out)
 
 
 def _report(run_dirs: list[Path], out: Path) -> None:

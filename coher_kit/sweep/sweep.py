@@ -23,6 +23,7 @@ import time
 from pathlib import Path
 
 from coher_kit.train.envs import STOP_SIGNALS
+from coher_kit.train.runtime import choose_profile
 
 
 class SweepError(ValueError):
@@ -75,9 +76,14 @@ def run_state(run_dir: Path, max_episodes: int | None = None) -> str:
     return "new"
 
 
-def train_command(curriculum: Path, spec: RunSpec, run_dir: Path, resume: bool, extra: list[str]) -> list[str]:
+def train_command(curriculum: Path, spec: RunSpec, run_dir: Path, resume: bool, extra: list[str],
+                  runtime: str | None = None) -> list[str]:
+    """The `coher-kit train` command of one run. runtime: the runtime profile of a new run; a
+    resumed run keeps the settings recorded in its run directory, so it gets none."""
     cmd = [sys.executable, "-m", "coher_kit.cli", "train", str(curriculum), "--method", spec.method,
            "--seed", str(spec.seed), "--run-dir", str(run_dir), "--no-progress", *extra]
+    if runtime is not None and not resume:
+        cmd += ["--runtime", runtime]
     return cmd + (["--resume"] if resume else [])
 
 
@@ -135,12 +141,13 @@ class Progress:
                 f"{self.running} running, {self.failed} failed, ETA {eta}")
 
 
-def _local_run(curriculum: Path, spec: RunSpec, out: Path, extra: list[str], procs: dict, lock, stop) -> int:
+def _local_run(curriculum: Path, spec: RunSpec, out: Path, extra: list[str], procs: dict, lock, stop,
+               runtime: str | None = None) -> int:
     run_dir = spec.run_dir(out)
     resume = _prepare(run_dir, extra)
     log = out / "logs" / f"{spec.name}.log"
     with open(log, "ab") as f:
-        p = subprocess.Popen(train_command(curriculum, spec, run_dir, resume, extra), stdout=f, stderr=subprocess.STDOUT,
+        p = subprocess.Popen(train_command(curriculum, spec, run_dir, resume, extra, runtime), stdout=f, stderr=subprocess.STDOUT,
                              start_new_session=True)  # our Ctrl-C handler forwards SIGINT itself
         with lock:
             procs[spec] = p
@@ -175,7 +182,7 @@ def _untar_into(blob: bytes, dest: Path) -> None:
 
 
 def ray_train(curriculum_name: str, curriculum_text: str, spec: RunSpec, run_blob: bytes | None,
-              extra: list[str], hide_gpus: bool = False) -> tuple[int, bytes | None, str]:
+              extra: list[str], hide_gpus: bool = False, runtime: str | None = None) -> tuple[int, bytes | None, str]:
     """Body of one Ray task: train in a scratch directory on whichever node runs it and send the
     run directory back as a tarball (no shared file system needed). hide_gpus: the training
     process sees no GPU (CUDA_VISIBLE_DEVICES=''), which Ray itself no longer sets for a task that
@@ -190,7 +197,8 @@ def ray_train(curriculum_name: str, curriculum_text: str, spec: RunSpec, run_blo
                 tar.extractall(scratch, filter="data")
         resume = _prepare(run_dir, extra)
         env = {**os.environ, "CUDA_VISIBLE_DEVICES": ""} if hide_gpus else None
-        p = subprocess.run(train_command(cur, spec, run_dir, resume, extra), capture_output=True, text=True, env=env)
+        p = subprocess.run(train_command(cur, spec, run_dir, resume, extra, runtime), capture_output=True, text=True,
+                           env=env)
         return p.returncode, _tar_dir(run_dir), p.stdout + p.stderr
 
 
@@ -252,8 +260,11 @@ def _check_reachable(address: str, timeout_s: float = 5.0) -> None:
 
 def run_sweep(curriculum: Path, methods: list[str], seeds: list[int], out: Path, workers: int | None = None,
               ray_address: str | None = None, extra: list[str] | None = None, echo=print,
-              gpus_per_run: float = 0.0) -> dict:
+              gpus_per_run: float = 0.0, runtime: str | None = None) -> dict:
     """Run (or continue) every (method, seed). Returns {'done': [...], 'failed': [...], 'skipped': [...]}.
+
+    runtime: the runtime profile of the new runs; None = chosen from the cores per run (`workers`
+    runs side by side; a Ray task reserves one CPU, so one-core). Resumed runs keep theirs.
 
     gpus_per_run: the GPUs Ray reserves for each run (fractions share one). With 0 the runs see no
     GPU (CUDA_VISIBLE_DEVICES=''), so `device: auto` trains on the CPU there. Local sweeps do not
@@ -276,9 +287,12 @@ def run_sweep(curriculum: Path, methods: list[str], seeds: list[int], out: Path,
     if not todo:
         return result
     if ray_address is not None:
-        _sweep_ray(curriculum, todo, out, ray_address, extra, budget, prog, result, echo, gpus_per_run)
+        _sweep_ray(curriculum, todo, out, ray_address, extra, budget, prog, result, echo, gpus_per_run,
+                   runtime or "one-core")
     else:
-        _sweep_local(curriculum, todo, out, workers or os.cpu_count() or 1, extra, budget, prog, result, echo)
+        workers = workers or os.cpu_count() or 1
+        _sweep_local(curriculum, todo, out, workers, extra, budget, prog, result, echo,
+                     runtime or choose_profile(runs=workers))
     return result
 
 
@@ -295,7 +309,7 @@ def _finish(spec: RunSpec, rc: int, out: Path, prog: Progress, result: dict, ech
     echo(prog.line())
 
 
-def _sweep_local(curriculum, todo, out, workers, extra, budget, prog, result, echo) -> None:
+def _sweep_local(curriculum, todo, out, workers, extra, budget, prog, result, echo, runtime=None) -> None:
     """One `coher-kit train` process per run, `workers` at a time. Ctrl-C or SIGTERM stops starting
     runs and sends SIGINT to the running ones (each saves a checkpoint), then raises KeyboardInterrupt."""
     from concurrent.futures import FIRST_COMPLETED, ThreadPoolExecutor, wait
@@ -318,7 +332,7 @@ def _sweep_local(curriculum, todo, out, workers, extra, budget, prog, result, ec
             while pending or (queue and not stop.is_set()):
                 while queue and not stop.is_set() and len(pending) < workers:
                     spec = queue.pop(0)
-                    pending[pool.submit(_local_run, curriculum, spec, out, extra, procs, lock, stop)] = spec
+                    pending[pool.submit(_local_run, curriculum, spec, out, extra, procs, lock, stop, runtime)] = spec
                     prog.running += 1
                 finished, _ = wait(pending, timeout=0.5, return_when=FIRST_COMPLETED)
                 for fut in finished:
@@ -335,7 +349,8 @@ def _sweep_local(curriculum, todo, out, workers, extra, budget, prog, result, ec
         raise KeyboardInterrupt
 
 
-def _sweep_ray(curriculum, todo, out, address, extra, budget, prog, result, echo, gpus: float = 0.0) -> None:
+def _sweep_ray(curriculum, todo, out, address, extra, budget, prog, result, echo, gpus: float = 0.0,
+               runtime: str | None = None) -> None:
     try:
         import ray
     except ImportError:
@@ -354,7 +369,7 @@ def _sweep_ray(curriculum, todo, out, address, extra, budget, prog, result, echo
     refs = {}
     for spec in todo:
         blob = _tar_dir(spec.run_dir(out)) if run_state(spec.run_dir(out), budget) == "resume" else None
-        refs[task.remote(curriculum.name, text, spec, blob, extra, gpus == 0)] = spec
+        refs[task.remote(curriculum.name, text, spec, blob, extra, gpus == 0, runtime)] = spec
         prog.running += 1
     while refs:
         ready, _ = ray.wait(list(refs), num_returns=1)

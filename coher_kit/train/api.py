@@ -34,12 +34,71 @@ def _stored_config(root: Path) -> dict:
         raise RunDirError(f"{root / 'config.yaml'}: cannot read the run's config ({e})") from None
 
 
+def compose_config(recipe: str | None = None, runtime: str | None = None, overrides: dict | None = None,
+                   source: str = "command line", runs: int = 1, **cli: object) -> tuple[TrainConfig, str, str, str]:
+    """A new run's config: defaults < recipe (None = DEFAULT_RECIPE) < runtime profile (None = chosen
+    from the cores for one of `runs` runs side by side) < the --config file's `overrides` < the
+    command-line values (None = not given). Returns (config, recipe name, profile name, how the
+    profile was chosen). Raises ConfigError."""
+    from coher_kit.train.recipes import DEFAULT_RECIPE, load_recipe
+    from coher_kit.train.runtime import PROFILES, resolve_profile
+
+    name = recipe or DEFAULT_RECIPE
+    try:
+        profile, chosen = resolve_profile(runtime, runs)
+    except ValueError as e:
+        raise ConfigError(str(e)) from None
+    values = {**load_recipe(name).values, **PROFILES[profile].values, **(overrides or {})}
+    return build_config(values, source, **cli), name, profile, chosen
+
+
+def _resume_config(root: Path, recipe: str | None, runtime: str | None, overrides: dict, cli: dict,
+                   src: str) -> tuple[TrainConfig, dict]:
+    """A resumed run's config: the one recorded in its run directory, with the RESUMABLE_OVERRIDES
+    asked for (--config, an explicit --runtime, the command line). A --recipe other than the
+    recorded one, or another non-resumable value, is refused. Returns (config, stored config)."""
+    from coher_kit.train.runtime import PROFILES, resolve_profile
+
+    recorded = RunDir.recipe_of(root)
+    if recipe is not None and recipe != recorded:
+        if recorded is None:
+            raise ConfigError(f"--recipe {recipe}: the run in {root} records no recipe (it was started before "
+                              "recipes); resume it without --recipe")
+        raise ConfigError(f"--recipe {recipe}: the run in {root} was started with recipe {recorded}; resume it "
+                          f"with --recipe {recorded} or without --recipe")
+    profile = {}
+    if runtime is not None:  # only an explicit profile: a resume never takes a new automatic one
+        try:
+            profile = PROFILES[resolve_profile(runtime)[0]].values
+        except ValueError as e:
+            raise ConfigError(str(e)) from None
+    stored = _stored_config(root) if (root / "config.yaml").exists() else {}
+    requested = {**profile, **overrides, **{k: v for k, v in cli.items() if v is not None}}
+    wanted = build_config(requested, src).model_dump(mode="json")  # checks keys and values
+    defaults = TrainConfig().model_dump(mode="json")
+    for k in requested:
+        # a key the run's config.yaml lacks (written before the key existed) resumes at its default
+        before = stored[k] if k in stored else LEGACY_DEFAULTS.get(k, defaults[k])
+        if stored and k not in RESUMABLE_OVERRIDES and before != wanted[k]:
+            was = repr(before) if k in stored else f"{before!r}, the default: its config.yaml predates '{k}'"
+            raise ConfigError(f"{src}: '{k}' differs from the run being resumed ({was}); "
+                              f"only {', '.join(RESUMABLE_OVERRIDES)} may change on --resume")
+    # keys added later whose defaults would change a run written without them
+    legacy = {k: v for k, v in LEGACY_DEFAULTS.items() if stored and k not in stored}
+    values = {**legacy, **stored, **{k: v for k, v in requested.items() if k in RESUMABLE_OVERRIDES}}
+    return build_config(values, str(root / "config.yaml")), stored
+
+
 def prepare_training(file: Path, method: str | None = None, seed: int | None = None, run_dir: Path | None = None,
                      device: str | None = None, max_episodes: int | None = None, config: Path | None = None,
-                     resume: bool = False, reporter: Callable[[dict], None] | None = None):
-    """Check everything and build the Trainer (not started). Raises ConfigError, RunDirError,
-    CurriculumError with a one-line message."""
+                     resume: bool = False, reporter: Callable[[dict], None] | None = None,
+                     recipe: str | None = None, runtime: str | None = None):
+    """Check everything and build the Trainer (not started). recipe: a shipped recipe's name (None:
+    DEFAULT_RECIPE for a new run, the recorded one on resume); runtime: a runtime profile's name
+    (None or 'auto': chosen from the cores; on resume None keeps the recorded settings). Raises
+    ConfigError, RunDirError, CurriculumError with a one-line message."""
     from coher_kit.train.envs import curriculum_task
+    from coher_kit.train.runtime import runtime_record
     from coher_kit.train.trainer import Trainer
 
     if method is not None and method not in METHODS:
@@ -51,28 +110,14 @@ def prepare_training(file: Path, method: str | None = None, seed: int | None = N
     src = str(config) if config is not None else "command line"
     if resume:
         root = run_dir or default_run_dir(task.name, method or "coher", seed if seed is not None else 0)
-        stored = _stored_config(root) if (root / "config.yaml").exists() else {}
-        requested = {**overrides, **{k: v for k, v in cli.items() if v is not None}}
-        wanted = build_config(requested, src).model_dump(mode="json")  # checks keys and values
-        defaults = TrainConfig().model_dump(mode="json")
-        for k in requested:
-            # a key the run's config.yaml lacks (written before the key existed) resumes at its default
-            before = stored[k] if k in stored else LEGACY_DEFAULTS.get(k, defaults[k])
-            if stored and k not in RESUMABLE_OVERRIDES and before != wanted[k]:
-                was = repr(before) if k in stored else f"{before!r}, the default: its config.yaml predates '{k}'"
-                raise ConfigError(f"{src}: '{k}' differs from the run being resumed ({was}); "
-                                  f"only {', '.join(RESUMABLE_OVERRIDES)} may change on --resume")
-        # keys added later whose defaults would change a run written without them
-        legacy = {k: v for k, v in LEGACY_DEFAULTS.items() if stored and k not in stored}
-        values = {**legacy, **stored, **{k: v for k, v in requested.items() if k in RESUMABLE_OVERRIDES}}
-        cfg = build_config(values, str(root / "config.yaml"))
+        cfg, stored = _resume_config(root, recipe, runtime, overrides, cli, src)
     else:
-        cfg = build_config(overrides, src, **cli)
+        cfg, recipe, profile, chosen = compose_config(recipe, runtime, overrides, src, **cli)
         root = run_dir or default_run_dir(task.name, cfg.method, cfg.seed)
     identity = RunIdentity(task.name, task_sha256(text), cfg.method, cfg.seed)
     trainer = Trainer(task, cfg, None, reporter)  # fails (device, env) before anything is written
     try:
-        rd = trainer.run_dir = RunDir.open(root, identity, resume=resume)
+        rd = trainer.run_dir = RunDir.open(root, identity, resume=resume, meta=None if resume else {"recipe": recipe})
         if resume:
             trainer.resume()  # drops the events after its checkpoint (and earlier sessions that saved nothing)
             effective = effective_config(stored, rd.read_events()) if stored else {}
@@ -83,8 +128,9 @@ def prepare_training(file: Path, method: str | None = None, seed: int | None = N
         else:
             stages = [{"index": i, "name": n, "delta": d} for i, (n, d) in enumerate(zip(task.stage_names, task.stage_deltas))]
             resolved = curriculum_resolved(file)
-            rd.write_setup(yaml.safe_dump(cfg.model_dump(mode="json"), sort_keys=False), stages, text, resolved,
-                           device=trainer.agent.device)
+            dumped = cfg.model_dump(mode="json")
+            rd.write_setup(yaml.safe_dump(dumped, sort_keys=False), stages, text, resolved,
+                           device=trainer.agent.device, runtime=runtime_record(profile, chosen, dumped))
     except BaseException:
         trainer.close()
         raise

@@ -20,7 +20,7 @@ from coher_kit.train.config import TrainConfig
 from coher_kit.train.networks import Actor, Critic, network_widths
 from coher_kit.train.normalizer import RunningNormalizer
 from coher_kit.train.replay import ReplaySamples
-from coher_kit.train.runtime import FusedAdamStep, apply_precision, linear_kernel, restore_cpu_matmul
+from coher_kit.train.runtime.kernels import FusedAdamStep, apply_precision, linear_kernel, restore_cpu_matmul
 
 NAN_MESSAGE = "training diverged: {what} is not finite at update {step}"
 

@@ -6,8 +6,8 @@ import torch
 from torch import nn
 from torch.nn import functional as F
 
-from coher_kit.train import runtime
-from coher_kit.train.runtime import LINEAR_KERNELS, OneDNNMLP
+from coher_kit.train.runtime import kernels
+from coher_kit.train.runtime.kernels import LINEAR_KERNELS, OneDNNMLP
 
 
 class MLP(nn.Sequential):
@@ -15,7 +15,7 @@ class MLP(nn.Sequential):
     new tensor per activation; a linear layer's backward needs its input, not its output), which
     gives the same numbers as `nn.ReLU()` and cut an update's time by about 4% on a CPU.
     The linear layers are applied with `F.linear` (the same numbers as calling them), or where
-    `kernel` is "onednn" (CPU tensors only) by oneDNN (coher_kit.train.runtime): as one `OneDNNMLP` node when autograd
+    `kernel` is "onednn" (CPU tensors only) by oneDNN (coher_kit.train.runtime.kernels): as one `OneDNNMLP` node when autograd
     records, layer by layer without it (the target nets), except for passes of fewer than
     ONEDNN_MIN_ROWS rows (acting), which keep to `F.linear`. Same state-dict keys as a plain
     `nn.Sequential` (net.0.weight, net.2.weight, ...)."""
@@ -32,11 +32,11 @@ class MLP(nn.Sequential):
         # F.linear on the layer's own parameters: the kernel `layer(x)` runs, without the module
         # call's hook machinery (benchmarks/bench_overheads.py on a 2-core EPYC: an explorative
         # batch-of-one act 1.10x faster, an update about 1%)
-        onednn = onednn and x.shape[0] >= runtime.ONEDNN_MIN_ROWS
+        onednn = onednn and x.shape[0] >= kernels.ONEDNN_MIN_ROWS
         for layer in self:
             if isinstance(layer, nn.Linear):
                 w, b = (layer.weight.detach(), layer.bias.detach()) if frozen else (layer.weight, layer.bias)
-                x = runtime.onednn_linear(x, w, b) if onednn else F.linear(x, w, b)
+                x = kernels.onednn_linear(x, w, b) if onednn else F.linear(x, w, b)
             elif isinstance(layer, nn.ReLU):
                 x = x.relu_()
             else:

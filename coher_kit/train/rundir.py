@@ -1,8 +1,9 @@
 """The run directory: what a run is, what it measured, and checkpoints to resume from.
 
 Layout (all paths relative to the run directory):
-  run.json                 identity (task, its sha256, method, seed) and status
-  config.yaml              the resolved TrainConfig
+  run.json                 identity (task, its sha256, method, seed) and the recipe it started from
+  config.yaml              the resolved TrainConfig (what a resume uses)
+  runtime.json             the runtime profile, how it was chosen, its values and which change the numbers
   curriculum.yaml          the curriculum file as given (when the task came from one)
   curriculum.resolved.json the curriculum with defaults filled in and complete obstacle lists
   stages.json              the resolved stages (name, delta)
@@ -178,9 +179,19 @@ class RunDir:
         except (ValueError, KeyError, TypeError) as e:
             raise RunDirError(f"{meta}: unreadable run description ({e})") from None
 
+    @staticmethod
+    def recipe_of(root: Path) -> str | None:
+        """The recipe a run started from, from its run.json (None: none recorded, a run started
+        before recipes, or no run.json)."""
+        try:
+            return json.loads((Path(root) / "run.json").read_text()).get("recipe")
+        except (OSError, ValueError, AttributeError):
+            return None
+
     @classmethod
-    def open(cls, root: Path, identity: RunIdentity, resume: bool) -> RunDir:
-        """Check that `root` may hold this run. Raises RunDirError with the reason."""
+    def open(cls, root: Path, identity: RunIdentity, resume: bool, meta: dict | None = None) -> RunDir:
+        """Check that `root` may hold this run (a new run writes run.json: the identity and `meta`).
+        Raises RunDirError with the reason."""
         root = Path(root)
         existing = cls._read_identity(root) if root.exists() else None
         if resume:
@@ -199,12 +210,14 @@ class RunDir:
             raise RunDirError(f"{root}: directory is not empty and holds no coher-kit run; choose another --run-dir")
         root.mkdir(parents=True, exist_ok=True)
         run = cls(root, identity)
-        write_atomic(root / "run.json", json.dumps({"format": FORMAT, **identity.__dict__}, indent=2) + "\n")
+        write_atomic(root / "run.json", json.dumps({"format": FORMAT, **identity.__dict__, **(meta or {})}, indent=2) + "\n")
         return run
 
     def write_setup(self, config_yaml: str, stages: list[dict], curriculum_text: str | None = None,
-                    curriculum_resolved: dict | None = None, device=None) -> None:
+                    curriculum_resolved: dict | None = None, device=None, runtime: dict | None = None) -> None:
         write_atomic(self.root / "config.yaml", config_yaml)
+        if runtime is not None:
+            write_atomic(self.root / "runtime.json", json.dumps(runtime, indent=2) + "\n")
         write_atomic(self.root / "stages.json", json.dumps(stages, indent=2) + "\n")
         if curriculum_text is not None:
             write_atomic(self.root / "curriculum.yaml", curriculum_text)

@@ -40,7 +40,7 @@ def test_one_round_writes_the_json_and_the_summary_line(tmp_path, capsys):
     assert saved["two_threads_speedup"] == res["two_threads_speedup"] > 0
     assert len(saved["rounds"]["update_1thread_ms"]) == 1 and saved["medians"]["reference_gflops"] > 0
     assert "bench_update_flops: 706 Mflop per update" in capsys.readouterr().out
-    from coher_kit.train.runtime import onednn_available
+    from coher_kit.train.runtime.kernels import onednn_available
 
     if onednn_available():  # the oneDNN kernels timed beside the default ones, round by round
         assert len(saved["rounds"]["update_1thread_onednn_ms"]) == 1 and saved["onednn_speedup_1thread"] > 0

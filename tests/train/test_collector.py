@@ -10,7 +10,7 @@ import pytest
 from coher_kit.train.collector import CollectorError, ProcessRollouts
 from coher_kit.train.config import TrainConfig
 from coher_kit.train.envs import curriculum_task, toy_task
-from coher_kit.train.runtime import onednn_available
+from coher_kit.train.runtime.kernels import onednn_available
 from coher_kit.train.trainer import Trainer
 
 FAST = dict(hidden_sizes=(32, 32), batch_size=64, warmup_steps=100, batches_per_episode=4,

@@ -9,7 +9,7 @@ import torch
 from coher_kit.train.config import TrainConfig
 from coher_kit.train.ddpg import DDPGAgent, DivergedError
 from coher_kit.train.replay import ReplaySamples
-from coher_kit.train.runtime import onednn_available
+from coher_kit.train.runtime.kernels import onednn_available
 from coher_kit.train.normalizer import RunningNormalizer
 
 
@@ -145,7 +145,7 @@ def test_parallel_gradients_give_the_same_update_as_sequential_ones():
 
 
 def test_bf16_update_stays_close_to_fp32_and_restores_the_matmul_setting():
-    from coher_kit.train.runtime import BF16_INACTIVE_MESSAGE, cpu_bf16_matmul_active
+    from coher_kit.train.runtime.kernels import BF16_INACTIVE_MESSAGE, cpu_bf16_matmul_active
     from coher_kit.train.networks import network_widths
 
     before = torch.backends.mkldnn.matmul.fp32_precision
@@ -178,7 +178,7 @@ def test_bf16_update_stays_close_to_fp32_and_restores_the_matmul_setting():
 
 
 def test_the_bf16_probe_tells_bfloat16_from_fp32_by_the_error_not_the_bits():
-    from coher_kit.train.runtime import BF16_REL_ERROR, _rel_error
+    from coher_kit.train.runtime.kernels import BF16_REL_ERROR, _rel_error
 
     g = torch.Generator().manual_seed(3)
     x, w = torch.randn(256, 256, generator=g), torch.randn(256, 256, generator=g)
@@ -278,7 +278,7 @@ def _grads(net, x):
 
 
 def test_fused_adam_step_matches_the_optimiser_bit_for_bit_and_skips_its_step():
-    from coher_kit.train.runtime import FusedAdamStep
+    from coher_kit.train.runtime.kernels import FusedAdamStep
 
     (ref, net), (ref_opt, opt) = _adam_pair()
     fast = FusedAdamStep(opt)
@@ -320,7 +320,7 @@ def test_fused_adam_step_matches_the_optimiser_bit_for_bit_and_skips_its_step():
 
 
 def test_fused_adam_step_falls_back_to_the_optimiser_where_it_does_not_apply():
-    from coher_kit.train.runtime import FusedAdamStep
+    from coher_kit.train.runtime.kernels import FusedAdamStep
 
     (ref, net), _ = _adam_pair()
     opt = torch.optim.Adam(net.parameters(), lr=1e-3, fused=True, amsgrad=True)
@@ -359,7 +359,7 @@ def test_saved_states_keep_their_structure_and_module_metadata_on_the_cpu():
 
 
 def test_bf16_on_a_gpu_without_bfloat16_units_is_named(monkeypatch):
-    from coher_kit.train.runtime import gpu_bf16_problem
+    from coher_kit.train.runtime.kernels import gpu_bf16_problem
 
     cuda = torch.device("cuda")
     asked = []
@@ -419,8 +419,8 @@ def test_onednn_updates_stay_with_the_default_path_and_are_deterministic():
 
 
 def test_the_linear_kernel_is_onednn_only_for_fp32_on_a_cpu(monkeypatch):
-    from coher_kit.train import runtime
-    from coher_kit.train.runtime import ONEDNN_MISSING_MESSAGE, linear_kernel
+    from coher_kit.train.runtime import kernels as runtime
+    from coher_kit.train.runtime.kernels import ONEDNN_MISSING_MESSAGE, linear_kernel
     from coher_kit.train.networks import Actor
 
     cpu, gpu = torch.device("cpu"), torch.device("cuda")
@@ -460,7 +460,8 @@ def test_onednn_actor_with_its_tanh_gives_the_default_paths_gradients():
 
 @needs_onednn
 def test_small_passes_without_autograd_keep_to_the_default_kernels(monkeypatch):
-    from coher_kit.train import networks, runtime
+    from coher_kit.train import networks
+    from coher_kit.train.runtime import kernels as runtime
 
     calls = []
     real = runtime.onednn_linear

@@ -6,7 +6,7 @@ from pathlib import Path
 import pytest
 
 from coher_kit.train.api import prepare_training
-from coher_kit.train.runtime import onednn_available
+from coher_kit.train.runtime.kernels import onednn_available
 
 ROOT = Path(__file__).resolve().parents[2]
 

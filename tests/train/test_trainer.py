@@ -10,7 +10,7 @@ import torch
 
 from coher_kit.train.config import TrainConfig
 from coher_kit.train.envs import toy_task
-from coher_kit.train.runtime import onednn_available
+from coher_kit.train.runtime.kernels import onednn_available
 from coher_kit.train.rundir import RunDir, RunIdentity
 from coher_kit.train.trainer import Trainer, TrainingError
 

@@ -1,20 +1,18 @@
-"""How a run uses the machine, apart from the DDPG maths: kernels, fused optimiser steps, profiles.
+"""The speed machinery of a learner, apart from the DDPG maths (ddpg.py, networks.py).
 
-Three kinds of code live here so that `ddpg.py` and `networks.py` read as the algorithm:
 * the linear layers' CPU kernels: oneDNN's fp32 inner product as one autograd node per MLP pass
-  (`OneDNNMLP`, chosen by `cpu_linear`), the bf16 switch of a CPU learner and its probe;
-* `FusedAdamStep`, Adam's fused kernel called on the optimiser's own state;
-* the runtime profiles: the TrainConfig fields that only decide how one run spreads over the
-  machine (RUNTIME_FIELDS), one profile per kind of placement, chosen from the cores a run has.
-The episodes played in a worker process (`collector: process`) are in `collector.py`.
+  (`OneDNNMLP`, chosen by `cpu_linear`);
+* the bf16 switch of a learner (`apply_precision`: process-wide oneDNN bf16 on a CPU, with a probe
+  of whether the CPU really computes in bfloat16) and its warnings;
+* `FusedAdamStep`, Adam's fused kernel called on the optimiser's own state.
+Each is tested to give the numbers of the plain path (bit for bit, or the same maths with other
+last bits where the field's description says so).
 """
 
 from __future__ import annotations
 
 import functools
-import os
 import warnings
-from dataclasses import dataclass
 
 import torch
 from torch.nn import functional as F
