@@ -1,7 +1,7 @@
 """Sample efficiency: training episodes until every stage is passed, per seed, COHER vs HER.
 
 Run: python benchmarks/bench_sample_efficiency.py [--curriculum curricula/push.yaml]
-     [--methods coher,her] [--seeds 0-2] [--max-episodes 60000] [--workers 1] [--config FILE]
+     [--methods coher,her] [--seeds 0-2] [--max-episodes 60000] [--workers 1] [--recipe fast|paper] [--config FILE]
      [--runs-root runs/bench_sample_efficiency] [--out benchmarks/results/bench_sample_efficiency.json]
 
 A long benchmark (hours per seed on a laptop CPU for push.yaml): run it in the background. It is
@@ -11,7 +11,7 @@ a killed benchmark continues with the same command, and the statistics are the r
 rollouts are not counted); the paper counts the same way (Table 1, Fig. 3/4).
 
 runs/ is not kept by git, so a fresh checkout has none of the run directories behind an existing
---out file. The runs recorded there (same curriculum file name, same --config overrides, a
+--out file. The runs recorded there (same curriculum file name, recipe and --config overrides, a
 requested method and seed) whose directory is not under --runs-root are carried over into the new
 file and its statistics, marked "recorded_earlier": true; a run directory on disk always replaces
 its earlier record. So `--seeds 2` can add a seed to a file that holds seeds 0 and 1.
@@ -34,7 +34,9 @@ def main() -> None:
     from coher_kit.sweep.runs import find_runs
     from coher_kit.sweep.stats import PAPER_TABLE1, median_all_text, method_stats
     from coher_kit.sweep.sweep import parse_seeds, run_sweep
-    from coher_kit.train.config import build_config, comparable_settings, load_overrides
+    from coher_kit.train.api import compose_config
+    from coher_kit.train.config import comparable_settings, load_overrides
+    from coher_kit.train.runtime import choose_profile
     from coher_kit.train.rundir import library_versions, machine_info, task_sha256
 
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
@@ -43,7 +45,8 @@ def main() -> None:
     ap.add_argument("--seeds", default="0-2")
     ap.add_argument("--max-episodes", type=int, default=60000)
     ap.add_argument("--workers", type=int, default=1, help="runs in parallel (each uses num_envs worker processes)")
-    ap.add_argument("--config", type=Path, default=None, help="config overrides for every run")
+    ap.add_argument("--recipe", default="fast", help="the recipe of every run (coher-kit recipes)")
+    ap.add_argument("--config", type=Path, default=None, help="config overrides for every run, over the recipe")
     ap.add_argument("--runs-root", type=Path, default=REPO / "runs" / "bench_sample_efficiency")
     ap.add_argument("--out", type=Path, default=REPO / "benchmarks" / "results" / "bench_sample_efficiency.json")
     ap.add_argument("--collect", action="store_true", help="only write the results of the runs as they are now")
@@ -51,11 +54,13 @@ def main() -> None:
 
     methods, seeds = args.methods.split(","), parse_seeds(args.seeds)
     out = args.runs_root / args.curriculum.stem
-    extra = ["--max-episodes", str(args.max_episodes)] + (["--config", str(args.config.resolve())] if args.config else [])
+    extra = (["--recipe", args.recipe, "--max-episodes", str(args.max_episodes)]
+             + (["--config", str(args.config.resolve())] if args.config else []))
+    profile = choose_profile(runs=args.workers)  # the runtime profile of the new runs
     interrupted = False
     if not args.collect:
         try:
-            run_sweep(args.curriculum.resolve(), methods, seeds, out, args.workers, extra=extra)
+            run_sweep(args.curriculum.resolve(), methods, seeds, out, args.workers, extra=extra, runtime=profile)
         except KeyboardInterrupt:
             interrupted = True
     runs = [r for r in find_runs([out]) if r.method in methods and r.seed in seeds] if out.is_dir() else []
@@ -67,26 +72,28 @@ def main() -> None:
     overrides = load_overrides(args.config) if args.config else {}
 
     budget_and_device = ("max_episodes", "device")
-    earlier = earlier_runs(args.out, args.curriculum.name, overrides, methods, seeds,
+    earlier = earlier_runs(args.out, args.curriculum.name, args.recipe, overrides, methods, seeds,
                            on_disk={(r.method, r.seed) for r in runs})
     records = runs + [rec for rec, _ in earlier]  # every run of the statistics
 
     def config_differs(r) -> dict:
-        want = comparable_settings(build_config(overrides, method=r.method, seed=r.seed).model_dump(mode="json"),
-                                   budget_and_device)
+        cfg = compose_config(args.recipe, profile, overrides, method=r.method, seed=r.seed)[0]
+        want = comparable_settings(cfg.model_dump(mode="json"), budget_and_device)
         have = comparable_settings(r.config or {}, budget_and_device)
         return {k: [have[k], v] for k, v in want.items() if have[k] != v}
 
     result = {
         "benchmark": "bench_sample_efficiency", "curriculum": args.curriculum.name, "max_episodes": args.max_episodes,
         "curriculum_sha256": file_sha,
+        "recipe": args.recipe, "runtime": profile,
         "config_overrides": overrides,
         "complete": len(runs) + len(earlier) == len(methods) * len(set(seeds))
         and not unfinished and all(e["status"] != "running" for _, e in earlier),
         "methods": {m: dataclasses.asdict(method_stats(records, m)) for m in methods},
         "runs": sorted([{"method": r.method, "seed": r.seed, "status": r.status, "episodes": r.episodes,
                   "curriculum_sha256": r.task_sha256,
-                  # settings of the run (config.yaml + resumes) that differ from --config: [run's, requested]
+                  # settings of the run (config.yaml + resumes) that differ from the requested ones (recipe,
+                  # runtime profile, --config): [run's, requested]
                   "config_differs": config_differs(r),
                   "shift_episodes": list(r.shift_episodes),
                   # episodes spent on each stage passed so far (the paper's Fig. 3c/4c)
@@ -158,12 +165,13 @@ def run_fork(run_dir: Path) -> dict | None:
     return None
 
 
-def earlier_runs(out: Path, curriculum_name: str, overrides: dict, methods: list[str], seeds: list[int],
+def earlier_runs(out: Path, curriculum_name: str, recipe: str, overrides: dict, methods: list[str], seeds: list[int],
                  on_disk: set[tuple[str, int]]) -> list:
     """The runs of an existing results file that this one keeps: (RunRecord for the statistics,
-    its entry marked recorded_earlier). Only from a file of the same curriculum file name and the
-    same --config overrides (files written before the overrides were recorded are taken as they
-    are), for a requested method and seed whose run directory is not on disk."""
+    its entry marked recorded_earlier). Only from a file of the same curriculum file name, recipe
+    (a file written before recipes: paper) and --config overrides (files written before the
+    overrides were recorded are taken as they are), for a requested method and seed whose run
+    directory is not on disk."""
     from coher_kit.sweep.runs import RunRecord, episodes_to_solve
 
     if not out.is_file():
@@ -172,7 +180,8 @@ def earlier_runs(out: Path, curriculum_name: str, overrides: dict, methods: list
         old = json.loads(out.read_text())
     except ValueError as e:
         sys.exit(f"bench_sample_efficiency: {out}: not a results file ({e}); move it away or pick another --out")
-    if old.get("curriculum") != curriculum_name or old.get("config_overrides", overrides) != overrides:
+    if (old.get("curriculum") != curriculum_name or old.get("recipe", "paper") != recipe
+            or old.get("config_overrides", overrides) != overrides):
         return []
     kept = []
     for e in old.get("runs", []):

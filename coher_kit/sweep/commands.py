@@ -19,13 +19,13 @@ def _fail(message: str) -> None:
 
 
 def _check_sweep_args(file: Path, methods: str, seeds: str, config: Path | None, recipe: str | None,
-                      runtime: str | None, max_episodes: int | None):
+                      runtime: str | None, max_episodes: int | None, sets: list[str] | None):
     """(curriculum, methods, seeds) of a sweep, every value checked once here (each run would fail
     on it). Raises CurriculumError, SweepError, ConfigError."""
     from coher_kit.curriculum.loader import load_curriculum
     from coher_kit.sweep.sweep import SweepError, parse_seeds
     from coher_kit.train.api import compose_config
-    from coher_kit.train.config import METHODS, load_overrides
+    from coher_kit.train.config import METHODS, ConfigError, load_overrides, parse_sets
 
     cur = load_curriculum(file)
     method_list = [m.strip() for m in methods.split(",") if m.strip()]
@@ -37,14 +37,17 @@ def _check_sweep_args(file: Path, methods: str, seeds: str, config: Path | None,
         raise SweepError(f"--config: {config}: no such file")
     # each run's --method and --seed replace the file's, as they do in train
     values = {k: v for k, v in load_overrides(config).items() if k not in ("method", "seed")} if config else {}
-    compose_config(recipe, runtime, values, str(config or "command line"), max_episodes=max_episodes)
+    given = parse_sets(sets)
+    if {"method", "seed"} & set(given):
+        raise ConfigError("--set: a sweep's methods and seeds are --methods and --seeds")
+    compose_config(recipe, runtime, values, str(config or "command line"), **given, max_episodes=max_episodes)
     return cur, method_list, seed_list
 
 
-def _train_args(recipe: str | None, max_episodes: int | None, config: Path | None) -> list[str]:
+def _train_args(recipe: str | None, max_episodes: int | None, config: Path | None, sets: list[str] | None) -> list[str]:
     """The `coher-kit train` arguments every run gets (the runtime profile is added per new run)."""
     return ((["--recipe", recipe] if recipe else []) + (["--max-episodes", str(max_episodes)] if max_episodes else [])
-            + (["--config", str(config.resolve())] if config else []))
+            + (["--config", str(config.resolve())] if config else []) + [a for kv in sets or [] for a in ("--set", kv)])
 
 
 def sweep(
@@ -61,6 +64,8 @@ def sweep(
     config: Annotated[Path, typer.Option("--config", help="train override YAML passed to every run")] = None,
     runtime: Annotated[str, typer.Option("--runtime", help="runtime profile of new runs: auto (default: one-core "
                                          "when each run has one core), standard or one-core")] = None,
+    sets: Annotated[list[str], typer.Option("--set", help="KEY=VALUE config value for every run, over --config "
+                                            "(repeatable)")] = None,
     report: Annotated[bool, typer.Option("--report", help="also write the report into OUT/report")] = False,
 ) -> None:
     """Run every (method, seed); finished runs are skipped, unfinished ones resume with their recorded config."""
@@ -71,7 +76,8 @@ def sweep(
 
     _check_recipe_and_runtime(recipe, runtime)
     try:
-        cur, method_list, seed_list = _check_sweep_args(file, methods, seeds, config, recipe, runtime, max_episodes)
+        cur, method_list, seed_list = _check_sweep_args(file, methods, seeds, config, recipe, runtime, max_episodes,
+                                                            sets)
     except (CurriculumError, SweepError, ConfigError) as e:
         _fail(str(e))
     out = out or Path("runs") / f"sweep_{cur.name}"
@@ -81,7 +87,7 @@ def sweep(
         _fail(f"{out / 'report'}: is a file, not a report directory")
     try:
         result = run_sweep(file.resolve(), method_list, seed_list, out, workers, ray_address,
-                           _train_args(recipe, max_episodes, config), echo=typer.echo, gpus_per_run=gpus_per_run,
+                           _train_args(recipe, max_episodes, config, sets), echo=typer.echo, gpus_per_run=gpus_per_run,
                            runtime=None if runtime in (None, "auto") else runtime)
     except SweepError as e:
         _fail(str(e))

@@ -69,6 +69,17 @@ def _check_recipe_and_runtime(recipe: str | None, runtime: str | None) -> None:
         raise typer.Exit(2)
 
 
+def _parse_sets(sets: list[str] | None) -> dict:
+    """--set KEY=VALUE options as values; a malformed one is a usage error (exit 2)."""
+    from coher_kit.train.config import ConfigError, parse_sets
+
+    try:
+        return parse_sets(sets)
+    except ConfigError as e:
+        typer.echo(f"error: {e}", err=True)
+        raise typer.Exit(2) from None
+
+
 def _check_train_options(device: str | None, max_episodes: int | None, seed: int | None) -> None:
     if device is not None and device not in ("cpu", "cuda"):
         _fail(f"--device: unknown device '{device}' (cpu or cuda)")
@@ -125,6 +136,7 @@ def train(
     max_episodes: Annotated[Optional[int], typer.Option("--max-episodes", help="episode budget")] = None,
     config: Annotated[Optional[Path], typer.Option("--config", help="YAML file of config overrides (over the recipe and the runtime profile)")] = None,
     runtime: Annotated[Optional[str], typer.Option("--runtime", help="runtime profile: auto (default: from the cores), standard or one-core")] = None,
+    sets: Annotated[Optional[list[str]], typer.Option("--set", help="KEY=VALUE config value over --config, e.g. --set n_step=3 (repeatable)")] = None,
     resume: Annotated[bool, typer.Option("--resume", help="continue the run in --run-dir from its last checkpoint, with its recorded config")] = False,
     progress: Annotated[bool, typer.Option("--progress/--no-progress", help="show a progress bar")] = True,
 ) -> None:
@@ -136,9 +148,10 @@ def train(
 
     _check_recipe_and_runtime(recipe, runtime)
     _check_train_options(device, max_episodes, seed)
+    values = _parse_sets(sets)
     try:
         trainer = prepare_training(file, method, seed, run_dir, device, max_episodes, config, resume,
-                                   recipe=recipe, runtime=runtime)
+                                   recipe=recipe, runtime=runtime, sets=values)
     except (CurriculumError, ConfigError, RunDirError, ValueError) as e:
         _fail(str(e))
     except OSError as e:
@@ -197,8 +210,9 @@ def config_show(
     config: Annotated[Optional[Path], typer.Option("--config", help="YAML file of config overrides")] = None,
     method: Annotated[Optional[str], typer.Option("--method", help="coher (default), her, hgg or cher")] = None,
     runtime: Annotated[Optional[str], typer.Option("--runtime", help="auto (default), standard or one-core")] = None,
+    sets: Annotated[Optional[list[str]], typer.Option("--set", help="KEY=VALUE config value over --config (repeatable)")] = None,
 ) -> None:
-    """Print the config a new run would use, by section (defaults < recipe < runtime profile < --config < flags)."""
+    """Print the config a new run would use, by section (defaults < recipe < runtime profile < --config < --set)."""
     from coher_kit.train.api import compose_config
     from coher_kit.train.config import METHODS, SECTIONS, ConfigError, by_section, load_overrides
 
@@ -206,10 +220,10 @@ def config_show(
     if method is not None and method not in METHODS:
         typer.echo(f"error: --method: unknown method '{method}' (choose {', '.join(METHODS)})", err=True)
         raise typer.Exit(2)
+    cli = {**_parse_sets(sets), **({"method": method} if method else {})}
     try:
         overrides = load_overrides(config) if config is not None else {}
-        cfg, name, profile, chosen = compose_config(recipe, runtime, overrides, str(config or "command line"),
-                                                    method=method)
+        cfg, name, profile, chosen = compose_config(recipe, runtime, overrides, str(config or "command line"), **cli)
     except ConfigError as e:
         _fail(str(e))
     typer.echo(f"# recipe {name}, runtime profile {profile} ({chosen})" + (f", overrides from {config}" if config else ""))

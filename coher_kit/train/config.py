@@ -6,7 +6,7 @@ the field says which one the default follows. The fields are flat (a YAML file o
 config.yaml is one mapping) and grouped into SECTIONS; `section_of` names a field's section and
 `coher-kit config show` prints a config by section. An override file (`--config FILE.yaml`) holds a
 subset of these fields; an unknown key is an error, not silently ignored. Named partial configs
-(recipes) are in coher_kit/train/recipes.py, the runtime profiles in coher_kit/train/runtime.py.
+(recipes) are in coher_kit/train/recipes, the runtime profiles in coher_kit/train/runtime.
 """
 
 from __future__ import annotations
@@ -24,7 +24,7 @@ SECTIONS = {
     "exploration": "how the training episodes act",
     "evaluation": "the test rollouts and the COHER scheduler",
     "methods": "settings of one method each (the others ignore them)",
-    "runtime": "how one run uses the machine (a runtime profile; see coher_kit/train/runtime.py)",
+    "runtime": "how one run uses the machine (a runtime profile, coher_kit/train/runtime)",
     "checkpoints": "what is saved to resume and fork a run",
 }
 # Fields that never change a run's numbers (each is tested to give the same numbers either way, on a
@@ -156,7 +156,7 @@ class TrainConfig(BaseModel):
                             "batch_size still sizes the normaliser batches", gt=0)
     cher_lambda_rate: float = _f("methods", 1e-4, "CHER: lambda = (1 + rate)^batches (CHER's code)", ge=0)
 
-    # --- runtime (a runtime profile; coher_kit/train/runtime.py) ---
+    # --- runtime (a runtime profile; coher_kit/train/runtime) ---
     num_envs: int = _f("runtime", 2, "env copies stepped together (worker processes when > 1). Changes the numbers: "
                        "the order of episodes and updates", gt=0)
     collector: Literal["thread", "process"] = _f(
@@ -268,6 +268,23 @@ def load_overrides(path: Path) -> dict:
     if not isinstance(data, dict):
         raise ConfigError(f"{path}: an override file must be a mapping of config keys")
     return data
+
+
+def parse_sets(items: list[str] | None) -> dict:
+    """`--set KEY=VALUE` options as config values, each VALUE read as YAML (3, 0.5, true, [0]).
+    Raises ConfigError naming the malformed one."""
+    import yaml
+
+    out = {}
+    for item in items or []:
+        key, eq, text = item.partition("=")
+        if not eq or not key.strip():
+            raise ConfigError(f"--set {item}: expected KEY=VALUE, e.g. --set n_step=3")
+        try:
+            out[key.strip()] = yaml.safe_load(text)
+        except yaml.YAMLError:
+            raise ConfigError(f"--set {item}: the value is not valid YAML") from None
+    return out
 
 
 def build_config(overrides: dict | None = None, source: str = "config", **cli: object) -> TrainConfig:

@@ -86,3 +86,17 @@ def test_selection_is_distinct_sized_and_reproducible():
     assert len(set(a.tolist())) == 64 and np.array_equal(a, b)
     with pytest.raises(ValueError, match="cannot select 200 of 128"):
         select(goals, goals, 200, 1.0, np.random.default_rng(0))
+
+
+def test_the_cher_method_follows_the_original_where_nothing_is_given():
+    """The authors' CHER: gamma = 1 - 1/T (0.99 for 100-step episodes) and a uniform replay (no EBP)
+    for its candidates; a value given explicitly (a run's config.yaml) is kept."""
+    from coher_kit.train.config import TrainConfig, build_config, comparable_settings
+
+    cher = TrainConfig(method="cher")
+    assert (cher.gamma, cher.prioritization) == (0.99, "uniform")
+    assert (TrainConfig().gamma, TrainConfig().prioritization) == (0.98, "energy")  # the others: Table 2
+    old = build_config({"method": "cher", "gamma": 0.98, "prioritization": "energy"})
+    assert (old.gamma, old.prioritization) == (0.98, "energy")
+    # a cher run's settings compare with cher's own defaults
+    assert comparable_settings({"method": "cher"})["gamma"] == 0.99

@@ -1,0 +1,139 @@
+"""Recipes, runtime profiles and the config's sections: what a run is made of and what it records."""
+
+import json
+from pathlib import Path
+
+import pytest
+import yaml
+from typer.testing import CliRunner
+
+from coher_kit.cli import app
+from coher_kit.train.api import compose_config, prepare_training
+from coher_kit.train.config import SECTIONS, ConfigError, TrainConfig, by_section, parse_sets, section_of
+from coher_kit.train.recipes import DEFAULT_RECIPE, load_recipe, recipe_names
+from coher_kit.train.runtime import NUMBER_FIELDS, PROFILES, RUNTIME_FIELDS, choose_profile
+from coher_kit.sweep.sweep import RunSpec, train_command
+
+ROOT = Path(__file__).resolve().parents[2]
+CURRICULUM = ROOT / "curricula" / "reach_wall.yaml"
+TINY = Path(__file__).parent / "fixtures" / "tiny.yaml"
+
+
+def test_the_shipped_recipes_are_paper_and_fast_valid_and_free_of_runtime_fields():
+    assert recipe_names() == ("fast", "paper") and DEFAULT_RECIPE == "fast"
+    assert load_recipe("paper").values == {}  # the paper is every default
+    fast = load_recipe("fast")
+    assert fast.values == {"n_step": 3, "current_stage_share": 0.5, "reward_threshold_scale": 0.6,
+                           "coher_hgg_stages": [0]}
+    for name in recipe_names():
+        r = load_recipe(name)
+        assert r.summary and r.result and not set(r.values) & set(RUNTIME_FIELDS)
+    with pytest.raises(ConfigError, match=r"--recipe: unknown recipe 'nope' \(choose fast or paper\)"):
+        load_recipe("nope")
+
+
+def test_precedence_defaults_recipe_profile_file_command_line():
+    cfg, name, profile, _ = compose_config("fast", "one-core", {"n_step": 5, "num_envs": 3}, "f.yaml",
+                                           seed=4, reward_threshold_scale=0.8)
+    assert (name, profile) == ("fast", "one-core")
+    assert cfg.current_stage_share == 0.5  # the recipe's
+    assert cfg.n_step == 5 and cfg.num_envs == 3  # the file's, over the recipe and the profile
+    assert cfg.torch_threads == 1 and cfg.test_envs == 10  # the profile's
+    assert cfg.reward_threshold_scale == 0.8 and cfg.seed == 4  # the command line's, over everything
+    assert cfg.batch_size == TrainConfig().batch_size  # a default
+    paper, name, _, _ = compose_config("paper", "standard")
+    assert paper == TrainConfig() and name == "paper"
+    assert compose_config()[1] == DEFAULT_RECIPE
+
+
+def test_her_with_the_fast_recipe_is_the_same_learner_without_hgg_goals():
+    from coher_kit.train.config import hgg_goal_stages
+
+    her, _, _, _ = compose_config("fast", "standard", method="her")
+    coher, _, _, _ = compose_config("fast", "standard", method="coher")
+    assert hgg_goal_stages(her) == () and hgg_goal_stages(coher) == (0,)
+    assert {k: v for k, v in her if k != "method"} == {k: v for k, v in coher if k != "method"}
+
+
+def test_a_profile_is_chosen_from_the_cores_each_run_has():
+    assert choose_profile(cores=2, runs=2) == "one-core" and choose_profile(cores=1) == "one-core"
+    assert choose_profile(cores=2, runs=1) == "standard" and choose_profile(cores=16, runs=4) == "standard"
+    # one-core: the settings of the former benchmarks/configs/sweep_one_core.yaml
+    assert PROFILES["one-core"].values == {"num_envs": 1, "torch_threads": 1, "parallel_grads": False, "test_envs": 10}
+    assert PROFILES["standard"].values == {}
+    assert {section_of(k) for k in RUNTIME_FIELDS} == {"runtime"} and set(NUMBER_FIELDS) <= set(RUNTIME_FIELDS)
+
+
+def test_a_sweep_gives_new_runs_its_profile_and_resumed_ones_none():
+    spec, run = RunSpec("coher", 0), Path("r")
+    new = train_command(CURRICULUM, spec, run, False, ["--recipe", "paper"], "one-core")
+    again = train_command(CURRICULUM, spec, run, True, ["--recipe", "paper"], "one-core")
+    assert new[-2:] == ["--runtime", "one-core"] and "--recipe" in new
+    assert "--runtime" not in again and again[-1] == "--resume" and "--recipe" in again
+
+
+def test_every_field_has_a_section_and_a_short_description():
+    for name, field in TrainConfig.model_fields.items():
+        assert section_of(name) in SECTIONS, name
+        assert field.description and len(field.description) <= 300, name
+    grouped = by_section(TrainConfig().model_dump())
+    assert list(grouped) == list(SECTIONS)
+    assert sum(map(len, grouped.values())) == len(TrainConfig.model_fields)
+
+
+def test_set_values_are_read_as_yaml():
+    assert parse_sets(["n_step=3", "coher_hgg_stages=[0, 1]", "n_step_max=true", "noise_color=1.0"]) == {
+        "n_step": 3, "coher_hgg_stages": [0, 1], "n_step_max": True, "noise_color": 1.0}
+    with pytest.raises(ConfigError, match="--set n_step: expected KEY=VALUE"):
+        parse_sets(["n_step"])
+
+
+def test_the_run_directory_records_the_recipe_and_the_runtime(tmp_path):
+    run = tmp_path / "run"
+    trainer = prepare_training(CURRICULUM, run_dir=run, config=TINY, recipe="paper", runtime="one-core",
+                               sets={"num_envs": 1})
+    trainer.close()
+    assert json.loads((run / "run.json").read_text())["recipe"] == "paper"
+    rt = json.loads((run / "runtime.json").read_text())
+    assert rt["profile"] == "one-core" and rt["chosen"] == "--runtime"
+    assert rt["values"]["num_envs"] == 1 and rt["values"]["torch_threads"] == 1  # tiny.yaml, then --set
+    assert set(rt["changes_numbers"]) == set(NUMBER_FIELDS)
+    stored = yaml.safe_load((run / "config.yaml").read_text())
+    assert stored["n_step"] == 1 and stored["test_envs"] == 10
+
+
+def test_a_resume_keeps_the_recorded_config_and_refuses_another_recipe(tmp_path):
+    run = tmp_path / "run"
+    r = CliRunner().invoke(app, ["train", str(CURRICULUM), "--config", str(TINY), "--recipe", "paper", "--run-dir",
+                                 str(run), "--max-episodes", "2", "--no-progress"])
+    assert r.exit_code == 0, r.output
+    # no --recipe: the recorded one (paper), not the default fast
+    trainer = prepare_training(CURRICULUM, run_dir=run, resume=True, max_episodes=4)
+    try:
+        assert trainer.cfg.n_step == 1 and trainer.cfg.coher_hgg_stages == () and trainer.goals is None
+        assert trainer.cfg.num_envs == 2  # the recorded runtime, not a new automatic profile
+    finally:
+        trainer.close()
+    r = CliRunner().invoke(app, ["train", str(CURRICULUM), "--recipe", "fast", "--run-dir", str(run), "--resume",
+                                 "--no-progress"])
+    assert r.exit_code == 1
+    assert r.stderr.strip() == (f"error: --recipe fast: the run in {run} was started with recipe paper; resume it "
+                                "with --recipe paper or without --recipe")
+
+
+def test_recipes_and_config_show_commands():
+    r = CliRunner().invoke(app, ["recipes"])
+    assert r.exit_code == 0
+    lines = r.stdout.splitlines()
+    assert lines[0].startswith("fast (default): ") and any(line.startswith("paper: ") for line in lines)
+    assert sum("measured: push" in line for line in lines) == 2
+    r = CliRunner().invoke(app, ["config", "show", "--recipe", "paper", "--runtime", "one-core", "--set", "n_step=2"])
+    assert r.exit_code == 0, r.output
+    out = r.stdout.splitlines()
+    assert out[0] == "# recipe paper, runtime profile one-core (--runtime)"
+    heads = [line.split(":")[0] for line in out if line and not line.startswith((" ", "#"))]
+    assert heads == list(SECTIONS)
+    assert "  n_step: 2" in out and "  num_envs: 1" in out
+    for bad in (["--recipe", "nope"], ["--runtime", "many"], ["--set", "n_step"]):
+        r = CliRunner().invoke(app, ["config", "show", *bad])
+        assert r.exit_code == 2 and r.stderr.count("\n") == 1, (bad, r.output)
