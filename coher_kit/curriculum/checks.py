@@ -98,11 +98,16 @@ def _outside_table(region: Region, half: np.ndarray) -> tuple[float, float]:
 
 
 def _scene_names(robot: str, task: str) -> frozenset[str]:
-    """The robot scene's body/geom/site names; none where its assets are missing (compiling says so)."""
-    from coher_kit.sim import fetch_assets, panda_assets
+    """The robot scene's body/geom/site names; none where its assets are missing (compiling says so).
+    Both are read with lxml: neither imports MuJoCo or dm_control."""
+    from coher_kit.curriculum import fetch_assets
 
     try:
-        return (panda_assets if robot == "panda" else fetch_assets).scene_names(task)
+        if robot == "panda":
+            from coher_kit.sim import panda_assets
+
+            return panda_assets.scene_names(task)
+        return fetch_assets.scene_names(task)
     except (ModuleNotFoundError, FileNotFoundError):
         return frozenset()
 
@@ -136,7 +141,7 @@ def _sampler_probe(cur: Curriculum, stage) -> list[tuple[str, str]]:
     """(label, message) for each region where the env's rejection sampler finds no place for the
     cube or the goal of `stage` (the same samplers and heights as coher_kit.sim.env builds, which
     would raise SamplingError when the env is made)."""
-    from coher_kit.sim.sampling import BATCH, CONTACT_MARGIN_M, MAX_BATCHES, Boxes, SamplingError, stage_samplers
+    from coher_kit.curriculum.sampling import BATCH, CONTACT_MARGIN_M, MAX_BATCHES, Boxes, SamplingError, stage_samplers
 
     from coher_kit.frames import world_from_table_m
 
@@ -229,7 +234,7 @@ def check_curriculum(cur: Curriculum) -> list[Check]:
             for _, label, region, rest in regions:
                 every_height = True  # the box blocks the region's points at all their heights
                 if region.z_m is not None:  # points at heights z_m (reach goals): the box must meet that band
-                    from coher_kit.sim.sampling import REACH_GOAL_CLEARANCE_M
+                    from coher_kit.curriculum.sampling import REACH_GOAL_CLEARANCE_M
 
                     clear = cube_h or REACH_GOAL_CLEARANCE_M
                     top = ob.center_m[2] + ob.size_m[2] / 2

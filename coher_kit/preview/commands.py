@@ -28,7 +28,7 @@ def register(app: typer.Typer) -> None:
         from coher_kit.preview.policy import PolicyError
         from coher_kit.preview.server import PreviewError
         from coher_kit.sim.compiler import CompileError, check_stage_index
-        from coher_kit.sim.sampling import SamplingError
+        from coher_kit.curriculum.sampling import SamplingError
 
         try:
             if html is not None or png is not None:

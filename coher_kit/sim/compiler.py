@@ -17,7 +17,8 @@ from dm_control import mjcf
 
 from coher_kit.curriculum.models import Curriculum, Region
 from coher_kit.frames import FETCH_WORLD_FROM_TABLE_M, world_from_table_m, yaw_quat_wxyz
-from coher_kit.sim import fetch_assets, panda_assets
+from coher_kit.curriculum import fetch_assets
+from coher_kit.sim import panda_assets
 
 OBJECT_REGION_RGBA = (1.0, 0.85, 0.0, 0.25)  # yellow, as in the paper's figures
 GOAL_REGION_RGBA = (0.1, 0.3, 1.0, 0.25)  # blue

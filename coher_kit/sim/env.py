@@ -27,10 +27,11 @@ import numpy as np
 from gymnasium import spaces
 
 from coher_kit.curriculum.models import Curriculum
+from coher_kit.curriculum.sampling import Boxes, PointSampler, describe, stage_samplers
 from coher_kit.frames import table_to_world, world_from_table_m
+from coher_kit.sim import register
 from coher_kit.sim.compiler import check_stage_index, compile_stage
 from coher_kit.sim.export import SCENE_FILE, load_scene, model_from_root, stage_dir
-from coher_kit.sim.sampling import Boxes, PointSampler, describe, stage_samplers
 
 SUBSTEPS = 20
 ACTION_SCALE_M = 0.05  # Fetch's "limit maximum change in position"
@@ -487,3 +488,6 @@ class StageEnv(gymnasium.Env):
         for r in self._renderers.values():
             r.close()
         self._renderers.clear()
+
+
+register()  # gymnasium.make(ENV_ID) works once this module is imported

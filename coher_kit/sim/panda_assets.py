@@ -27,11 +27,14 @@ from __future__ import annotations
 
 import functools
 from pathlib import Path
+from typing import TYPE_CHECKING
 
-from dm_control import mjcf
 from lxml import etree
 
-from coher_kit.sim import fetch_assets
+from coher_kit.curriculum import fetch_assets
+
+if TYPE_CHECKING:  # dm_control loads MuJoCo: imported where a scene is built, not for scene_names
+    from dm_control import mjcf
 
 ROBOT_SOURCE_TEXT = "robot_source"  # the custom text that carries SOURCE into every compiled scene
 SOURCE = (
@@ -106,6 +109,8 @@ def _mesh_bytes(sub: str, file: str) -> bytes:
 
 
 def _add_meshes(root: mjcf.RootElement, meshes) -> None:
+    from dm_control import mjcf
+
     for name, sub, file, scale in meshes:
         kind = "col" if sub == "collision" else "vis"
         asset = mjcf.Asset(_mesh_bytes(sub, file), ".stl", f"panda_{Path(file).stem}_{kind}")
@@ -146,6 +151,8 @@ def _add_scene(root: mjcf.RootElement, task: str) -> None:
 
 def panda_root(task: str) -> mjcf.RootElement:
     """A fresh MJCF model of the Panda at the origin with Fetch's scene parts (see module doc)."""
+    from dm_control import mjcf
+
     xml, meshes = _robot_xml()
     root = mjcf.from_xml_string(xml)
     root.compiler.angle = "radian"
