@@ -7,11 +7,15 @@ table frame, metres (see coher_kit.frames).
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 
 import numpy as np
 
-from coher_kit.frames import box_footprint_xy
+from coher_kit.frames import box_footprint_xy, world_from_table_m
 from coher_kit.curriculum.models import Curriculum, Obstacle, Region, resolve_stage_problems
+from coher_kit.curriculum.sampling import (
+    BATCH, CONTACT_MARGIN_M, MAX_BATCHES, REACH_GOAL_CLEARANCE_M, Boxes, SamplingError, stage_samplers,
+)
 from coher_kit.robots import WORKSPACES
 
 # Keep-out radius around the gripper start (the Fetch gripper's fingers span about 0.1 m).
@@ -141,10 +145,6 @@ def _sampler_probe(cur: Curriculum, stage) -> list[tuple[str, str]]:
     """(label, message) for each region where the env's rejection sampler finds no place for the
     cube or the goal of `stage` (the same samplers and heights as coher_kit.sim.env builds, which
     would raise SamplingError when the env is made)."""
-    from coher_kit.curriculum.sampling import BATCH, CONTACT_MARGIN_M, MAX_BATCHES, Boxes, SamplingError, stage_samplers
-
-    from coher_kit.frames import world_from_table_m
-
     boxes = Boxes.of_stage(stage, world_from_table_m(cur.robot))
     if not boxes.names:
         return []
@@ -162,36 +162,74 @@ def _sampler_probe(cur: Curriculum, stage) -> list[tuple[str, str]]:
     return out
 
 
-def check_curriculum(cur: Curriculum) -> list[Check]:
-    """Every consistency and geometry problem of a schema-valid curriculum."""
-    resolved, name_problems = resolve_stage_problems(cur.stages, cur.object)
-    out: list[Check] = [(p, m, "error") for p, m in name_problems]
-    half = np.asarray(cur.table.size_m[:2]) / 2
+@dataclass(frozen=True)
+class _Setting:
+    """What every check of one curriculum reads: the robot's workspace, the table's half extents
+    (x, y), the cube's half edge (0 for reach), the sampling regions as (yaml path, label, region,
+    resting z) and the gripper start with whether it is anywhere near the table."""
+
+    ws: object
+    half: np.ndarray
+    cube_h: float
+    regions: tuple[tuple[str, str, Region, float], ...]
+    grip_start: tuple[float, float, float]
+    grip: np.ndarray
+    grip_near: bool
+
+
+def _setting(cur: Curriculum) -> _Setting:
+    ws = WORKSPACES[cur.robot]
     cube_h = cur.object.half_size_m if cur.object else 0.0
     goal_rest_z = cube_h  # a resting goal sits at the cube centre height
-    regions: list[tuple[str, str, Region, float]] = []  # (path, label, region, rest z)
+    regions: list[tuple[str, str, Region, float]] = []
     if cur.object is not None:
         regions.append(("object.region", "object region", cur.object.region, cube_h))
     regions.append(("goal.region", "goal region", cur.goal.region, goal_rest_z))
+    far = math.dist(cur.gripper.start_m, ws.shoulder_table_m)
+    return _Setting(
+        ws=ws,
+        half=np.asarray(cur.table.size_m[:2]) / 2,
+        cube_h=cube_h,
+        regions=tuple(regions),
+        grip_start=cur.gripper.start_m,
+        grip=np.asarray(cur.gripper.start_m, dtype=float),
+        grip_near=far <= 10 * ws.reach_m,  # False for inf and nan too
+    )
 
+
+def _task_checks(cur: Curriculum) -> list[Check]:
+    """Settings that do not fit the task: a reach goal without heights, push goals in the air."""
+    out: list[Check] = []
     if cur.task == "reach" and cur.goal.region.z_m is None:
         out.append(("goal.region", "a reach task needs z_m (goal height above the table)", "error"))
     if cur.task == "push" and cur.goal.air_probability > 0:
         out.append(("goal.air_probability", "push keeps the gripper closed; goals in the air cannot be reached", "warning"))
+    return out
+
+
+def _region_edge_checks(cur: Curriculum, s: _Setting) -> list[Check]:
+    """Sampling regions beyond the table edge (a cube at the edge of its region hanging over it)."""
+    out: list[Check] = []
     if cur.object is not None:
-        over = max(_outside_table(cur.object.region, half))
+        over = max(_outside_table(cur.object.region, s.half))
         if over > EPS:
             out.append(("object.region", f"extends {over:.3f} m beyond the table edge", "error"))
-        elif max(_outside_table(cur.object.region, half - cube_h)) > EPS:
+        elif max(_outside_table(cur.object.region, s.half - s.cube_h)) > EPS:
             out.append(("object.region", "a cube sampled at its edge hangs over the table edge", "warning"))
     if cur.task != "reach":
-        over = max(_outside_table(cur.goal.region, half))
+        over = max(_outside_table(cur.goal.region, s.half))
         if over > EPS:
             out.append(("goal.region", f"extends {over:.3f} m beyond the table edge", "error"))
+    return out
 
-    ws = WORKSPACES[cur.robot]
+
+def _reach_checks(cur: Curriculum, s: _Setting) -> list[Check]:
+    """Regions (with lifted goals) beyond the arm's reach or in its keep-out, and the gripper
+    start beyond the reach."""
+    out: list[Check] = []
+    ws = s.ws
     shoulder = np.asarray(ws.shoulder_table_m)
-    for path, label, region, rest in regions:
+    for path, label, region, rest in s.regions:
         lift = cur.goal.air_height_m[1] if label == "goal region" and cur.goal.air_probability > 0 else 0.0
         corners = _region_corners(region, rest)
         corners = np.vstack([corners, corners + [0.0, 0.0, lift]])
@@ -201,62 +239,91 @@ def check_curriculum(cur: Curriculum) -> list[Check]:
         if _in_keep_out(ws, corners):
             out.append((path, f"reaches within {ws.keep_out_radius_m} m of the {ws.title} base axis, where the arm "
                         "itself stands", "warning"))
-
-    grip = np.asarray(cur.gripper.start_m, dtype=float)
     far = math.dist(cur.gripper.start_m, ws.shoulder_table_m)
-    grip_near = far <= 10 * ws.reach_m  # False for inf and nan too
-    if not grip_near:
+    if not s.grip_near:
         out.append(("gripper.start_m", f"is {far:.3g} m from the {ws.title} shoulder: not a place by the table", "error"))
     elif far > ws.reach_m:
         out.append(("gripper.start_m", f"is {far:.3f} m from the {ws.title} shoulder, beyond its {ws.reach_m} m reach "
                     "(the arm stops short of it)", "warning"))
+    return out
+
+
+def _obstacle_placement_checks(ob: Obstacle, p: str, s: _Setting, reserved: frozenset[str]) -> list[Check]:
+    """One obstacle as written at yaml path `p`: its name, the keep-out, the table edge and top,
+    the gripper start."""
+    out: list[Check] = []
+    ws = s.ws
+    if ob.name in reserved:
+        out.append((p + ".name", f"obstacle name '{ob.name}' is used by the {ws.title} scene; pick another", "error"))
+    corners = box_footprint_xy(ob.center_m[:2], ob.size_m[:2], ob.yaw_deg)
+    if _footprint_in_keep_out(ws, corners):
+        out.append((p, f"'{ob.name}' stands within {ws.keep_out_radius_m} m of the {ws.title} base axis, "
+                    "where the arm itself stands", "error"))
+    over = float(np.max(np.abs(corners) - s.half))
+    if over > EPS:
+        out.append((p, f"footprint of '{ob.name}' extends {over:.3f} m beyond the table edge", "error"))
+    bottom = ob.center_m[2] - ob.size_m[2] / 2
+    if bottom < -EPS:
+        out.append((p + ".pos_m", f"bottom of '{ob.name}' is {-bottom:.3f} m below the table top", "error"))
+    if s.grip_near and _point_box_distance(ob, s.grip) < GRIPPER_CLEARANCE_M:
+        out.append((p, f"'{ob.name}' overlaps the gripper start {list(s.grip_start)} "
+                    f"(keep {GRIPPER_CLEARANCE_M} m clear)", "error"))
+    return out
+
+
+def _obstacle_cover_checks(ob: Obstacle, p: str, s: _Setting) -> tuple[list[Check], set[str]]:
+    """How much of each sampling region one obstacle covers, and the labels of those it covers
+    whole (at every height)."""
+    out: list[Check] = []
+    whole: set[str] = set()
+    bottom = ob.center_m[2] - ob.size_m[2] / 2
+    for _, label, region, rest in s.regions:
+        every_height = True  # the box blocks the region's points at all their heights
+        if region.z_m is not None:  # points at heights z_m (reach goals): the box must meet that band
+            clear = s.cube_h or REACH_GOAL_CLEARANCE_M
+            top = ob.center_m[2] + ob.size_m[2] / 2
+            if bottom >= region.z_m[1] + clear or top <= region.z_m[0] - clear:
+                continue
+            every_height = bottom - clear <= region.z_m[0] and top + clear >= region.z_m[1]
+        elif bottom >= rest + s.cube_h:
+            continue  # floats above a resting cube or goal
+        frac = covered_fraction(ob, region)
+        if frac >= 1 - 1e-9 and every_height:
+            out.append((p, f"'{ob.name}' covers the whole {label}", "error"))
+            whole.add(label)
+        elif frac > 0:
+            at = "" if every_height else " at some of its heights"
+            out.append((p, f"'{ob.name}' covers {frac:.0%} of the {label}{at}", "warning"))
+    return out, whole
+
+
+def _obstacle_checks(cur: Curriculum, s: _Setting) -> tuple[list[Check], set[tuple[int, str]]]:
+    """Every obstacle as written in each stage (its complete list or its `add`), and the
+    (stage, region label) pairs that one of the stage's own obstacles covers whole."""
     reserved = _scene_names(cur.robot, cur.task)
-    covered: set[tuple[int, str]] = set()  # (stage, region label) that one of its own obstacles covers
+    out: list[Check] = []
+    covered: set[tuple[int, str]] = set()
     for i, st in enumerate(cur.stages):
         key, items = ("obstacles", st.obstacles) if st.obstacles is not None else ("add", st.add)
         for j, ob in enumerate(items):
             p = f"stages[{i}].{key}[{j}]"
-            if ob.name in reserved:
-                out.append((p + ".name", f"obstacle name '{ob.name}' is used by the {ws.title} scene; pick another", "error"))
-            corners = box_footprint_xy(ob.center_m[:2], ob.size_m[:2], ob.yaw_deg)
-            if _footprint_in_keep_out(ws, corners):
-                out.append((p, f"'{ob.name}' stands within {ws.keep_out_radius_m} m of the {ws.title} base axis, "
-                            "where the arm itself stands", "error"))
-            over = float(np.max(np.abs(corners) - half))
-            if over > EPS:
-                out.append((p, f"footprint of '{ob.name}' extends {over:.3f} m beyond the table edge", "error"))
-            bottom = ob.center_m[2] - ob.size_m[2] / 2
-            if bottom < -EPS:
-                out.append((p + ".pos_m", f"bottom of '{ob.name}' is {-bottom:.3f} m below the table top", "error"))
-            if grip_near and _point_box_distance(ob, grip) < GRIPPER_CLEARANCE_M:
-                out.append((p, f"'{ob.name}' overlaps the gripper start {list(cur.gripper.start_m)} "
-                            f"(keep {GRIPPER_CLEARANCE_M} m clear)", "error"))
-            for _, label, region, rest in regions:
-                every_height = True  # the box blocks the region's points at all their heights
-                if region.z_m is not None:  # points at heights z_m (reach goals): the box must meet that band
-                    from coher_kit.curriculum.sampling import REACH_GOAL_CLEARANCE_M
+            out += _obstacle_placement_checks(ob, p, s, reserved)
+            cover, whole = _obstacle_cover_checks(ob, p, s)
+            out += cover
+            covered |= {(i, label) for label in whole}
+    return out, covered
 
-                    clear = cube_h or REACH_GOAL_CLEARANCE_M
-                    top = ob.center_m[2] + ob.size_m[2] / 2
-                    if bottom >= region.z_m[1] + clear or top <= region.z_m[0] - clear:
-                        continue
-                    every_height = bottom - clear <= region.z_m[0] and top + clear >= region.z_m[1]
-                elif bottom >= rest + cube_h:
-                    continue  # floats above a resting cube or goal
-                frac = covered_fraction(ob, region)
-                if frac >= 1 - 1e-9 and every_height:
-                    out.append((p, f"'{ob.name}' covers the whole {label}", "error"))
-                    covered.add((i, label))
-                elif frac > 0:
-                    at = "" if every_height else " at some of its heights"
-                    out.append((p, f"'{ob.name}' covers {frac:.0%} of the {label}{at}", "warning"))
 
+def _stage_checks(cur: Curriculum, s: _Setting, resolved, covered: set[tuple[int, str]]) -> list[Check]:
+    """Each resolved stage: room left for the cube and the goal (grid, then the env's own
+    sampler), and a stage identical to the one before it."""
+    out: list[Check] = []
     for i, rs in enumerate(resolved):
         blocked = {label for k, label in covered if k == i}  # said already, for this stage
-        for path, label, region, rest in regions:
+        for path, label, region, rest in s.regions:
             if label == "goal region" and (region.z_m is not None or cur.goal.air_probability >= 1):
                 continue  # goals in the air can pass over obstacles
-            if free_fraction(rs.obstacles, region, cube_h, rest + cube_h) == 0.0:
+            if free_fraction(rs.obstacles, region, s.cube_h, rest + s.cube_h) == 0.0:
                 out.append((f"stages[{i}]", f"obstacles leave no free place in the {label}", "error"))
                 blocked.add(label)
         # the env's own samplers, as it probes them when it is built: the exact 3-D test with its
@@ -266,4 +333,19 @@ def check_curriculum(cur: Curriculum) -> list[Check]:
                 out.append((f"stages[{i}]", message, "error"))
         if i > 0 and rs.model_copy(update={"index": i - 1, "name": resolved[i - 1].name}) == resolved[i - 1]:
             out.append((f"stages[{i}]", f"stage '{rs.name}' is identical to the previous stage", "warning"))
+    return out
+
+
+def check_curriculum(cur: Curriculum) -> list[Check]:
+    """Every consistency and geometry problem of a schema-valid curriculum, in file order within
+    each kind: names, task, region edges, reach, obstacles, stages."""
+    resolved, name_problems = resolve_stage_problems(cur.stages, cur.object)
+    s = _setting(cur)
+    out: list[Check] = [(p, m, "error") for p, m in name_problems]
+    out += _task_checks(cur)
+    out += _region_edge_checks(cur, s)
+    out += _reach_checks(cur, s)
+    obstacle_problems, covered = _obstacle_checks(cur, s)
+    out += obstacle_problems
+    out += _stage_checks(cur, s, resolved, covered)
     return out
