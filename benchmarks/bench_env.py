@@ -10,7 +10,7 @@ few seconds in all; a ratio is taken within each round and the median over round
   replaying the mocap targets our env produced and holding the fingers closed as push does, so
   the physics sees the same motions and contacts.
 * ours: StageEnv.step (action scaling, mocap, finger blocking, 25-value observation, reward).
-* stock: gymnasium-robotics FetchPush-v4 (joint-type patch applied, see tests/sim/reference.py).
+* stock: gymnasium-robotics FetchPush-v4 (joint-type patch applied, see coher_kit/sim/reference.py).
 * vector: StageVecEnv with N envs on threads vs the same N envs stepped in one thread, and
   gymnasium's AsyncVectorEnv (worker processes) on the same N envs; raw_threads (bare physics on
   N threads) is the machine's ceiling: on a shared machine it shows how much of the second core
@@ -23,22 +23,20 @@ import argparse
 import json
 import os
 import platform
-import sys
 import time
 from pathlib import Path
 
 import numpy as np
 
 REPO = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(REPO))
 
-import mujoco  # noqa: E402
+import mujoco
 
-from coher_kit.curriculum.loader import load_curriculum  # noqa: E402
-from coher_kit.sim.env import StageEnv  # noqa: E402
-from coher_kit.sim.vector import StageVecEnv  # noqa: E402
-from coher_kit.train.rundir import library_versions, machine_info  # noqa: E402
-from tests.sim.reference import make_reference  # noqa: E402
+from coher_kit.curriculum.loader import load_curriculum
+from coher_kit.sim.env import StageEnv
+from coher_kit.sim.vector import StageVecEnv
+from coher_kit.train.rundir import library_versions, machine_info
+from coher_kit.sim.reference import make_reference
 
 CURRICULUM = REPO / "curricula" / "push.yaml"
 

@@ -25,14 +25,12 @@ import itertools
 import json
 import platform
 import statistics
-import sys
 import time
 from pathlib import Path
 
 import numpy as np
 
 REPO = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(REPO))
 
 CURRICULUM = REPO / "curricula" / "push.yaml"
 OBS, GOAL, ACT, BATCH = 25, 3, 4, 256

@@ -26,19 +26,9 @@ import sys
 from pathlib import Path
 
 REPO = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(REPO))
 
 
-def main() -> None:
-    from coher_kit._fs import write_atomic
-    from coher_kit.sweep.runs import find_runs
-    from coher_kit.sweep.stats import PAPER_TABLE1, median_all_text, method_stats
-    from coher_kit.sweep.sweep import parse_seeds, run_sweep
-    from coher_kit.train.api import compose_config
-    from coher_kit.train.config import comparable_settings, load_overrides
-    from coher_kit.train.runtime import choose_profile
-    from coher_kit.train.rundir import library_versions, machine_info, task_sha256
-
+def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--curriculum", type=Path, default=REPO / "curricula" / "push.yaml")
     ap.add_argument("--methods", default="coher,her")
@@ -50,39 +40,60 @@ def main() -> None:
     ap.add_argument("--runs-root", type=Path, default=REPO / "runs" / "bench_sample_efficiency")
     ap.add_argument("--out", type=Path, default=REPO / "benchmarks" / "results" / "bench_sample_efficiency.json")
     ap.add_argument("--collect", action="store_true", help="only write the results of the runs as they are now")
-    args = ap.parse_args()
+    return ap.parse_args(argv)
 
-    methods, seeds = args.methods.split(","), parse_seeds(args.seeds)
-    out = args.runs_root / args.curriculum.stem
+
+def train(args: argparse.Namespace, methods: list[str], seeds: list[int], out: Path, profile: str) -> bool:
+    """Run (or continue) the sweep; True when it was interrupted (every run saved a checkpoint)."""
+    from coher_kit.sweep.sweep import run_sweep
+
     extra = (["--recipe", args.recipe, "--max-episodes", str(args.max_episodes)]
              + (["--config", str(args.config.resolve())] if args.config else []))
-    profile = choose_profile(runs=args.workers)  # the runtime profile of the new runs
-    interrupted = False
-    if not args.collect:
-        try:
-            run_sweep(args.curriculum.resolve(), methods, seeds, out, args.workers, extra=extra, runtime=profile)
-        except KeyboardInterrupt:
-            interrupted = True
-    runs = [r for r in find_runs([out]) if r.method in methods and r.seed in seeds] if out.is_dir() else []
-    unfinished = [r for r in runs if r.status == "running"]
-    paper = PAPER_TABLE1.get(args.curriculum.stem)
-    # which version of the file each run trained on (run.json holds the sha256 of its curriculum text)
-    file_sha = task_sha256(args.curriculum.read_text())
-    # and with which settings: a run started (or resumed) with other ones is flagged, not mixed in silently
-    overrides = load_overrides(args.config) if args.config else {}
+    try:
+        run_sweep(args.curriculum.resolve(), methods, seeds, out, args.workers, extra=extra, runtime=profile)
+    except KeyboardInterrupt:
+        return True
+    return False
+
+
+def config_differs(r, recipe: str, profile: str, overrides: dict) -> dict:
+    """Settings of a run (config.yaml + resumes) that differ from the requested ones (recipe,
+    runtime profile, --config): {key: [run's, requested]}."""
+    from coher_kit.train.api import compose_config
+    from coher_kit.train.config import comparable_settings
 
     budget_and_device = ("max_episodes", "device")
-    earlier = earlier_runs(args.out, args.curriculum.name, args.recipe, overrides, methods, seeds,
-                           on_disk={(r.method, r.seed) for r in runs})
+    cfg = compose_config(recipe, profile, overrides, method=r.method, seed=r.seed)[0]
+    want = comparable_settings(cfg.model_dump(mode="json"), budget_and_device)
+    have = comparable_settings(r.config or {}, budget_and_device)
+    return {k: [have[k], v] for k, v in want.items() if have[k] != v}
+
+
+def run_entry(r, recipe: str, profile: str, overrides: dict) -> dict:
+    """One run on disk as the results file records it."""
+    return {"method": r.method, "seed": r.seed, "status": r.status, "episodes": r.episodes,
+            "curriculum_sha256": r.task_sha256,
+            "config_differs": config_differs(r, recipe, profile, overrides),
+            "shift_episodes": list(r.shift_episodes),
+            # episodes spent on each stage passed so far (the paper's Fig. 3c/4c)
+            "episodes_per_stage": r.episodes_per_stage(),
+            "stage": r.curve[-1][2] if r.curve else 0, "last_success": r.curve[-1][1] if r.curve else None,
+            # the host it started on (its episodes/s depend on it); None for runs from before machine.json
+            "machine": run_machine(r.path),
+            # a run made with `coher-kit fork`: where its first episodes come from
+            "forked_from": run_fork(r.path)}
+
+
+def results_doc(args: argparse.Namespace, methods: list[str], seeds: list[int], runs: list, earlier: list,
+                profile: str, overrides: dict, file_sha: str) -> dict:
+    """The results file: statistics over the runs on disk and those recorded earlier, each run."""
+    from coher_kit.sweep.stats import PAPER_TABLE1, method_stats
+    from coher_kit.train.rundir import library_versions, machine_info
+
     records = runs + [rec for rec, _ in earlier]  # every run of the statistics
-
-    def config_differs(r) -> dict:
-        cfg = compose_config(args.recipe, profile, overrides, method=r.method, seed=r.seed)[0]
-        want = comparable_settings(cfg.model_dump(mode="json"), budget_and_device)
-        have = comparable_settings(r.config or {}, budget_and_device)
-        return {k: [have[k], v] for k, v in want.items() if have[k] != v}
-
-    result = {
+    unfinished = [r for r in runs if r.status == "running"]
+    paper = PAPER_TABLE1.get(args.curriculum.stem)
+    return {
         "benchmark": "bench_sample_efficiency", "curriculum": args.curriculum.name, "max_episodes": args.max_episodes,
         "curriculum_sha256": file_sha,
         "recipe": args.recipe, "runtime": profile,
@@ -90,20 +101,8 @@ def main() -> None:
         "complete": len(runs) + len(earlier) == len(methods) * len(set(seeds))
         and not unfinished and all(e["status"] != "running" for _, e in earlier),
         "methods": {m: dataclasses.asdict(method_stats(records, m)) for m in methods},
-        "runs": sorted([{"method": r.method, "seed": r.seed, "status": r.status, "episodes": r.episodes,
-                  "curriculum_sha256": r.task_sha256,
-                  # settings of the run (config.yaml + resumes) that differ from the requested ones (recipe,
-                  # runtime profile, --config): [run's, requested]
-                  "config_differs": config_differs(r),
-                  "shift_episodes": list(r.shift_episodes),
-                  # episodes spent on each stage passed so far (the paper's Fig. 3c/4c)
-                  "episodes_per_stage": r.episodes_per_stage(),
-                  "stage": r.curve[-1][2] if r.curve else 0, "last_success": r.curve[-1][1] if r.curve else None,
-                  # the host it started on (its episodes/s depend on it); None for runs from before machine.json
-                  "machine": run_machine(r.path),
-                  # a run made with benchmarks/fork_run.py: where its first episodes come from
-                  "forked_from": run_fork(r.path)}
-                 for r in runs] + [e for _, e in earlier], key=lambda e: (methods.index(e["method"]), e["seed"])),
+        "runs": sorted([run_entry(r, args.recipe, profile, overrides) for r in runs] + [e for _, e in earlier],
+                       key=lambda e: (methods.index(e["method"]), e["seed"])),
         "paper": paper,
         # the issue's targets: first the paper's median, then half of it
         "targets": {m: {"match_paper_median": paper[m]["median"], "goal_half_of_it": paper[m]["median"] / 2}
@@ -113,17 +112,25 @@ def main() -> None:
         # the host of this collection; each run's own host is in its run directory (machine.json)
         "machine": machine_info(),
     }
-    write_atomic(args.out, json.dumps(result, indent=2) + "\n")
-    def median_text(s: dict) -> str:
-        if s["solved"] == s["runs"]:
-            return f"median {s['median']} episodes (solved {s['runs']}/{s['runs']})"
-        # the solved runs' median is biased low while the slow runs are still going: say both
-        all_runs = median_all_text(s["median_all"], s["median_all_exact"])
-        solved = f"of the solved ones {s['median']}" if s["solved"] else "none solved yet"
-        return f"median of all runs {all_runs} episodes, {solved} (solved {s['solved']}/{s['runs']})"
 
+
+def median_text(s: dict) -> str:
+    """A method's median, with the median of all runs beside the solved ones' while some are unsolved."""
+    from coher_kit.sweep.stats import median_all_text
+
+    if s["solved"] == s["runs"]:
+        return f"median {s['median']} episodes (solved {s['runs']}/{s['runs']})"
+    # the solved runs' median is biased low while the slow runs are still going: say both
+    all_runs = median_all_text(s["median_all"], s["median_all_exact"])
+    solved = f"of the solved ones {s['median']}" if s["solved"] else "none solved yet"
+    return f"median of all runs {all_runs} episodes, {solved} (solved {s['solved']}/{s['runs']})"
+
+
+def summary_line(result: dict, runs: list, earlier: list, curriculum_name: str, file_sha: str) -> str:
+    """The one line printed: medians, unfinished, earlier and forked runs, and warnings."""
+    records = runs + [rec for rec, _ in earlier]
     line = "; ".join(f"{m} {median_text(s)}" for m, s in result["methods"].items())
-    if unfinished:
+    if any(r.status == "running" for r in runs):
         line += "; unfinished: " + ", ".join(
             f"{r['method']} seed {r['seed']} at {r['episodes']} episodes (stage {r['stage']}, shifts {r['shift_episodes']})"
             for r in result["runs"] if r["status"] == "running")
@@ -132,16 +139,42 @@ def main() -> None:
             f"{e['method']} seed {e['seed']}" for _, e in earlier)
     forks = [r for r in result["runs"] if r.get("forked_from")]
     if forks:
-        line += "; forked (fork_run.py): " + ", ".join(
+        line += "; forked: " + ", ".join(
             f"{r['method']} seed {r['seed']} from {Path(str(r['forked_from']['run'])).name} at "
             f"{r['forked_from']['episodes']} episodes" for r in forks)
     other = sorted(f"{r.method} seed {r.seed}" for r in records if r.task_sha256 != file_sha)
     if other:
-        line += f"; WARNING: trained on another version of {args.curriculum.name}: " + ", ".join(other)
+        line += f"; WARNING: trained on another version of {curriculum_name}: " + ", ".join(other)
     differ = [(f"{r['method']} seed {r['seed']}", r["config_differs"]) for r in result["runs"] if r["config_differs"]]
     if differ:
         line += "; WARNING: settings differ from the requested ones: " + ", ".join(
             f"{who} ({', '.join(f'{k}: run {a}, requested {b}' for k, (a, b) in d.items())})" for who, d in differ)
+    return line
+
+
+def main(argv: list[str] | None = None) -> None:
+    from coher_kit._fs import write_atomic
+    from coher_kit.sweep.runs import find_runs
+    from coher_kit.sweep.sweep import parse_seeds
+    from coher_kit.train.config import load_overrides
+    from coher_kit.train.runtime import choose_profile
+    from coher_kit.train.rundir import task_sha256
+
+    args = parse_args(argv)
+    methods, seeds = args.methods.split(","), parse_seeds(args.seeds)
+    out = args.runs_root / args.curriculum.stem
+    profile = choose_profile(runs=args.workers)  # the runtime profile of the new runs
+    interrupted = False if args.collect else train(args, methods, seeds, out, profile)
+    runs = [r for r in find_runs([out]) if r.method in methods and r.seed in seeds] if out.is_dir() else []
+    # which version of the file each run trained on (run.json holds the sha256 of its curriculum text)
+    file_sha = task_sha256(args.curriculum.read_text())
+    # and with which settings: a run started (or resumed) with other ones is flagged, not mixed in silently
+    overrides = load_overrides(args.config) if args.config else {}
+    earlier = earlier_runs(args.out, args.curriculum.name, args.recipe, overrides, methods, seeds,
+                           on_disk={(r.method, r.seed) for r in runs})
+    result = results_doc(args, methods, seeds, runs, earlier, profile, overrides, file_sha)
+    write_atomic(args.out, json.dumps(result, indent=2) + "\n")
+    line = summary_line(result, runs, earlier, args.curriculum.name, file_sha)
     print(f"bench_sample_efficiency {args.curriculum.name}: {line} -> {args.out}")
     if interrupted:
         sys.exit("bench_sample_efficiency: interrupted; every run saved a checkpoint, the same command continues")
@@ -155,7 +188,7 @@ def run_machine(run_dir: Path) -> dict | None:
 
 
 def run_fork(run_dir: Path) -> dict | None:
-    """{run, checkpoint, episodes, changed} of the `forked` event of a run made by fork_run.py, else None."""
+    """{run, checkpoint, episodes, changed} of the `forked` event of a run made by `coher-kit fork`, else None."""
     from coher_kit.train.rundir import RunDir
 
     for ev in RunDir.events_of(run_dir):  # find_runs has read them already: a bad line was reported there

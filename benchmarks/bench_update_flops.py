@@ -27,14 +27,12 @@ import argparse
 import json
 import platform
 import statistics
-import sys
 import time
 from pathlib import Path
 
 import numpy as np
 
 REPO = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(REPO))
 
 OBS, GOAL, ACT, BATCH, HIDDEN = 25, 3, 4, 256, (256, 256, 256)
 MATMUL_OPS = ("aten::mm", "aten::addmm")

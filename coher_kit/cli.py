@@ -26,6 +26,7 @@ _COMMAND_MODULES = (
     "coher_kit.sweep.commands",
     "coher_kit.sweep.results_commands",
     "coher_kit.franka.commands",
+    "coher_kit.analysis.commands",
 )
 
 

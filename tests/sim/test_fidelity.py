@@ -20,7 +20,7 @@ import pytest
 
 from coher_kit.curriculum.models import Curriculum
 from coher_kit.sim.env import StageEnv
-from tests.sim.reference import make_reference, reference_regions
+from coher_kit.sim.reference import make_reference, reference_regions
 
 ATOL = 1e-9
 EPISODES, STEPS = 3, 50

@@ -99,5 +99,5 @@ def test_a_forked_run_says_where_its_first_episodes_come_from(tmp_path):
     d = json.loads(out.read_text())
     assert [r["forked_from"] for r in d["runs"]] == [
         None, {"run": "elsewhere/seed_1", "checkpoint": "ckpt_000000100", "episodes": 100, "changed": {"n_step": [1, 3]}}]
-    assert "forked (fork_run.py): coher seed 1 from seed_1 at 100 episodes" in p.stdout
+    assert "forked: coher seed 1 from seed_1 at 100 episodes" in p.stdout
     assert d["methods"]["coher"]["median"] == 500.0  # a fork counts like any run

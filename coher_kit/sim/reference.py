@@ -1,4 +1,5 @@
-"""gymnasium-robotics' own Fetch envs, runnable under mujoco 4 (tests and benchmarks only).
+"""gymnasium-robotics' own Fetch envs, runnable under mujoco 4: the reference that the fidelity tests
+and `benchmarks/bench_env.py` compare the Stage env with.
 
 gymnasium-robotics 1.4.2 compares `model.jnt_type[j]` (a numpy int) with mujoco enums, which is
 False under mujoco >= 3.12 (fixed upstream in Gymnasium-Robotics PR #330, not released). We

@@ -1,12 +1,9 @@
 """What a push run's training episodes did to the cube, window by window, read from its replay.
 
-Run: python benchmarks/push_contacts.py RUN_DIR [RUN_DIR ...] [--window 500] [--checkpoint ckpt_N]
-     [--out benchmarks/results/push_contacts.json]
-
-A diagnostic, not a speed benchmark. It reads the replay of a run's checkpoint (the latest unless
---checkpoint names one; checksums verified), which holds every training episode up to the
-buffer's capacity (10,000 episodes) in the order they were played, and reports per window of
-`window` episodes, for the Fetch push observation (gripper position in 0:3, cube position in 3:6):
+It reads the replay of a run's checkpoint (the latest unless one is named; checksums verified),
+which holds every training episode up to the buffer's capacity in the order they were played, and
+reports per window of `window` episodes, for the Fetch push observation (gripper position in 0:3,
+cube position in 3:6):
 * moved: share of episodes in which the cube got more than 2 cm from its start at some step;
 * of the episodes that moved it, the share that ended it more than 2 cm closer to the goal
   (`toward_goal`, along the line from its start to the goal), more than 2 cm farther from it
@@ -15,21 +12,17 @@ buffer's capacity (10,000 episodes) in the order they were played, and reports p
   cube's centre on the side away from the goal (in the horizontal plane), where a push toward the
   goal starts;
 * gripper_rise_m: median over episodes of the gripper's highest point above its start.
-Episodes are counted as the benchmarks count them (training episodes; test rollouts are not in
-the replay). A window that runs past the episodes held is cut at the last one.
+Episodes are training episodes (test rollouts are not in the replay). A window that runs past the
+episodes held is cut at the last one.
 """
 
 from __future__ import annotations
 
-import argparse
-import json
-import sys
 from pathlib import Path
 
 import numpy as np
 
-REPO = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(REPO))
+from coher_kit.analysis import AnalysisError
 
 MOVED_M = 0.02
 TOWARD_M = 0.02
@@ -54,6 +47,7 @@ def episode_facts(obs: np.ndarray, goals: np.ndarray) -> dict[str, np.ndarray]:
 
 
 def windows(facts: dict[str, np.ndarray], stage: np.ndarray, window: int) -> list[dict]:
+    """The shares above per window of `window` consecutive episodes, with the stages played in it."""
     out = []
     n = facts["moved"].shape[0]
     for a in range(0, n, window):
@@ -68,58 +62,53 @@ def windows(facts: dict[str, np.ndarray], stage: np.ndarray, window: int) -> lis
     return out
 
 
-def analyse(run: Path, window: int, checkpoint: str | None = None) -> dict:
+def _replay(run: Path, checkpoint: str | None) -> tuple[dict, int, Path]:
+    """(replay arrays, episodes held, checkpoint path) of a push run's checkpoint."""
     from coher_kit.train.rundir import RunDir, RunDirError
 
     if not (run / "checkpoints").is_dir():
-        raise RunDirError(f"{run}: not a run directory with checkpoints")
+        raise AnalysisError(f"{run}: not a run directory with checkpoints")
     rd = RunDir(run, None)  # read only
     path = None if checkpoint is None else rd.ckpt_root / checkpoint
     if path is not None and not path.is_dir():
-        raise RunDirError(f"{run}: no checkpoint {checkpoint}")
-    state, replay, path = rd.load_checkpoint(path)
+        raise AnalysisError(f"{run}: no checkpoint {checkpoint}")
+    try:
+        state, replay, path = rd.load_checkpoint(path)
+    except (RunDirError, OSError, KeyError) as e:
+        raise AnalysisError(" ".join(str(e).split())) from None
     added = int(state["scheduler"]["episodes"])
     held = min(added, replay["obs"].shape[0])
     if added > replay["obs"].shape[0]:  # the buffer wrapped: its oldest episodes are gone
-        raise RunDirError(f"{path}: the replay has wrapped ({added} episodes added, {held} held); "
-                          "pick an earlier checkpoint")
+        raise AnalysisError(f"{path}: the replay has wrapped ({added} episodes added, {held} held); "
+                            "pick an earlier checkpoint")
     if replay["obs"].shape[-1] < 6 or replay["g"].shape[-1] != 3:
-        raise RunDirError(f"{path}: not a push task's replay (observation {replay['obs'].shape[-1]}, "
-                          f"goal {replay['g'].shape[-1]} values)")
+        raise AnalysisError(f"{path}: not a push task's replay (observation {replay['obs'].shape[-1]}, "
+                            f"goal {replay['g'].shape[-1]} values)")
+    return replay, held, path
+
+
+def analyse(run: Path, window: int, checkpoint: str | None = None) -> dict:
+    """The windows of one run's replay (the latest checkpoint unless `checkpoint` names one)."""
+    replay, held, path = _replay(run, checkpoint)
     facts = episode_facts(replay["obs"][:held], replay["g"][:held])
     return {"run": run.name if run.name else str(run), "checkpoint": path.name, "episodes": held,
             "windows": windows(facts, replay["stage"][:held], window)}
 
 
-def main() -> None:
-    from coher_kit._fs import write_atomic
-    from coher_kit.train.rundir import RunDirError, library_versions
+def contacts(runs: list[Path], window: int, checkpoint: str | None = None) -> dict:
+    """The document `analyze contacts --out` writes. Raises AnalysisError."""
+    from coher_kit.train.rundir import library_versions
 
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("runs", nargs="+", type=Path)
-    ap.add_argument("--window", type=int, default=500)
-    ap.add_argument("--checkpoint", default=None, help="checkpoint folder name (default: the latest)")
-    ap.add_argument("--out", type=Path, default=REPO / "benchmarks" / "results" / "push_contacts.json")
-    args = ap.parse_args()
-    if args.window < 1:
-        sys.exit(f"push_contacts: --window must be at least 1, got {args.window}")
-    results = []
-    for run in args.runs:
-        try:
-            results.append({"path": str(run), **analyse(run, args.window, args.checkpoint)})
-        except (RunDirError, OSError, KeyError) as e:
-            sys.exit(f"push_contacts: {e}")
-    doc = {"benchmark": "push_contacts", "episode_counting": "training episodes; test rollouts not counted",
-           "thresholds_m": {"moved": MOVED_M, "toward_or_away": TOWARD_M, "off_table": FELL_M, "behind": BEHIND_M},
-           "runs": results, "versions": library_versions()}
-    write_atomic(args.out, json.dumps(doc, indent=1) + "\n")
-    for r in results:
-        w = r["windows"]
-        print(f"push_contacts: {r['path']} {r['checkpoint']}: " + "; ".join(
-            f"{x['episodes'][0]}-{x['episodes'][1]} moved {x['moved']:.2f} toward {x['toward_goal']} "
-            f"behind {x['behind']:.2f}" for x in w))
-    print(f"push_contacts: {len(results)} run(s) -> {args.out}")
+    if window < 1:
+        raise AnalysisError(f"--window must be at least 1, got {window}", 2)
+    results = [{"path": str(run), **analyse(run, window, checkpoint)} for run in runs]
+    return {"benchmark": "push_contacts", "episode_counting": "training episodes; test rollouts not counted",
+            "thresholds_m": {"moved": MOVED_M, "toward_or_away": TOWARD_M, "off_table": FELL_M, "behind": BEHIND_M},
+            "runs": results, "versions": library_versions()}
 
 
-if __name__ == "__main__":
-    main()
+def summary_lines(doc: dict) -> list[str]:
+    """One line per run: per window, the share that moved the cube, toward the goal, from behind."""
+    return [f"{r['path']} {r['checkpoint']}: " + "; ".join(
+        f"{x['episodes'][0]}-{x['episodes'][1]} moved {x['moved']:.2f} toward {x['toward_goal']} "
+        f"behind {x['behind']:.2f}" for x in r["windows"]) for r in doc["runs"]]

@@ -1,18 +1,15 @@
-"""benchmarks/push_contacts.py: what the training episodes of a push run did to the cube."""
+"""`coher-kit analyze contacts`: what the training episodes of a push run did to the cube."""
 
 import json
-import subprocess
-import sys
 from pathlib import Path
 
 import numpy as np
 import pytest
 
-from coher_kit.train.rundir import RunDir, RunDirError
-
-REPO = Path(__file__).resolve().parents[2]
-sys.path.insert(0, str(REPO / "benchmarks"))
-import push_contacts  # noqa: E402
+from coher_kit.analysis import AnalysisError
+from coher_kit.analysis import contacts as push_contacts
+from coher_kit.train.rundir import RunDir
+from tests.analysis.cli import run as cli
 
 T = 4
 CUBE = np.array([1.3, 1.0, 0.425])
@@ -66,24 +63,28 @@ def _run_dir(root: Path, obs: np.ndarray, episodes: int, capacity: int) -> Path:
     return root
 
 
-def test_the_command_reads_the_latest_checkpoint_and_refuses_what_it_cannot_read(tmp_path):
+def test_the_command_reads_the_latest_checkpoint_and_refuses_what_it_cannot_read(tmp_path, capsys):
     run = _run_dir(tmp_path / "run", _episodes(), episodes=4, capacity=10)
     out = tmp_path / "out.json"
-    cmd = [sys.executable, str(REPO / "benchmarks" / "push_contacts.py"), str(run), "--window", "2", "--out", str(out)]
-    p = subprocess.run(cmd, capture_output=True, text=True)
-    assert p.returncode == 0, p.stderr
+    code, stdout, err = cli(capsys, "analyze", "contacts", run, "--window", "2", "--out", out)
+    assert code == 0, err
     doc = json.loads(out.read_text())
     (r,) = doc["runs"]
     assert r["checkpoint"] == "ckpt_000000004" and r["episodes"] == 4
     assert [x["moved"] for x in r["windows"]] == [0.5, 1.0]
     assert "numpy" in doc["versions"]
+    assert stdout.splitlines()[0] == (f"{run} ckpt_000000004: 0-2 moved 0.50 toward 1.0 behind 0.50; "
+                                      "2-4 moved 1.00 toward 0.0 behind 0.00")
     # a wrapped buffer (more episodes added than it holds) has lost its oldest: refused, file kept
     wrapped = _run_dir(tmp_path / "wrapped", _episodes(), episodes=40, capacity=10)
-    p = subprocess.run(cmd[:2] + [str(wrapped), "--out", str(out)], capture_output=True, text=True)
-    assert p.returncode != 0 and "wrapped" in p.stderr and len(p.stderr.strip().splitlines()) == 1
+    code, stdout, err = cli(capsys, "analyze", "contacts", wrapped, "--out", out)
+    assert (code, stdout) == (1, "") and "the replay has wrapped (40 episodes added, 10 held)" in err
+    assert err.count("\n") == 1
     assert json.loads(out.read_text()) == doc
-    p = subprocess.run(cmd[:2] + [str(tmp_path), "--out", str(out)], capture_output=True, text=True)
-    assert p.returncode != 0 and "not a run directory" in p.stderr
+    code, _, err = cli(capsys, "analyze", "contacts", tmp_path, "--out", out)
+    assert (code, err) == (1, f"error: {tmp_path}: not a run directory with checkpoints\n")
+    code, _, err = cli(capsys, "analyze", "contacts", run, "--window", "0")
+    assert (code, err) == (2, "error: --window must be at least 1, got 0\n")
 
 
 def test_a_replay_of_another_task_is_refused(tmp_path):
@@ -91,5 +92,5 @@ def test_a_replay_of_another_task_is_refused(tmp_path):
     replay = {"obs": np.zeros((4, T + 1, 2), np.float32), "g": np.zeros((4, T, 2), np.float32),
               "stage": np.zeros(4, np.int32)}
     RunDir(tmp_path, None).save_checkpoint(4, {"scheduler": {"episodes": 4}}, replay, keep=2)
-    with pytest.raises(RunDirError, match="not a push task's replay"):
+    with pytest.raises(AnalysisError, match="not a push task's replay"):
         push_contacts.analyse(tmp_path, 2)

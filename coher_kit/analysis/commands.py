@@ -1,0 +1,104 @@
+"""`coher-kit fork`, `coher-kit analyze stages` and `coher-kit analyze contacts`."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Annotated, Optional
+
+import typer
+
+analyze_app = typer.Typer(help="Read finished or unfinished runs: episodes per stage, push contacts.",
+                          no_args_is_help=True)
+
+
+def _fail(e: Exception) -> None:
+    typer.echo(f"error: {e}", err=True)
+    raise typer.Exit(getattr(e, "exit_code", 1))
+
+
+def _write(out: Path | None, doc: dict) -> None:
+    from coher_kit._fs import write_atomic
+
+    if out is not None:
+        out.parent.mkdir(parents=True, exist_ok=True)
+        write_atomic(out, json.dumps(doc, indent=2) + "\n")
+
+
+@analyze_app.command("stages")
+def stages(
+    paths: Annotated[list[Path], typer.Argument(help="run or sweep directories, or results files of "
+                                                "benchmarks/bench_sample_efficiency.py", show_default=False)],
+    out: Annotated[Optional[Path], typer.Option("--out", help="also write the statistics as JSON here")] = None,
+) -> None:
+    """Training episodes per stage of runs through the stages, beside the paper's per-stage means.
+
+    Example: coher-kit analyze stages runs/push_paper --out stages.json
+    """
+    from coher_kit.analysis import AnalysisError
+    from coher_kit.analysis.stages import stage_breakdown, summary_lines
+
+    try:
+        doc = stage_breakdown(paths)
+        _write(out, doc)
+    except (AnalysisError, OSError) as e:
+        _fail(e)
+    for line in summary_lines(doc):
+        typer.echo(line)
+    if out is not None:
+        typer.echo(f"wrote {out}")
+
+
+@analyze_app.command("contacts")
+def contacts_(
+    runs: Annotated[list[Path], typer.Argument(help="push run directories", show_default=False)],
+    window: Annotated[int, typer.Option("--window", help="episodes per window")] = 500,
+    checkpoint: Annotated[Optional[str], typer.Option("--checkpoint", help="checkpoint folder name, e.g. "
+                                                      "ckpt_000003000 (default: the latest)")] = None,
+    out: Annotated[Optional[Path], typer.Option("--out", help="also write the windows as JSON here")] = None,
+) -> None:
+    """What a push run's training episodes did to the cube, per window: moved, toward the goal,
+    off the table, the gripper behind it.
+
+    Example: coher-kit analyze contacts runs/push-coher-s0 --window 500
+    """
+    from coher_kit.analysis import AnalysisError
+    from coher_kit.analysis.contacts import contacts, summary_lines
+
+    try:
+        doc = contacts(runs, window, checkpoint)
+        _write(out, doc)
+    except (AnalysisError, OSError) as e:
+        _fail(e)
+    for line in summary_lines(doc):
+        typer.echo(line)
+    if out is not None:
+        typer.echo(f"wrote {out}")
+
+
+def register(app: typer.Typer) -> None:
+    @app.command("fork")
+    def fork_(
+        src: Annotated[Path, typer.Argument(help="the run directory to fork (only read)", show_default=False)],
+        dest: Annotated[Path, typer.Argument(help="the new run directory (absent or empty)", show_default=False)],
+        checkpoint: Annotated[str, typer.Option("--checkpoint", help="checkpoint to start from, e.g. ckpt_000010350",
+                                                show_default=False)],
+        sets: Annotated[list[str], typer.Option("--set", metavar="KEY=VALUE", help="a changed setting (the value "
+                                                "is read as YAML); repeat for several", show_default=False)],
+    ) -> None:
+        """Copy a run at one of its checkpoints with changed settings, to continue with `train --resume`.
+
+        Example: coher-kit fork runs/push-coher-s1 runs/fork --checkpoint ckpt_000010350 --set current_stage_share=0.5
+        """
+        from coher_kit.analysis import AnalysisError
+        from coher_kit.analysis.fork import fork, parse_sets
+
+        try:
+            ev = fork(src, dest, checkpoint, parse_sets(sets))
+        except (AnalysisError, OSError) as e:
+            _fail(e)
+        changed = ", ".join(f"{k} {a!r} -> {b!r}" for k, (a, b) in ev["changed"].items()) or "no setting changed"
+        typer.echo(f"{dest} starts at episode {ev['episodes']} of {src} with {changed}; "
+                   f"continue it with: coher-kit train CURRICULUM --run-dir {dest} --resume")
+
+    app.add_typer(analyze_app, name="analyze")
