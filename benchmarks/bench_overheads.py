@@ -7,8 +7,8 @@ Python-side work around the same kernels:
 * adam: `DDPGAgent.update` (3 x 256 actor and critic, batch 256, push's sizes, one torch thread) with
   `FusedAdamStep` against torch's own `Adam.step` (fused), in ms per update.
 * linear: `MLP.forward` applying `F.linear` against calling each `nn.Linear` module (the forward
-  before session 18), for an explorative batch-of-one act (us, what the collector does every env
-  step) and for an update (ms).
+  before commit 3969282, 2026-12-17), for an explorative batch-of-one act (us, what the collector
+  does every env step) and for an update (ms).
 * env_copies: `LocalCopies` against gymnasium's `SyncVectorEnv`, one copy of push.yaml's stage 0,
   random actions, resets between episodes not timed (ms per env step).
 Every round times every variant in alternating blocks; a round's ratio is old time / new time
@@ -38,9 +38,10 @@ UNITS = {"adam": "ms", "linear_act": "us", "linear_update": "ms", "env_copies": 
 
 
 def module_call_forward(self, x, frozen=False):
-    """MLP.forward before session 18: every linear layer called as a module. `frozen` (session 36)
-    is ignored: the actor's loss asks autograd for the actor's gradients only, which leaves the
-    critic's weight gradients out either way, so the work and the numbers are the same."""
+    """MLP.forward before commit 3969282 (2026-12-17): every linear layer called as a module.
+    `frozen` (added in 1d6eac8, 2026-12-24) is ignored: the actor's loss asks autograd for the
+    actor's gradients only, which leaves the critic's weight gradients out either way, so the work
+    and the numbers are the same."""
     from torch import nn
 
     for layer in self:

@@ -119,7 +119,7 @@ class PreviewProcess:
 
 SCREENSHOT_TIMEOUT_MS = 180_000
 # how long a page action (a click, a selector, a text) may wait: 30 s (Playwright's default) ran
-# out twice in one CI run beside two training runs (session 23, the 3D view renders on the CPU)
+# out twice in one CI run beside two training runs (2026-12-21, the 3D view renders on the CPU)
 ACTION_TIMEOUT_MS = 120_000
 
 
