@@ -44,34 +44,10 @@ import platform
 import statistics
 import time
 from pathlib import Path
-from typing import Callable
+
+from coher_kit.perf import cpu_meter, products_floor_s, update_flops
 
 REPO = Path(__file__).resolve().parents[1]
-
-
-def cpu_seconds(pid: int) -> float | None:
-    """User + system CPU time of a process, all its threads, from /proc (None where there is no /proc)."""
-    try:
-        fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
-    except OSError:
-        return None
-    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")  # utime, stime (fields 14, 15)
-
-
-def _cpu_total(pids: list[int]) -> float | None:
-    times = [cpu_seconds(p) for p in pids]
-    return None if None in times else sum(times)
-
-
-def cpu_meter(pids: list[int]) -> Callable[[], float | None]:
-    """Starts counting the processes' CPU time; the returned function gives what they used since."""
-    start = _cpu_total(pids)
-
-    def used() -> float | None:
-        end = _cpu_total(pids)
-        return None if start is None or end is None else end - start
-
-    return used
 
 
 def run_ours(curriculum: Path, episodes: int, warmup: int, batches: int, num_envs: int, overlap: bool,
@@ -109,14 +85,6 @@ def run_ours(curriculum: Path, episodes: int, warmup: int, batches: int, num_env
     return out
 
 
-def update_flops(batch: int, obs: int, goal: int, act: int, hidden: tuple[int, ...]) -> int:
-    """One DDPG update's matrix-product flops, counted from the layer shapes by
-    benchmarks/bench_update_flops.py (which checks that count against torch's profiler)."""
-    from bench_update_flops import counted_flops
-
-    return counted_flops(batch, obs, goal, act, hidden)
-
-
 def reference_gflops(products: int = 200, kernel: str = "blas") -> float:
     """This core's fp32 rate on the networks' big layer ([256, 256] @ [256, 256], one thread), as
     bench_update_flops.py measures it (kernel blas) or in oneDNN's inner product (onednn)."""
@@ -135,10 +103,10 @@ def reference_gflops(products: int = 200, kernel: str = "blas") -> float:
 
 def floor_s(run: dict, gflops: float, cores: int) -> float:
     """The least wall time of this workload for any learner doing the update's matrix products at
-    `gflops` per core (nothing else: no autograd, no elementwise work, no replay sampling) while
-    its episodes cost what our collector process spent on them, all spread evenly over `cores`.
-    Faster physics would shorten SB3's run as well; this bounds only the learner's side."""
-    return (run["updates"] * run["flops_per_update"] / (gflops * 1e9) + run["collector_cpu_s"]) / cores
+    `gflops` per core while its episodes cost what our collector process spent on them, spread
+    evenly over `cores` (coher_kit.perf.products_floor_s). Faster physics would shorten SB3's run
+    as well; this bounds only the learner's side."""
+    return products_floor_s(run["updates"], run["flops_per_update"], run["collector_cpu_s"], gflops, cores)
 
 
 def run_sb3(curriculum: Path, episodes: int, warmup: int, batches: int, threads: int = 1) -> dict:

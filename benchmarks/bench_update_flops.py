@@ -32,6 +32,8 @@ from pathlib import Path
 
 import numpy as np
 
+from coher_kit.perf import update_flops
+
 REPO = Path(__file__).resolve().parents[1]
 
 OBS, GOAL, ACT, BATCH, HIDDEN = 25, 3, 4, 256, (256, 256, 256)
@@ -39,25 +41,8 @@ MATMUL_OPS = ("aten::mm", "aten::addmm")
 
 
 def counted_flops(batch: int = BATCH, obs: int = OBS, goal: int = GOAL, act: int = ACT, hidden=HIDDEN) -> int:
-    """Matrix-product flops of one update (2 per multiply-add), from the layer shapes.
-
-    Forward: the target actor and critic on o2, the critic on (o, a), the actor on o and the critic
-    on (o, pi): 2 actor and 3 critic passes. Backward: the critic loss needs the critic's weight
-    gradients and its input gradients except at the first layer (its input is data); the actor
-    loss needs the critic's input gradients at every layer (pi enters the first one), then the
-    actor's weight gradients and its input gradients except at the first layer.
-    """
-    x = obs + goal
-    actor = list(zip([x, *hidden], [*hidden, act]))
-    critic = list(zip([x + act, *hidden], [*hidden, 1]))
-
-    def prod(layers):  # one product of every layer's shape
-        return sum(2 * batch * i * o for i, o in layers)
-
-    forward = 2 * prod(actor) + 3 * prod(critic)
-    critic_loss = prod(critic) + prod(critic[1:])  # weight grads + input grads above the first layer
-    actor_loss = prod(critic) + prod(actor) + prod(actor[1:])
-    return forward + critic_loss + actor_loss
+    """Matrix-product flops of one update, from the layer shapes (coher_kit.perf.update_flops)."""
+    return update_flops(batch, obs, goal, act, tuple(hidden))
 
 
 def _agent(parallel: bool, kernel: str = "blas"):

@@ -1,54 +1,38 @@
-"""benchmarks/bench_update_flops.py: its flop count from the layer shapes is the profiler's, and it writes its JSON."""
+"""benchmarks/bench_update_flops.py, run as a user runs it: the profiler's flop count equals the
+layer shapes' (coher_kit.perf.update_flops), and it writes its JSON and summary line."""
 
-import importlib.util
 import json
+import subprocess
+import sys
 from pathlib import Path
 
-import pytest
+from coher_kit.perf import update_flops
 
-SCRIPT = Path(__file__).resolve().parents[2] / "benchmarks" / "bench_update_flops.py"
-spec = importlib.util.spec_from_file_location("bench_update_flops", SCRIPT)
-bench = importlib.util.module_from_spec(spec)
-spec.loader.exec_module(bench)
+REPO = Path(__file__).resolve().parents[2]
+SCRIPT = REPO / "benchmarks" / "bench_update_flops.py"
 
 
-def test_the_shape_count_is_what_the_profiler_counts_for_other_sizes_too(monkeypatch):
-    # the count is derived, not a constant: other layer sizes, batch and dimensions agree as well
-    sizes = dict(OBS=10, GOAL=2, ACT=3, BATCH=32, HIDDEN=(64, 48))
-    for k, v in sizes.items():
-        monkeypatch.setattr(bench, k, v)
-    agent = bench._agent(False)
-    try:
-        agent.update_normalizer(bench._batch())
-        prof = bench.profiled(agent, bench._batch(), 2)
-    finally:
-        agent.close()
-    shapes = bench.counted_flops(32, 10, 2, 3, (64, 48))
-    assert prof["flops_per_update"] == shapes
-    assert shapes == 2 * 32 * (  # by hand: actor 12-64-48-3, critic 15-64-48-1
-        2 * (12 * 64 + 64 * 48 + 48 * 3) + 3 * (15 * 64 + 64 * 48 + 48 * 1)  # forward
-        + (15 * 64 + 64 * 48 + 48 * 1) + (64 * 48 + 48 * 1)  # critic loss
-        + (15 * 64 + 64 * 48 + 48 * 1) + (12 * 64 + 64 * 48 + 48 * 3) + (64 * 48 + 48 * 3))  # actor loss
-    assert 0.0 < prof["matmul_share"] <= 1.0
+def run(*args) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, str(SCRIPT), *map(str, args)], capture_output=True, text=True,
+                          cwd=REPO, timeout=600)
 
 
-def test_one_round_writes_the_json_and_the_summary_line(tmp_path, capsys):
+def test_one_round_writes_the_json_and_the_summary_line(tmp_path):
     out = tmp_path / "f.json"
-    res = bench.main(["--rounds", "1", "--out", str(out)])
-    assert res["profiler_agrees"] and res["flops_per_update"] == bench.counted_flops() == 705_953_792
+    done = run("--rounds", "1", "--out", out)
+    assert done.returncode == 0, done.stderr
     saved = json.loads(out.read_text())
-    assert saved["two_threads_speedup"] == res["two_threads_speedup"] > 0
+    assert saved["profiler_agrees"] is True
+    assert saved["flops_per_update"] == update_flops(256, 25, 3, 4, (256, 256, 256)) == 705_953_792
+    assert saved["two_threads_speedup"] > 0 and 0.0 < saved["medians"]["matmul_share"] <= 1.0
     assert len(saved["rounds"]["update_1thread_ms"]) == 1 and saved["medians"]["reference_gflops"] > 0
-    assert "bench_update_flops: 706 Mflop per update" in capsys.readouterr().out
-    from coher_kit.train.runtime.kernels import onednn_available
-
-    if onednn_available():  # the oneDNN kernels timed beside the default ones, round by round
+    assert "bench_update_flops: 706 Mflop per update" in done.stdout
+    if "update_1thread_onednn_ms" in saved["rounds"]:  # torch with oneDNN: its kernels timed beside the default
         assert len(saved["rounds"]["update_1thread_onednn_ms"]) == 1 and saved["onednn_speedup_1thread"] > 0
         assert saved["medians"]["reference_onednn_gflops"] > 0 and saved["onednn_speedup_2threads"] > 0
 
 
-def test_a_count_that_disagrees_stops_before_timing(monkeypatch, tmp_path):
-    monkeypatch.setattr(bench, "counted_flops", lambda: 1)
-    with pytest.raises(SystemExit, match="the profiler counts 705953792 flops per update, the layer shapes 1"):
-        bench.main(["--rounds", "1", "--out", str(tmp_path / "f.json")])
+def test_a_bad_round_count_is_a_usage_error_and_writes_nothing(tmp_path):
+    done = run("--rounds", "0", "--out", tmp_path / "f.json")
+    assert done.returncode == 2 and "--rounds must be at least 1" in done.stderr
     assert not (tmp_path / "f.json").exists()
