@@ -51,10 +51,10 @@ def test_every_training_option_is_documented():
 
 
 @pytest.mark.parametrize("path", sorted((REPO / "docs" / "experiments").glob("*.md")), ids=lambda p: p.name)
-def test_every_experiment_file_has_its_header(path):
-    if path.name in ("README.md", "table1.md"):  # the index, and a protocol declared before its runs
-        return
+def test_every_recorded_experiment_has_its_header(path):
     text = path.read_text()
+    if "## Record" not in text:  # the index, or an experiment declared before its runs
+        return
     for field in EXPERIMENT_FIELDS:
         assert re.search(rf"^\* \*\*{field}:\*\* \S", text, re.M), f"{path.name}: no {field}"
 
