@@ -17,12 +17,23 @@ def _fail(e: Exception) -> None:
     raise typer.Exit(getattr(e, "exit_code", 1))
 
 
-def _write(out: Path | None, doc: dict) -> None:
+def _report(make, summary, out: Path | None) -> None:
+    """Make the document (a failure is one line and its exit code), write it to `out` atomically
+    when given, then print its summary lines."""
     from coher_kit._fs import write_atomic
+    from coher_kit.analysis import AnalysisError
 
+    try:
+        doc = make()
+        if out is not None:
+            out.parent.mkdir(parents=True, exist_ok=True)
+            write_atomic(out, json.dumps(doc, indent=2) + "\n")
+    except (AnalysisError, OSError) as e:
+        _fail(e)
+    for line in summary(doc):
+        typer.echo(line)
     if out is not None:
-        out.parent.mkdir(parents=True, exist_ok=True)
-        write_atomic(out, json.dumps(doc, indent=2) + "\n")
+        typer.echo(f"wrote {out}")
 
 
 @analyze_app.command("stages")
@@ -35,18 +46,9 @@ def stages(
 
     Example: coher-kit analyze stages runs/push_paper --out stages.json
     """
-    from coher_kit.analysis import AnalysisError
     from coher_kit.analysis.stages import stage_breakdown, summary_lines
 
-    try:
-        doc = stage_breakdown(paths)
-        _write(out, doc)
-    except (AnalysisError, OSError) as e:
-        _fail(e)
-    for line in summary_lines(doc):
-        typer.echo(line)
-    if out is not None:
-        typer.echo(f"wrote {out}")
+    _report(lambda: stage_breakdown(paths), summary_lines, out)
 
 
 @analyze_app.command("contacts")
@@ -62,18 +64,9 @@ def contacts_(
 
     Example: coher-kit analyze contacts runs/push-coher-s0 --window 500
     """
-    from coher_kit.analysis import AnalysisError
     from coher_kit.analysis.contacts import contacts, summary_lines
 
-    try:
-        doc = contacts(runs, window, checkpoint)
-        _write(out, doc)
-    except (AnalysisError, OSError) as e:
-        _fail(e)
-    for line in summary_lines(doc):
-        typer.echo(line)
-    if out is not None:
-        typer.echo(f"wrote {out}")
+    _report(lambda: contacts(runs, window, checkpoint), summary_lines, out)
 
 
 def register(app: typer.Typer) -> None:
