@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 import yaml
 
-from coher_kit.train.api import prepare_training
+from coher_kit.train.api import evaluate_run, prepare_training
 
 ROOT = Path(__file__).resolve().parents[2]
 SETTINGS = ROOT / "tests" / "train" / "fixtures" / "learn.yaml"
@@ -38,7 +38,9 @@ def test_method_learns_the_open_stage(method, open_stage, tmp_path):
     finally:
         trainer.close()
     assert result.solved, result.metrics[-5:]
-    assert result.shifts[-1].success >= 0.9
+    # the saved policy on 20 tasks the run never drew (another seed): an untrained one reaches none;
+    # the run passed on 20 rollouts at >= 0.9
+    assert evaluate_run(tmp_path / "run", stage=0, episodes=20, seed=777)["success"] >= 0.7
 
 
 def test_hgg_explores_towards_matched_goals(open_stage, tmp_path):

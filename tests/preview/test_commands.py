@@ -9,6 +9,7 @@ import typer
 from typer.testing import CliRunner
 
 from coher_kit.preview.commands import register
+from tests.preview.test_static import scene_nodes
 
 REPO = Path(__file__).resolve().parents[2]
 REACH = str(REPO / "curricula" / "reach_wall.yaml")
@@ -42,7 +43,8 @@ def test_png_and_html_exports(app, tmp_path):
     r = run(app, REACH, "--png", str(tmp_path / "png"), "--html", str(tmp_path / "reach.html"))
     assert r.exit_code == 0, r.output
     assert sorted(p.name for p in (tmp_path / "png").iterdir()) == ["reach_wall_stage_0.png", "reach_wall_stage_1.png"]
-    assert (tmp_path / "reach.html").stat().st_size > 100_000
+    nodes = scene_nodes((tmp_path / "reach.html").read_text())
+    assert {"/stage_0/geom/robot0_gripper_link", "/stage_1/geom/wall"} <= nodes and "/stage_0/geom/wall" not in nodes
     assert f"wrote {tmp_path / 'reach.html'}" in r.output
 
 

@@ -50,6 +50,19 @@ def test_html_page_embeds_the_scene(tmp_path):
     out = static.write_html(cur, tmp_path / "page.html")
     text = out.read_text()
     assert text.lstrip().lower().startswith("<!doctype html")
-    data = re.search(r'window.__VISER_EMBED_DATA__="([A-Za-z0-9+/=]+)"', text)
-    assert data is not None and len(base64.b64decode(data.group(1))) > 10_000  # meshes included
+    nodes = scene_nodes(text)
+    for stage in (0, 1):  # every stage with the robot's meshes, the table, and its goal region
+        assert {f"/stage_{stage}/geom/robot0_gripper_link", f"/stage_{stage}/geom/robot0_base_link",
+                f"/stage_{stage}/site/goal_region"} <= nodes
+    assert "/stage_1/geom/wall" in nodes and "/stage_0/geom/wall" not in nodes  # the wall comes with stage 1
+
+
+def scene_nodes(html: str) -> set[str]:
+    """The scene-node names in a page's embedded viser recording (an 8-byte header, then zstd)."""
+    import zstandard  # viser's own dependency, used by it to pack the recording
+
+    data = re.search(r'window.__VISER_EMBED_DATA__="([A-Za-z0-9+/=]+)"', html)
+    assert data is not None, "no embedded scene"
+    raw = zstandard.ZstdDecompressor().decompress(base64.b64decode(data.group(1))[8:], max_output_size=1 << 28)
+    return {m.decode() for m in re.findall(rb"/stage_\d+/[A-Za-z0-9_/]+", raw)}
 

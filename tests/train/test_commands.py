@@ -64,7 +64,10 @@ def test_train_writes_a_complete_run_directory(tmp_path):
     r = CliRunner().invoke(app, ["evaluate", str(run), "--stage", "1", "--episodes", "3"])
     assert r.exit_code == 0, r.output
     out = json.loads(r.stdout)
-    assert out["stage"] == 1 and out["stage_name"] == "wall" and out["episodes"] == 3 and 0 <= out["success"] <= 1
+    assert out["stage"] == 1 and out["stage_name"] == "wall" and out["episodes"] == 3
+    assert out["success"] * 3 in (0.0, 1.0, 2.0, 3.0)  # successes counted over the 3 rollouts
+    again = CliRunner().invoke(app, ["evaluate", str(run), "--stage", "1", "--episodes", "3"])
+    assert json.loads(again.stdout) == out  # deterministic rollouts from the evaluation's fixed seed
     evaluate_bad_input(run)
     import imageio.v2 as imageio
 
@@ -289,22 +292,31 @@ def test_missing_or_invalid_curriculum_gives_one_line(tmp_path):
 
 
 def test_a_resumed_session_that_saved_nothing_leaves_no_record_when_the_run_resumes_again(tmp_path):
+    # a 5 m success radius: every test rollout succeeds, so stage 'open' is passed at the first
+    # evaluation (episode 2); 'wall' needs success > 1.0 and is never passed: the run shifts once
+    easy = tmp_path / "easy.yaml"
+    easy.write_text(CURRICULUM.read_text().replace("distance_threshold_m: 0.05", "distance_threshold_m: 5.0")
+                    .replace("delta: 0.8", "delta: 1.0"))
+    tiny = tmp_path / "tiny.yaml"
+    tiny.write_text(TINY.read_text() + 'promotion: ">"\n')
     run = tmp_path / "run"
-    assert train("--run-dir", run, "--max-episodes", 4).exit_code == 0  # checkpoint at 4
+    r = CliRunner().invoke(app, ["train", str(easy), "--config", str(tiny), "--no-progress", "--run-dir", str(run),
+                                 "--max-episodes", "4"])
+    assert r.exit_code == 0, r.output  # checkpoint at 4
+    own = [json.loads(x) for x in (run / "events.jsonl").read_text().splitlines()]
+    assert [(e["event"], e["episodes"]) for e in own] == [("shift", 2)]
     one_env = tmp_path / "one_env.yaml"
-    one_env.write_text(TINY.read_text().replace("num_envs: 2", "num_envs: 1"))
+    one_env.write_text(tiny.read_text().replace("num_envs: 2", "num_envs: 1"))
     # a session resumes with one env copy and dies before its next checkpoint
-    prepare_training(CURRICULUM, run_dir=run, resume=True, config=one_env, max_episodes=8).close()
+    prepare_training(easy, run_dir=run, resume=True, config=one_env, max_episodes=8).close()
     events = [json.loads(x) for x in (run / "events.jsonl").read_text().splitlines()]
     assert [e["changed"] for e in events if e["event"] == "resumed"] == [{"num_envs": [2, 1], "max_episodes": [4, 8]}]
     # the next session resumes from the same checkpoint with the run's own settings
-    trainer = prepare_training(CURRICULUM, run_dir=run, resume=True, config=TINY, max_episodes=8)
+    trainer = prepare_training(easy, run_dir=run, resume=True, config=tiny, max_episodes=8)
     try:
         assert trainer.cfg.num_envs == 2
     finally:
         trainer.close()
     events = [json.loads(x) for x in (run / "events.jsonl").read_text().splitlines()]
-    resumed = [e for e in events if e["event"] == "resumed"]
-    assert len(resumed) == 1 and resumed[0]["changed"] == {"max_episodes": [4, 8]}
-    assert [e["event"] for e in events if e["event"] != "resumed"] == [
-        e["event"] for e in events[: len(events) - 1]]  # the run's own events stay, in order
+    assert events[:-1] == own  # the run's own events stay, in order; the dead session's record is gone
+    assert events[-1]["event"] == "resumed" and events[-1]["changed"] == {"max_episodes": [4, 8]}

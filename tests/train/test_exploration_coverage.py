@@ -13,7 +13,8 @@ def test_pink_noise_takes_the_gripper_farther_than_white_noise():
     res = coverage(ROOT / "curricula" / "push.yaml", 20, [0.0, 1.0])
     white, pink = res["0.0"], res["1.0"]
     assert white["episodes"] == pink["episodes"] == 20
-    assert 0.0 <= white["cube_moved_share"] <= 1.0 and 0.0 <= pink["cube_moved_share"] <= 1.0
+    # seeded, computed once (2026-12-24): white noise never reaches the cube, pink moves it in 1 of 20
+    assert (white["cube_moved_share"], pink["cube_moved_share"]) == (0.0, 0.05)
     # N(0, 0.2) per step averages out over an episode; the same spread as 1/f noise drifts
     assert pink["gripper_excursion_median_m"] > 1.2 * white["gripper_excursion_median_m"]
     assert coverage(ROOT / "curricula" / "push.yaml", 20, [1.0])["1.0"] == pink  # seeded: the same again

@@ -100,6 +100,60 @@ def test_trajectory_energy_matches_the_ebp_formula():
     assert trajectory_energy(lift, dt, 0.05) == pytest.approx(T * 0.05)
 
 
+def test_a_cube_pushed_2_cm_then_at_rest_keeps_the_energy_of_its_push():
+    # pushed 1 cm in each of the first two steps (0.25 m/s), then at rest on the table (z = 0.42):
+    # E = 0.5 (0.25)^2 = 0.03125 J/kg for two steps, then 0; dE = [0.03125, 0, -0.03125, 0, 0]:
+    # the drop back to rest is clipped to 0, so the push's 0.03125 stays (unclipped it sums to 0)
+    x = np.array([0.0, 0.01, 0.02, 0.02, 0.02, 0.02])
+    push = np.stack([x, np.zeros(T + 1), np.full(T + 1, 0.42)], -1)
+    assert trajectory_energy(push, 0.04, 0.5) == pytest.approx(0.03125)
+
+
+def test_a_cube_that_drops_off_a_ledge_gets_no_energy():
+    # falls 2 cm in step 3: E_3 = 9.81 (-0.02) + 0.5 (0.5)^2 = -0.0712, then -0.1962 at rest; every
+    # dE is <= 0 and clipped to 0 (unclipped the energy would be negative and break the sampling)
+    z = np.array([0.44, 0.44, 0.44, 0.42, 0.42, 0.42])
+    drop = np.stack([np.zeros(T + 1), np.zeros(T + 1), z], -1)
+    assert trajectory_energy(drop, 0.04, 0.5) == 0.0
+
+
+def test_trajectory_energy_counts_height_from_the_start_and_scales_with_mass():
+    # raised 1 cm once from z0 = 0.42 and held: dE_1 = 9.81 x 0.01 + 0.5 (0.25)^2, then
+    # dE_2 = -0.03125 (the kinetic part goes) clipped to 0
+    z = np.array([0.42, 0.43, 0.43, 0.43, 0.43, 0.43])
+    lift = np.stack([np.zeros(T + 1), np.zeros(T + 1), z], -1)
+    one = 9.81 * 0.01 + 0.5 * 0.25**2
+    assert trajectory_energy(lift, 0.04, 0.5) == pytest.approx(one)
+    assert trajectory_energy(lift, 0.04, 0.5, mass_kg=2.0) == pytest.approx(2 * one)
+
+
+def test_trajectory_energy_of_a_batch_is_that_of_each_episode():
+    rng = np.random.default_rng(0)
+    ag = rng.uniform(0, 0.05, size=(4, T + 1, 3))
+    batch = trajectory_energy(ag, 0.04, 0.5)
+    assert batch.shape == (4,)
+    assert np.allclose(batch, [trajectory_energy(a, 0.04, 0.5) for a in ag])
+
+
+def test_the_buffer_defaults_are_the_papers():
+    # her_ratio 0.8, energy clip 0.5 per transition and dt 0.04 s (Fetch's step), float32 storage
+    buf = EpisodeReplay(2, T, OBS, GOAL, ACT, reward_fn, prioritization="energy")
+    assert buf.her_ratio == 0.8 and (buf.energy_clip, buf.energy_dt_s) == (0.5, 0.04)
+    assert [a.dtype for a in (buf.obs, buf.ag, buf.g, buf.actions)] == [np.float32] * 4
+    assert buf.stage.dtype == np.int32 and buf.stage.tolist() == [-1, -1] and buf.current_stage == -1
+    obs, ag, g, act = episode(0)
+    ag[0] = np.stack([np.arange(T + 1) * 0.08, np.zeros(T + 1)], -1)  # 2 m/s from step 1 on
+    buf.add(obs, ag, g, act)
+    assert buf.energy[0] == pytest.approx(0.5, abs=1e-5)  # (float32 positions) E_1 = 0.5 (2)^2 = 2 J/kg clipped to 0.5, then dE = 0
+    b = buf.sample(8, np.random.default_rng(0))
+    assert b.r.dtype == np.float32 and b.o.dtype == np.float32
+
+
+def test_an_unknown_prioritization_is_named():
+    with pytest.raises(ValueError, match="unknown prioritization 'rank' \\(uniform or energy\\)"):
+        make(prioritization="rank")
+
+
 def test_energy_prioritisation_never_replays_still_episodes():
     buf = make(capacity=4, prioritization="energy", energy_dt_s=1.0)
     obs, ag, g, act = episode(0, n=2)
@@ -268,3 +322,10 @@ def test_the_replay_relabels_with_the_scaled_reward():
         assert (b.r[gap == 0] == 0).all()
         assert (b.r[gap >= 2] == -1).all()
         assert (b.r[gap == 1] == (0.0 if scale == 1.0 else -1.0)).all() and (gap == 1).any()
+
+
+def test_a_threshold_scale_above_one_widens_the_reward():
+    desired = np.zeros((2, 2))
+    achieved = np.array([[0.08, 0.0], [0.11, 0.0]])  # 1.6 and 2.2 times the radius 0.05
+    assert scaled_threshold(reward_fn, 2.0)(achieved, desired, None).tolist() == [0.0, -1.0]
+    assert scaled_threshold(reward_fn, 1.0) is reward_fn

@@ -63,7 +63,13 @@ def test_batched_test_envs_are_deterministic_and_play_different_tasks():
         ep = tr._test.run(tr._policy(explore=False))
         goals = ep["g"][:, 0]
         assert goals.shape[0] == 3 and len({tuple(g) for g in goals.round(6)}) == 3  # seed + i per copy
-        assert 0.0 <= tr.evaluate(episodes=4) <= 1.0  # 4 of 2 x 3 played
+        rounds, play = iter([[1.0, 0.0, 1.0], [1.0, 1.0, 1.0]]), tr._test.run
+
+        def scripted(policy):  # the real rollouts, with known successes
+            return dict(play(policy), success=np.array(next(rounds)))
+
+        tr._test.run = scripted
+        assert tr.evaluate(episodes=4) == 0.75  # the first 4 of 2 x 3 played: 1, 0, 1, 1
     finally:
         tr.close()
 
@@ -294,17 +300,39 @@ def test_a_run_stopped_and_resumed_gives_the_numbers_of_the_run_that_never_stopp
 
 @pytest.mark.parametrize("collector", ["thread", "process"])
 def test_a_resume_with_other_env_copies_reseeds_them(tmp_path, collector):
-    # the saved reset streams are of one copy; two copies start from fresh seeds instead
+    # the saved reset streams are of one copy; two copies start from fresh seeds instead: the
+    # seeds a run with two copies draws at episode 6 (seed + 7919 x 6), unlike a resume with one
+    import shutil
+
     cfg = TrainConfig(**FAST, num_envs=1, collector=collector, max_episodes=6, checkpoint_every_episodes=100)
     run(cfg, RunDir.open(tmp_path / "run", identity(), resume=False))
-    tr = Trainer(toy_task(eval_every=4, test_rollouts=4), cfg.model_copy(update={"num_envs": 2, "max_episodes": 10}),
-                 RunDir.open(tmp_path / "run", identity(), resume=True))
-    try:
-        tr.resume()
-        res = tr.run()
-    finally:
-        tr.close()
+    shutil.copytree(tmp_path / "run", tmp_path / "same")
+
+    def goals_after_resume(root, num_envs):
+        """The desired goals of episodes 6 and 7 (the first round after the resume) and the stage."""
+        tr = Trainer(toy_task(eval_every=4, test_rollouts=4),
+                     cfg.model_copy(update={"num_envs": num_envs, "max_episodes": 10}),
+                     RunDir.open(root, identity(), resume=True))
+        try:
+            tr.resume()
+            stage = tr.state.stage
+            res = tr.run()
+            return tr.replay.g[6:8, 0].copy(), stage, res
+        finally:
+            tr.close()
+
+    two, stage, res = goals_after_resume(tmp_path / "run", 2)
     assert res.state.episodes == 10 and not res.interrupted
+    one = goals_after_resume(tmp_path / "same", 1)[0]
+    fresh = Trainer(toy_task(eval_every=4, test_rollouts=4), cfg.model_copy(update={"num_envs": 2}))
+    try:
+        fresh.rollouts.seed(cfg.seed + 7919 * 6)
+        fresh.rollouts.set_stage(stage)
+        expected = fresh.rollouts.run(fresh._policy(explore=True))["g"][:, 0]
+    finally:
+        fresh.close()
+    assert np.array_equal(two, expected)
+    assert not np.array_equal(two[:1], one[:1])  # the one-copy resume goes on with its saved stream
 
 
 def test_a_checkpoint_of_an_older_version_still_resumes(tmp_path):

@@ -1,0 +1,301 @@
+"""Mutation score of the core modules: how many planted one-line bugs their own tests catch.
+
+Each core module is mutated on its own (mutmut 3 changes one operator, constant, argument or
+name at a time) and only the test files that cover it are run against each mutant. A mutant is
+*killed* when a test fails, *survived* when all pass (also when no test reaches it), *timed out*
+when its tests run past mutmut's limit (15x their clean time; reported apart, not in the score).
+Score = killed / (killed + survived), with the mutants listed in ``EQUIVALENT`` (a change that no
+caller can observe, each with its reason) left out of both.
+
+Why mutmut 3 (3.8.1 here): it is maintained, installs from PyPI with pure-Python dependencies, and
+it runs each mutant in a process forked from one that has already imported torch, MuJoCo and the
+tests (mutation switching through trampolines), so a mutant costs its covering tests' run time
+and not a fresh pytest start-up (about 3 s here with torch and MuJoCo): a module of ~400 mutants
+takes minutes on one core. It also selects, per mutated function, only the tests that call it.
+cosmic-ray starts a new test process per mutant (too slow for an hour here); pytest-gremlins is a
+younger project with the same switching design. mutmut copies the package and the tests into a
+scratch folder and mutates the copy, so the checkout is never modified.
+
+The package is taken from where ``coher_kit`` is installed (an editable install or a checkout
+with the package on the path); its ``tests/`` and data folders must sit beside it.
+
+Run (one core, a few minutes per module; ``--modules`` takes the short names below):
+    nice -n 19 python benchmarks/bench_mutation.py [--modules replay,checks] [--out FILE]
+Results merge into ``benchmarks/results/bench_mutation.json`` (modules not rerun keep theirs).
+"""
+
+from __future__ import annotations
+
+import argparse
+import ast
+import datetime as _dt
+import fnmatch
+import importlib.metadata
+import importlib.util
+import json
+import os
+import platform
+import shutil
+import subprocess
+import sys
+import tempfile
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+RESULTS = Path(__file__).resolve().parent / "results" / "bench_mutation.json"
+DATA_DIRS = ("curricula", "scenes", "schemas")
+
+
+@dataclass(frozen=True)
+class Target:
+    """One module to mutate, the tests that cover it, and (for large modules) which functions."""
+
+    name: str
+    path: str  # inside the package, e.g. "train/replay.py"
+    tests: tuple[str, ...]
+    functions: tuple[str, ...] = ()  # qualified names ("Class.method", "func"); empty: all
+    note: str = ""
+
+
+# In order of importance: a run that has to stop early measures the first ones.
+TARGETS: tuple[Target, ...] = (
+    Target("replay", "train/replay.py", ("tests/train/test_replay.py", "tests/train/test_goal_moves.py")),
+    Target("checks", "curriculum/checks.py", ("tests/curriculum/test_models.py",)),
+    Target("scheduler", "train/scheduler.py", ("tests/train/test_scheduler.py",)),
+    Target("env", "sim/env.py", ("tests/sim/test_env.py", "tests/sim/test_fidelity.py"),
+           ("StageEnv.compute_reward", "StageEnv.compute_terminated", "StageEnv.step",
+            "StageEnv.reset", "StageEnv._parse_options"),
+           "reward, success and reset only (the rest is scene plumbing covered by golden tests)"),
+    Target("ddpg", "train/ddpg.py", ("tests/train/test_ddpg.py",),
+           ("DDPGAgent.update", "DDPGAgent._critic_grads", "DDPGAgent._target",
+            "DDPGAgent._actor_grads", "DDPGAgent.update_targets"),
+           "targets and losses only (kernels and precision switches are benchmarked elsewhere)"),
+    Target("hgg", "methods/hgg.py", ("tests/methods/test_hgg.py",)),
+    Target("cher", "methods/cher.py", ("tests/methods/test_cher.py",)),
+    Target("stats", "sweep/stats.py", ("tests/sweep/test_report.py",)),
+    Target("mounting", "franka/mounting.py", ("tests/franka/test_mounting.py",)),
+    Target("models", "curriculum/models.py", ("tests/curriculum/test_models.py",
+                                               "tests/curriculum/test_bad_inputs.py")),
+    Target("sampling", "sim/sampling.py", ("tests/sim/test_sampling.py",)),
+)
+
+# Mutants that change no behaviour a caller can observe: (module, mutated line as mutmut writes
+# it, stripped) -> why. They are listed in the results and left out of the score.
+EQUIVALENT: dict[tuple[str, str], str] = {
+    ("train/replay.py", "ag = np.asarray(ag, dtype=None)"):
+        "the positions reaching it are float32/float64 arrays and the next line divides by dt, so "
+        "the energy is float64 either way",
+    ("train/replay.py", "ag = np.asarray(ag, )"):
+        "same as dtype=None: the division by dt promotes to float64",
+}
+
+STATUS = {1: "killed", 3: "killed", 0: "survived", 5: "no tests", 33: "no tests",
+          36: "timeout", -24: "timeout", 24: "timeout", 152: "timeout", 255: "timeout"}
+
+
+@dataclass
+class Outcome:
+    """What one module's run found."""
+
+    killed: int = 0
+    survived: list[dict] = field(default_factory=list)
+    equivalent: list[dict] = field(default_factory=list)
+    timed_out: list[dict] = field(default_factory=list)
+    other: list[dict] = field(default_factory=list)
+
+
+def project_root() -> Path:
+    """The checkout holding the installed package, with its tests beside it."""
+    spec = importlib.util.find_spec("coher_kit")
+    if spec is None or spec.origin is None:
+        raise SystemExit("bench_mutation: coher_kit is not installed (pip install -e .)")
+    root = Path(spec.origin).resolve().parent.parent
+    if not (root / "tests").is_dir():
+        raise SystemExit(f"bench_mutation: no tests/ beside the installed package in {root}")
+    return root
+
+
+def _glob(func: str) -> str:
+    """mutmut's mutant-name pattern for a qualified function name of a target module."""
+    cls, _, meth = func.rpartition(".")
+    return f"x\u01c1{cls}\u01c1{meth}__mutmut_*" if cls else f"x_{meth}__mutmut_*"
+
+
+def _config(target: Target) -> str:
+    """The [tool.mutmut] table for one target."""
+    tests = ", ".join(json.dumps(t) for t in target.tests)
+    return ("\n[tool.mutmut]\nsource_paths = [\"coher_kit\"]\n"
+            f"only_mutate = [\"coher_kit/{target.path}\"]\n"
+            f"pytest_add_cli_args_test_selection = [{tests}]\n"
+            "pytest_add_cli_args = [\"-p\", \"no:cacheprovider\", \"-q\", \"-x\"]\n"
+            f"also_copy = [{', '.join(json.dumps(d) for d in DATA_DIRS)}]\n"
+            "use_git_change_detection = false\n")
+
+
+def _scratch(root: Path, target: Target) -> Path:
+    """A scratch copy of package, tests and data, configured for one target."""
+    work = Path(tempfile.mkdtemp(prefix=f"mut-{target.name}-"))
+    ignore = shutil.ignore_patterns("__pycache__", "*.pyc")
+    for d in ("coher_kit", "tests", *DATA_DIRS):
+        if (root / d).exists():
+            shutil.copytree(root / d, work / d, ignore=ignore)
+    text = (root / "pyproject.toml").read_text()
+    (work / "pyproject.toml").write_text(text + _config(target))
+    return work
+
+
+def _env(root: Path) -> dict[str, str]:
+    """The mutmut process's environment: one thread, headless, the checkout off the path."""
+    env = dict(os.environ, OMP_NUM_THREADS="1", MKL_NUM_THREADS="1", MUJOCO_GL="egl")
+    kept = [p for p in env.get("PYTHONPATH", "").split(os.pathsep) if p and Path(p).resolve() != root]
+    env["PYTHONPATH"] = os.pathsep.join(kept)
+    return env
+
+
+_DIFFS = """
+import json, sys
+from mutmut.mutation.diff_apply import get_diff_for_mutant
+names, path = json.loads(sys.argv[1]), sys.argv[2]
+print(json.dumps({n: get_diff_for_mutant(n, path=path) for n in names}))
+"""
+
+
+def _diffs(work: Path, env: dict, names: list[str], rel: str) -> dict[str, str]:
+    """mutmut's diff (original function vs mutant) for each named mutant."""
+    if not names:
+        return {}
+    out = subprocess.run([sys.executable, "-c", _DIFFS, json.dumps(names), rel], cwd=work, env=env,
+                         capture_output=True, text=True, check=True)
+    return json.loads(out.stdout.strip().splitlines()[-1])
+
+
+def _locate(source: list[str], diff: str) -> tuple[int, str, str]:
+    """(line number in the module, original line, mutated line) of a one-line mutant's diff."""
+    minus = [ln[1:] for ln in diff.splitlines() if ln.startswith("-") and not ln.startswith("---")]
+    plus = [ln[1:] for ln in diff.splitlines() if ln.startswith("+") and not ln.startswith("+++")]
+    was, now = (minus[0] if minus else ""), (plus[0] if plus else "")
+    hits = [i + 1 for i, ln in enumerate(source) if ln.strip() == was.strip()]
+    return (hits[0] if hits else 0), was.strip(), now.strip()
+
+
+def _function_of(tree: ast.Module, line: int) -> str:
+    """Qualified name of the innermost function holding a line."""
+    best = ""
+    for node in ast.walk(tree):
+        if isinstance(node, ast.ClassDef):
+            for sub in node.body:
+                if isinstance(sub, (ast.FunctionDef, ast.AsyncFunctionDef)) and \
+                        sub.lineno <= line <= (sub.end_lineno or 0):
+                    best = f"{node.name}.{sub.name}"
+        elif isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef)) and node.col_offset == 0 \
+                and node.lineno <= line <= (node.end_lineno or 0):
+            best = node.name
+    return best
+
+
+def measure(root: Path, target: Target) -> dict:
+    """Run mutmut over one target and classify every mutant."""
+    work = _scratch(root, target)
+    env = _env(root)
+    module = "coher_kit." + target.path[:-3].replace("/", ".")
+    globs = [f"{module}.{_glob(f)}" for f in target.functions]
+    t0 = time.perf_counter()
+    run = subprocess.run([sys.executable, "-m", "mutmut", "run", "--max-children", "1", *globs],
+                         cwd=work, env=env, capture_output=True, text=True)
+    seconds = time.perf_counter() - t0
+    meta = work / "mutants" / "coher_kit" / (target.path + ".meta")
+    if not meta.exists():
+        tail = (run.stdout + run.stderr)[-2000:]
+        raise SystemExit(f"bench_mutation: mutmut wrote no results for {target.path}:\n{tail}")
+    codes = json.loads(meta.read_text())["exit_code_by_key"]
+    if globs:
+        codes = {k: v for k, v in codes.items() if any(fnmatch.fnmatch(k, g) for g in globs)}
+    source = (root / "coher_kit" / target.path).read_text().splitlines()
+    tree = ast.parse("\n".join(source))
+    rel = f"coher_kit/{target.path}"
+    not_killed = [k for k, v in codes.items() if STATUS.get(v) != "killed"]
+    diffs = _diffs(work, env, not_killed, rel)
+    out = Outcome(killed=sum(STATUS.get(v) == "killed" for v in codes.values()))
+    for name in not_killed:
+        line, was, now = _locate(source, diffs.get(name, ""))
+        status = STATUS.get(codes[name], f"exit {codes[name]}")
+        row = {"at": f"{rel}:{line}", "function": _function_of(tree, line), "mutant": name.split(".")[-1],
+               "was": was, "now": now, "status": status}
+        reason = EQUIVALENT.get((target.path, now))
+        if reason and status in ("survived", "no tests"):
+            out.equivalent.append({**row, "reason": reason})
+        elif status in ("survived", "no tests"):
+            out.survived.append(row)
+        elif status == "timeout":
+            out.timed_out.append(row)
+        else:
+            out.other.append(row)
+    shutil.rmtree(work, ignore_errors=True)
+    scored = out.killed + len(out.survived)
+    return {"module": rel, "tests": list(target.tests),
+            "functions": list(target.functions) or "all", "note": target.note,
+            "mutants": len(codes), "killed": out.killed, "survived": len(out.survived),
+            "timed_out": len(out.timed_out), "equivalent": len(out.equivalent), "other": len(out.other),
+            "score": round(out.killed / scored, 4) if scored else None, "seconds": round(seconds, 1),
+            "survivors": out.survived, "equivalents": out.equivalent,
+            "timeouts": out.timed_out, "others": out.other}
+
+
+def _commit(root: Path) -> str:
+    """The checkout's commit (with '+dirty' when files differ from it), or '' outside git."""
+    try:
+        head = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=root, capture_output=True,
+                              text=True, check=True).stdout.strip()
+        dirty = subprocess.run(["git", "status", "--porcelain", "--", "coher_kit", "tests"], cwd=root,
+                               capture_output=True, text=True).stdout.strip()
+        return head + ("+dirty" if dirty else "")
+    except (OSError, subprocess.CalledProcessError):
+        return ""
+
+
+def _write(path: Path, data: dict) -> None:
+    """Atomic JSON write."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_suffix(".json.tmp")
+    tmp.write_text(json.dumps(data, indent=1, ensure_ascii=False) + "\n")
+    tmp.replace(path)
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Measure the chosen modules, merge them into the results file, print one summary line."""
+    names = [t.name for t in TARGETS]
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--modules", default=",".join(names), help=f"comma list of {names}")
+    ap.add_argument("--out", type=Path, default=RESULTS)
+    args = ap.parse_args(argv)
+    chosen = [m.strip() for m in args.modules.split(",") if m.strip()]
+    unknown = sorted(set(chosen) - set(names))
+    if unknown:
+        print(f"error: --modules: unknown {', '.join(unknown)} (choose from {', '.join(names)})",
+              file=sys.stderr)
+        return 2
+    root = project_root()
+    old = json.loads(args.out.read_text()) if args.out.exists() else {}
+    modules = old.get("modules", {})
+    for target in (t for t in TARGETS if t.name in chosen):
+        res = measure(root, target)
+        res["commit"], res["date"] = _commit(root), _dt.date.today().isoformat()
+        modules[target.name] = res
+        data = {"benchmark": "bench_mutation", "tool": "mutmut",
+                "tool_version": importlib.metadata.version("mutmut"),
+                "python": platform.python_version(), "machine": platform.machine(),
+                "score": "killed / (killed + survived); timed out and equivalent mutants left out",
+                "measured": [n for n in names if n in modules],
+                "not_measured": [n for n in names if n not in modules],
+                "modules": {n: modules[n] for n in names if n in modules}}
+        _write(args.out, data)
+        print(f"bench_mutation: {target.name} {res['killed']}/{res['killed'] + res['survived']} "
+              f"killed ({res['seconds']:.0f} s)", flush=True)
+    parts = [f"{n} {modules[n]['score']:.1%}" for n in names if n in modules and modules[n]["score"] is not None]
+    print("bench_mutation: score " + ", ".join(parts) + f" -> {args.out}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,74 @@
+"""Geometry checks with hand-computed answers: rotated boxes, margins, the gripper's keep-out."""
+
+from __future__ import annotations
+
+import math
+
+import pytest
+
+from coher_kit.curriculum.checks import _point_box_distance, check_curriculum, free_fraction
+from coher_kit.curriculum.models import Curriculum, Obstacle, Region
+
+C = S = math.sqrt(0.5)  # cos and sin of 45 degrees
+GRIP = (0.0, 0.0, 0.1)
+
+
+def _push(obstacles):
+    return Curriculum.model_validate({
+        "name": "t", "task": "push", "episode_steps": 10,
+        "object": {"region": {"x_m": [-0.2, 0.2], "y_m": [0.2, 0.3]}},
+        "goal": {"region": {"x_m": [-0.2, 0.2], "y_m": [-0.3, -0.2]}},
+        "gripper": {"start_m": list(GRIP)},
+        "stages": [{"name": "s0", "delta": 0.5, "obstacles": obstacles}],
+    })
+
+
+def _wall_at(along: float, beside: float) -> dict:
+    """A 0.30 x 0.02 x 0.20 m wall at 45 degrees placed so that the gripper start lies `along` metres
+    along its long axis from its centre and `beside` metres off that axis."""
+    cx = GRIP[0] - along * C + beside * S
+    cy = GRIP[1] - along * S - beside * C
+    return {"name": "wall", "size_m": [0.30, 0.02, 0.20], "pos_m": [cx, cy], "yaw_deg": 45.0}
+
+
+def _overlaps(cur) -> list[str]:
+    return [m for _, m, sev in check_curriculum(cur) if "overlaps the gripper start" in m and sev == "error"]
+
+
+def test_a_gripper_start_on_the_axis_of_a_45_degree_wall_touches_it():
+    wall = _wall_at(0.05, 0.0)
+    assert _point_box_distance(Obstacle(**wall), GRIP) == pytest.approx(0.0, abs=1e-12)
+    assert _overlaps(_push([wall])) == ["'wall' overlaps the gripper start [0.0, 0.0, 0.1] (keep 0.05 m clear)"]
+
+
+def test_a_gripper_start_beside_a_45_degree_wall_is_its_distance_from_the_face():
+    # 8 cm off the axis, the face is 1 cm from the axis: 7 cm away, outside the 5 cm keep-out
+    wall = _wall_at(0.05, 0.08)
+    assert _point_box_distance(Obstacle(**wall), GRIP) == pytest.approx(0.07)
+    assert _overlaps(_push([wall])) == []
+    # past the wall's end (0.15 m along): 3 cm beyond the end face and 4 cm off the axis: 5 cm
+    end = _wall_at(0.18, 0.05)
+    assert _point_box_distance(Obstacle(**end), GRIP) == pytest.approx(math.hypot(0.03, 0.04))
+
+
+def test_free_fraction_is_decided_by_the_margin():
+    # a 10 cm box at the origin; the region's points are 5 to 7 cm from its +x face
+    box = Obstacle(name="b", size_m=(0.1, 0.1, 0.1), pos_m=(0.0, 0.0))
+    region = Region(x_m=(0.10, 0.12), y_m=(-0.01, 0.01))
+    assert free_fraction([box], region, margin_m=0.04, height_m=0.05) == 1.0
+    assert free_fraction([box], region, margin_m=0.08, height_m=0.05) == 0.0
+    # margin 0.06: the points closer than 6 cm (x < 0.11) are blocked, x = 0.11 and beyond are free
+    assert free_fraction([box], region, margin_m=0.06, height_m=0.05) == pytest.approx(24 / 48)
+
+
+def test_free_fraction_turns_with_the_box():
+    # the same box turned 45 degrees: its corner reaches sqrt(2) x 5 cm = 7.07 cm along +x
+    box = Obstacle(name="b", size_m=(0.1, 0.1, 0.1), pos_m=(0.0, 0.0), yaw_deg=45.0)
+    region = Region(x_m=(0.065, 0.069), y_m=(-0.001, 0.001))
+    assert free_fraction([box], region, margin_m=0.0, height_m=0.05) == 0.0
+    assert free_fraction([box.model_copy(update={"yaw_deg": 0.0})], region, margin_m=0.0, height_m=0.05) == 1.0
+    # a box standing on its own level: it blocks only cubes resting below its bottom
+    high = Obstacle(name="h", size_m=(0.1, 0.1, 0.1), pos_m=(0.0, 0.0, 0.1))
+    near = Region(x_m=(-0.01, 0.01), y_m=(-0.01, 0.01))
+    assert free_fraction([high], near, margin_m=0.0, height_m=0.05) == 1.0
+    assert free_fraction([high], near, margin_m=0.0, height_m=0.06) == 0.0
