@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 import shutil
 import socket
 import urllib.request
@@ -15,8 +16,18 @@ from tests.preview.browser import (
     non_background_pixels, non_loopback_ipv4, port_is_free, screenshot, view_of, wait_for,
 )
 
-pytestmark = [pytest.mark.browser, pytest.mark.skipif(chromium_missing_reason() is not None,
-                                                      reason=chromium_missing_reason() or "")]
+MISSING = chromium_missing_reason()
+# CI (CI=true) must run them: there a missing browser fails every test instead of skipping it
+IN_CI = os.environ.get("CI", "").lower() in ("true", "1")
+pytestmark = [pytest.mark.browser] + ([] if IN_CI else [pytest.mark.skipif(MISSING is not None, reason=MISSING or "")])
+
+
+@pytest.fixture(scope="module", autouse=True)
+def _browser_present():
+    if MISSING is not None:  # only reached with CI=true (elsewhere the tests are skipped)
+        pytest.fail(f"CI=true but the browser tests cannot run: {MISSING}", pytrace=False)
+
+
 PUSH = REPO / "curricula" / "push.yaml"
 DRAWN_PX = 20_000  # the robot and table cover far more than this of the 1280 x 720 view
 OBSTACLE_PX = 300  # three 0.2 m walls seen from the default camera
