@@ -61,7 +61,8 @@ class Target:
 # In order of importance: a run that has to stop early measures the first ones.
 TARGETS: tuple[Target, ...] = (
     Target("replay", "train/replay.py", ("tests/train/test_replay.py", "tests/train/test_goal_moves.py")),
-    Target("checks", "curriculum/checks.py", ("tests/curriculum/test_models.py",)),
+    Target("checks", "curriculum/checks.py", ("tests/curriculum/test_checks.py", "tests/curriculum/test_models.py",
+                                               "tests/curriculum/test_bad_inputs.py")),
     Target("scheduler", "train/scheduler.py", ("tests/train/test_scheduler.py",)),
     Target("env", "sim/env.py", ("tests/sim/test_env.py", "tests/sim/test_fidelity.py"),
            ("StageEnv.compute_reward", "StageEnv.compute_terminated", "StageEnv.step",
@@ -84,10 +85,40 @@ TARGETS: tuple[Target, ...] = (
 # it, stripped) -> why. They are listed in the results and left out of the score.
 EQUIVALENT: dict[tuple[str, str], str] = {
     ("train/replay.py", "ag = np.asarray(ag, dtype=None)"):
-        "the positions reaching it are float32/float64 arrays and the next line divides by dt, so "
-        "the energy is float64 either way",
+        "positions are float arrays and the division by dt that follows gives float64 either way",
     ("train/replay.py", "ag = np.asarray(ag, )"):
-        "same as dtype=None: the division by dt promotes to float64",
+        "as dtype=None: the division by dt gives float64 either way",
+    ("train/replay.py", "d_energy = np.concatenate([energy[..., :1], np.diff(energy, )], axis=-1)"):
+        "np.diff's default axis is -1, the one written",
+    ("train/replay.py", "self.energy = np.zeros(capacity, None)"):
+        "np.zeros' default dtype is float64, the one written",
+    ("train/replay.py", "self.energy = np.zeros(capacity, )"):
+        "np.zeros' default dtype is float64, the one written",
+    ("train/replay.py", "self._current_slots: np.ndarray | None = \"\"  # slots of the current stage (cache; None: stale)"):
+        "the cache is only read after an add or a load, both of which reset it to None",
+    ("train/replay.py", "if self.current_share >= 0:"):
+        "with a share of 0 the current-stage part draws 0 episodes, and numpy's generators consume "
+        "nothing for an empty draw: the same episodes as the plain path",
+    ("train/replay.py", "if 0 <= cur.size < self.size:  # otherwise both parts are the whole buffer"):
+        "cur holds the newest episode's slot, so it is never empty once an episode is stored",
+    ("train/replay.py", "if 0 < cur.size <= self.size:  # otherwise both parts are the whole buffer"):
+        "when one stage holds everything, cur is arange(size) and two draws of k and n - k from the "
+        "same generator equal one draw of n (checked by the whole-buffer test)",
+    ("train/replay.py", "return rng.integers(size, size=n)"):
+        "integers(high) draws from [0, high), as integers(0, high)",
+    ("train/replay.py", "t = rng.integers(self.T, size=n)"):
+        "integers(high) draws from [0, high), as integers(0, high)",
+    ("train/replay.py", "her = rng.random(n) <= self.her_ratio"):
+        "random() returns a float of 53 random bits: equality with the ratio has probability 2^-53",
+    ("train/replay.py", "ret = reward.astype(None)"):
+        "astype(None) is float64, the dtype written",
+    ("train/replay.py", "if scale == 2.0:"):
+        "a scale of 1.0 then goes through d + (a - d) / 1.0, the same distance up to rounding",
+    ("train/replay.py", "return reward_fn(desired - (np.asarray(achieved) - desired) / scale, desired, info)"):
+        "the point mirrored through the goal is at the same distance from it, and the reward is a "
+        "function of that distance",
+    ("train/scheduler.py", "return state.episodes // self.eval_every > state.evaluated_at / self.eval_every"):
+        "an integer floor(e / k) exceeds a / k exactly when it exceeds floor(a / k)",
 }
 
 STATUS = {1: "killed", 3: "killed", 0: "survived", 5: "no tests", 33: "no tests",

@@ -91,3 +91,12 @@ def test_bad_arguments():
         StageScheduler(deltas=(0.9,), eval_every=5, method="hgg")
     with pytest.raises(ValueError, match="at least one stage"):
         StageScheduler(deltas=(), eval_every=5)
+    with pytest.raises(ValueError) as e:
+        StageScheduler(deltas=(), eval_every=5)
+    assert str(e.value) == "a curriculum needs at least one stage"
+    for every in (0, -1):
+        with pytest.raises(ValueError) as e:
+            StageScheduler(deltas=(0.9,), eval_every=every)
+        assert str(e.value) == "eval_every must be positive"
+    one = StageScheduler(deltas=(0.9,), eval_every=1)  # an evaluation after every episode
+    assert one.evaluation_due(one.add_episodes(one.start(), 1))
