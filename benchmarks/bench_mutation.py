@@ -22,6 +22,8 @@ with the package on the path); its ``tests/`` and data folders must sit beside i
 Run (one core, a few minutes per module; ``--modules`` takes the short names below):
     nice -n 19 python benchmarks/bench_mutation.py [--modules replay,checks] [--out FILE]
 Results merge into ``benchmarks/results/bench_mutation.json`` (modules not rerun keep theirs).
+After adding tests, ``--survivors`` reruns only the mutants a module's results left alive (valid
+while its source file is unchanged, checked by hash): a whole module under load takes an hour here.
 """
 
 from __future__ import annotations
@@ -30,6 +32,7 @@ import argparse
 import ast
 import datetime as _dt
 import fnmatch
+import hashlib
 import importlib.metadata
 import importlib.util
 import json
@@ -60,7 +63,8 @@ class Target:
 
 # In order of importance: a run that has to stop early measures the first ones.
 TARGETS: tuple[Target, ...] = (
-    Target("replay", "train/replay.py", ("tests/train/test_replay.py", "tests/train/test_goal_moves.py")),
+    Target("replay", "train/replay.py", ("tests/train/test_replay.py",),
+           note="the buffer's own tests; the trainer tests that also use it cost seconds per mutant"),
     Target("checks", "curriculum/checks.py", ("tests/curriculum/test_checks.py", "tests/curriculum/test_models.py",
                                                "tests/curriculum/test_bad_inputs.py")),
     Target("scheduler", "train/scheduler.py", ("tests/train/test_scheduler.py",)),
@@ -117,6 +121,12 @@ EQUIVALENT: dict[tuple[str, str], str] = {
     ("train/replay.py", "return reward_fn(desired - (np.asarray(achieved) - desired) / scale, desired, info)"):
         "the point mirrored through the goal is at the same distance from it, and the reward is a "
         "function of that distance",
+    ("train/replay.py", "ret[live] += self.gamma**i * np.asarray(r_i, dtype=None).reshape(live.size)"):
+        "ret is float64 and += casts into it whatever dtype the rewards have",
+    ("train/replay.py", "ret[live] += self.gamma**i * np.asarray(r_i, ).reshape(live.size)"):
+        "ret is float64 and += casts into it whatever dtype the rewards have",
+    ("train/replay.py", "elif stages is not None and size >= 0:"):
+        "with size 0 the callable is asked for no episodes and nothing is assigned",
     ("train/scheduler.py", "return state.episodes // self.eval_every > state.evaluated_at / self.eval_every"):
         "an integer floor(e / k) exceeds a / k exactly when it exceeds floor(a / k)",
 }
@@ -225,12 +235,20 @@ def _function_of(tree: ast.Module, line: int) -> str:
     return best
 
 
-def measure(root: Path, target: Target) -> dict:
-    """Run mutmut over one target and classify every mutant."""
+def _not_killed(prior: dict) -> list[str]:
+    """Mutant names an earlier result left alive (survivors, equivalents, timeouts, others)."""
+    module = "coher_kit." + prior["module"][len("coher_kit/"):-3].replace("/", ".")
+    rows = prior["survivors"] + prior["equivalents"] + prior["timeouts"] + prior["others"]
+    return [f"{module}.{r['mutant']}" for r in rows]
+
+
+def measure(root: Path, target: Target, prior: dict | None = None) -> dict:
+    """Run mutmut over one target and classify every mutant. With `prior` (an earlier result of
+    the same source), only the mutants it left alive run again: new tests can only add kills."""
     work = _scratch(root, target)
     env = _env(root)
     module = "coher_kit." + target.path[:-3].replace("/", ".")
-    globs = [f"{module}.{_glob(f)}" for f in target.functions]
+    globs = _not_killed(prior) if prior else [f"{module}.{_glob(f)}" for f in target.functions]
     t0 = time.perf_counter()
     run = subprocess.run([sys.executable, "-m", "mutmut", "run", "--max-children", "1", *globs],
                          cwd=work, env=env, capture_output=True, text=True)
@@ -247,7 +265,7 @@ def measure(root: Path, target: Target) -> dict:
     rel = f"coher_kit/{target.path}"
     not_killed = [k for k, v in codes.items() if STATUS.get(v) != "killed"]
     diffs = _diffs(work, env, not_killed, rel)
-    out = Outcome(killed=sum(STATUS.get(v) == "killed" for v in codes.values()))
+    out = Outcome(killed=sum(STATUS.get(v) == "killed" for v in codes.values()) + (prior or {}).get("killed", 0))
     for name in not_killed:
         line, was, now = _locate(source, diffs.get(name, ""))
         status = STATUS.get(codes[name], f"exit {codes[name]}")
@@ -264,13 +282,20 @@ def measure(root: Path, target: Target) -> dict:
             out.other.append(row)
     shutil.rmtree(work, ignore_errors=True)
     scored = out.killed + len(out.survived)
-    return {"module": rel, "tests": list(target.tests),
+    tests = sorted(set(target.tests) | set(prior["tests"] if prior else ()))  # the kills kept were theirs
+    return {"module": rel, "source_sha256": _sha(root / "coher_kit" / target.path), "tests": tests,
             "functions": list(target.functions) or "all", "note": target.note,
-            "mutants": len(codes), "killed": out.killed, "survived": len(out.survived),
+            "mutants": prior["mutants"] if prior else len(codes), "rerun_of_survivors": bool(prior),
+            "killed": out.killed, "survived": len(out.survived),
             "timed_out": len(out.timed_out), "equivalent": len(out.equivalent), "other": len(out.other),
             "score": round(out.killed / scored, 4) if scored else None, "seconds": round(seconds, 1),
             "survivors": out.survived, "equivalents": out.equivalent,
             "timeouts": out.timed_out, "others": out.other}
+
+
+def _sha(path: Path) -> str:
+    """sha256 of a file: a rerun of survivors is only valid for the source they were found in."""
+    return hashlib.sha256(path.read_bytes()).hexdigest()
 
 
 def _commit(root: Path) -> str:
@@ -299,6 +324,9 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--modules", default=",".join(names), help=f"comma list of {names}")
     ap.add_argument("--out", type=Path, default=RESULTS)
+    ap.add_argument("--survivors", action="store_true",
+                    help="rerun only the mutants the results file left alive (same source file), "
+                         "after adding tests")
     args = ap.parse_args(argv)
     chosen = [m.strip() for m in args.modules.split(",") if m.strip()]
     unknown = sorted(set(chosen) - set(names))
@@ -310,7 +338,12 @@ def main(argv: list[str] | None = None) -> int:
     old = json.loads(args.out.read_text()) if args.out.exists() else {}
     modules = old.get("modules", {})
     for target in (t for t in TARGETS if t.name in chosen):
-        res = measure(root, target)
+        prior = modules.get(target.name) if args.survivors else None
+        if prior is not None and prior.get("source_sha256") != _sha(root / "coher_kit" / target.path):
+            print(f"bench_mutation: {target.name}: the source changed since its results; measuring all",
+                  file=sys.stderr)
+            prior = None
+        res = measure(root, target, prior)
         res["commit"], res["date"] = _commit(root), _dt.date.today().isoformat()
         modules[target.name] = res
         data = {"benchmark": "bench_mutation", "tool": "mutmut",

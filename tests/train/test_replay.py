@@ -329,3 +329,25 @@ def test_a_threshold_scale_above_one_widens_the_reward():
     achieved = np.array([[0.08, 0.0], [0.11, 0.0]])  # 1.6 and 2.2 times the radius 0.05
     assert scaled_threshold(reward_fn, 2.0)(achieved, desired, None).tolist() == [0.0, -1.0]
     assert scaled_threshold(reward_fn, 1.0) is reward_fn
+
+
+def test_an_n_step_return_of_a_single_sample_runs_to_the_episode_end():
+    # one sample: the live set shrinks to that one transition, which still sums every step
+    buf = make(her_ratio=0.0, n_step=T + 3, gamma=0.5)
+    buf.add(*episode(0))
+    for seed in range(4):
+        b = buf.sample(1, np.random.default_rng(seed))
+        k = T - b["t"]
+        assert np.allclose(b["r"], -(1 - 0.5**k) / (1 - 0.5))
+
+
+def test_a_scaled_reward_passes_the_infos_through():
+    seen = []
+
+    def fn(achieved, desired, info):
+        seen.append(info)
+        return reward_fn(achieved, desired, info)
+
+    infos = np.array([{"a": 1}, {"a": 2}])
+    scaled_threshold(fn, 0.5)(np.zeros((2, 2)), np.zeros((2, 2)), infos)
+    assert seen[0] is infos
