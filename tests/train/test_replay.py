@@ -324,6 +324,77 @@ def test_the_replay_relabels_with_the_scaled_reward():
         assert (b.r[gap == 1] == (0.0 if scale == 1.0 else -1.0)).all() and (gap == 1).any()
 
 
+def test_a_wrong_goal_or_action_length_alone_is_refused_with_the_shapes():
+    obs, ag, g, act = episode(0)
+    for bad in ((obs, ag, g[:, :-1], act), (obs, ag, g, act[:, :-1])):
+        with pytest.raises(ValueError) as e:
+            make().add(*bad)
+        assert str(e.value).startswith("episodes must have 5 steps (obs 6); got obs (1, 6, 3)")
+
+
+def test_episodes_stored_without_a_stage_are_on_stage_0_and_t_0_is_drawn():
+    buf = make()
+    buf.add(*episode(0))
+    assert buf.stage.tolist() == [0, -1, -1]
+    b = buf.sample(500, np.random.default_rng(0))
+    assert set(np.unique(b.t)) == set(range(T))
+
+
+def test_one_episode_on_the_current_stage_gets_its_share():
+    buf = staged(stages=(0, 0, 0, 1), current_share=0.5)
+    ep = buf.sample(64, np.random.default_rng(1)).episode
+    assert np.all(ep[:32] == 3)
+
+
+def test_the_batch_has_float32_returns_its_achieved_goals_and_one_info_per_transition():
+    seen = []
+
+    def reward64(achieved, desired, info):  # float64 and a column, as some reward functions give
+        seen.append(info.shape == (len(achieved),) and all(i == {} for i in info))
+        return reward_fn(achieved, desired, info).astype(np.float64)[:, None]
+
+    for n_step in (1, 2):
+        buf = EpisodeReplay(3, T, OBS, GOAL, ACT, reward64, n_step=n_step)
+        buf.add(*episode(0))
+        b = buf.sample(16, np.random.default_rng(0))
+        assert b.r.shape == (16,) and b.r.dtype == np.float32
+        assert np.array_equal(b.ag2, buf.ag[b.episode, b.t + 1])
+    assert seen and all(seen)
+    assert np.array_equal(b.steps, np.minimum(2, T - b.t))  # n_step 2 is not n_step 1
+
+
+def test_an_n_step_longer_than_the_episode_returns_the_rest_of_it():
+    gamma = 0.5
+    buf = make(her_ratio=0.0, n_step=T + 3, gamma=gamma)  # desired goal never reached: r = -1 each step
+    buf.add(*episode(0))
+    b = buf.sample(200, np.random.default_rng(2))
+    k = T - b.t
+    assert np.array_equal(b.steps, k)
+    assert np.allclose(b.r, -(1 - gamma**k) / (1 - gamma))  # every step to the end, none beyond
+
+
+def test_the_state_dict_holds_the_filled_part_and_a_state_that_does_not_fit_is_named():
+    buf = make(capacity=3)
+    buf.add(*episode(0, n=2))
+    state = buf.state_dict()
+    assert state["obs"].shape == (2, T + 1, OBS) and state["counters"].tolist() == [2, 2, 2]
+    small = make(capacity=1)
+    with pytest.raises(ValueError) as e:
+        small.load_state_dict(state)  # same shapes, two episodes for one slot
+    assert str(e.value) == "replay state of shape (2, 6, 3) does not fit this buffer (1, 6, 3)"
+    with pytest.raises(ValueError, match=r"replay state of shape \(2, 6, 3\) does not fit this buffer \(3, 6, 4\)"):
+        EpisodeReplay(3, T, OBS + 1, GOAL, ACT, reward_fn).load_state_dict(state)
+
+
+def test_an_old_state_of_one_episode_gets_its_stage_rebuilt():
+    buf = make()
+    buf.add(*episode(0))
+    old = {k: v for k, v in buf.state_dict().items() if k != "stage"}
+    rebuilt = make()
+    rebuilt.load_state_dict(old, stages=lambda numbers: numbers + 4)
+    assert rebuilt.stage.tolist() == [4, -1, -1]
+
+
 def test_a_threshold_scale_above_one_widens_the_reward():
     desired = np.zeros((2, 2))
     achieved = np.array([[0.08, 0.0], [0.11, 0.0]])  # 1.6 and 2.2 times the radius 0.05
@@ -337,8 +408,8 @@ def test_an_n_step_return_of_a_single_sample_runs_to_the_episode_end():
     buf.add(*episode(0))
     for seed in range(4):
         b = buf.sample(1, np.random.default_rng(seed))
-        k = T - b["t"]
-        assert np.allclose(b["r"], -(1 - 0.5**k) / (1 - 0.5))
+        k = T - b.t
+        assert np.allclose(b.r, -(1 - 0.5**k) / (1 - 0.5))
 
 
 def test_a_scaled_reward_passes_the_infos_through():
