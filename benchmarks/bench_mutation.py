@@ -19,7 +19,8 @@ scratch folder and mutates the copy, so the checkout is never modified.
 The package is taken from where ``coher_kit`` is installed (an editable install or a checkout
 with the package on the path); its ``tests/`` and data folders must sit beside it.
 
-Run (one core, a few minutes per module; ``--modules`` takes the short names below):
+Run (``pip install -e '.[bench]'``; one core, minutes per module on an idle machine, an hour
+under load; ``--modules`` takes the short names below):
     nice -n 19 python benchmarks/bench_mutation.py [--modules replay,checks] [--out FILE]
 Results merge into ``benchmarks/results/bench_mutation.json`` (modules not rerun keep theirs).
 After adding tests, ``--survivors`` reruns only the mutants a module's results left alive (valid
