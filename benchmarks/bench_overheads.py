@@ -30,6 +30,8 @@ from pathlib import Path
 
 import numpy as np
 
+from coher_kit.perf import random_batch
+
 REPO = Path(__file__).resolve().parents[1]
 
 CURRICULUM = REPO / "curricula" / "push.yaml"
@@ -82,11 +84,9 @@ def _agent(seed: int = 0):
     return DDPGAgent(OBS, GOAL, ACT, TrainConfig(), torch.device("cpu"))
 
 
-def _batches(n: int, seed: int = 0) -> list[dict[str, np.ndarray]]:
+def _batches(n: int, seed: int = 0) -> list:
     rng = np.random.default_rng(seed)
-    return [{"o": rng.normal(size=(BATCH, OBS)).astype(np.float32), "g": rng.normal(size=(BATCH, GOAL)).astype(np.float32),
-             "a": rng.uniform(-1, 1, (BATCH, ACT)).astype(np.float32), "r": -np.ones(BATCH, np.float32),
-             "o2": rng.normal(size=(BATCH, OBS)).astype(np.float32)} for _ in range(n)]
+    return [random_batch(rng, BATCH, OBS, GOAL, ACT) for _ in range(n)]
 
 
 def _use_torch_steps(agent) -> None:

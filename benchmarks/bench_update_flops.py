@@ -32,7 +32,7 @@ from pathlib import Path
 
 import numpy as np
 
-from coher_kit.perf import update_flops
+from coher_kit.perf import random_batch, update_flops
 
 REPO = Path(__file__).resolve().parents[1]
 
@@ -56,11 +56,8 @@ def _agent(parallel: bool, kernel: str = "blas"):
                                                  cpu_linear=kernel), torch.device("cpu"))
 
 
-def _batch(seed: int = 0) -> dict[str, np.ndarray]:
-    rng = np.random.default_rng(seed)
-    return {"o": rng.normal(size=(BATCH, OBS)).astype(np.float32), "g": rng.normal(size=(BATCH, GOAL)).astype(np.float32),
-            "a": rng.uniform(-1, 1, (BATCH, ACT)).astype(np.float32), "r": -np.ones(BATCH, np.float32),
-            "o2": rng.normal(size=(BATCH, OBS)).astype(np.float32)}
+def _batch(seed: int = 0):
+    return random_batch(np.random.default_rng(seed), BATCH, OBS, GOAL, ACT)
 
 
 def profiled(agent, batch, updates: int) -> dict:

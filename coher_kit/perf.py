@@ -64,3 +64,19 @@ def products_floor_s(updates: int, flops_per_update: int, collector_cpu_s: float
     at `gflops` per core (nothing else: no autograd, no elementwise work, no replay sampling)
     while its episodes cost `collector_cpu_s` of CPU, all spread evenly over `cores`."""
     return (updates * flops_per_update / (gflops * 1e9) + collector_cpu_s) / cores
+
+
+def random_batch(rng, n: int, obs: int, goal: int, act: int, gamma: float = 0.98):
+    """A 1-step replay batch of n random transitions (reward -1), for timing updates on data of
+    the right shapes: a `ReplaySamples` whose bookkeeping fields are placeholders."""
+    import numpy as np
+
+    from coher_kit.train.replay import ReplaySamples
+
+    o2 = rng.normal(size=(n, obs)).astype(np.float32)
+    reward = -np.ones(n, np.float32)
+    idx = np.zeros(n, np.int64)
+    return ReplaySamples(o=rng.normal(size=(n, obs)).astype(np.float32), g=rng.normal(size=(n, goal)).astype(np.float32),
+                         a=rng.uniform(-1, 1, (n, act)).astype(np.float32), r=reward, o2=o2,
+                         discount=np.full(n, gamma, np.float32), steps=np.ones(n, np.int64), r1=reward, o_next=o2,
+                         ag2=np.zeros((n, goal), np.float32), episode=idx, t=idx, future=idx + 1, her=idx > 0)

@@ -70,3 +70,24 @@ def test_update_flops_are_the_count_by_hand_for_any_sizes():
         + (15 * 64 + 64 * 48 + 48 * 1) + (64 * 48 + 48 * 1)  # critic loss
         + (15 * 64 + 64 * 48 + 48 * 1) + (12 * 64 + 64 * 48 + 48 * 3) + (64 * 48 + 48 * 3))  # actor loss
     assert perf.update_flops(32, 10, 2, 3, (64, 48)) < perf.update_flops(64, 10, 2, 3, (64, 48))
+
+
+def test_a_random_batch_is_a_one_step_batch_the_agent_updates_on():
+    import numpy as np
+    import torch
+
+    from coher_kit.train.config import TrainConfig
+    from coher_kit.train.ddpg import DDPGAgent
+
+    b = perf.random_batch(np.random.default_rng(0), 16, 5, 2, 3, gamma=0.9)
+    assert b.o.shape == (16, 5) and b.g.shape == (16, 2) and b.a.shape == (16, 3) and b.o2.shape == (16, 5)
+    assert (b.o_next == b.o2).all() and (b.discount == np.float32(0.9)).all() and (b.steps == 1).all()
+    assert (b.r == -1).all() and (np.abs(b.a) <= 1).all()
+    torch.manual_seed(0)
+    agent = DDPGAgent(5, 2, 3, TrainConfig(hidden_sizes=(8,), batch_size=16), torch.device("cpu"))
+    try:
+        agent.update_normalizer(b)
+        losses = agent.update(b)
+    finally:
+        agent.close()
+    assert all(np.isfinite(v) for v in losses.values())
