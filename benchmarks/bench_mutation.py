@@ -83,7 +83,7 @@ TARGETS: tuple[Target, ...] = (
     Target("mounting", "franka/mounting.py", ("tests/franka/test_mounting.py",)),
     Target("models", "curriculum/models.py", ("tests/curriculum/test_models.py",
                                                "tests/curriculum/test_bad_inputs.py")),
-    Target("sampling", "sim/sampling.py", ("tests/sim/test_sampling.py",)),
+    Target("sampling", "curriculum/sampling.py", ("tests/sim/test_sampling.py",)),
 )
 
 # Mutants that change no behaviour a caller can observe: (module, mutated line as mutmut writes
