@@ -3,6 +3,7 @@
 Parts, each tested on its own: `replay` (episodic buffer, HER "future" relabelling, energy-based
 prioritisation), `normalizer`, `networks`, `ddpg` (the update, exploration), `scheduler` (pure
 COHER state machine), `trainer` (the loop), `rundir` (run directory, checkpoints, resume),
-`config` (every knob, Table 2 defaults), `envs` (the env interface, vectorised rollouts, tasks
+`config` (every knob in sections, Table 2 defaults), `recipes` (named partial configs: paper,
+fast), `runtime` (runtime profiles; `runtime.kernels`: oneDNN kernels, bf16, fused Adam), `envs` (the env interface, vectorised rollouts, tasks
 from a curriculum file / FetchReach / the 2-D `toy` env), `api` and `commands` (the CLI).
 """

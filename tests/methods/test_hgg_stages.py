@@ -10,7 +10,7 @@ import pytest
 
 from coher_kit.train.config import ConfigError, TrainConfig, build_config
 from coher_kit.train.envs import curriculum_task
-from coher_kit.train.trainer import Trainer
+from coher_kit.train.trainer import EvalOutcome, Trainer
 
 REACH_WALL = Path(__file__).resolve().parents[2] / "curricula" / "reach_wall.yaml"  # stages 0 (open), 1 (wall)
 FAST = dict(hidden_sizes=(32, 32), batch_size=64, warmup_steps=50, batches_per_episode=4, buffer_episodes=200,
@@ -88,7 +88,7 @@ def test_a_stage_shift_drops_the_goals_matched_for_the_old_stage():
     try:
         tr.goals.options(1)  # a cycle of K = 4 goals matched, one taken
         assert len(tr.goals.queue) == 3
-        tr.evaluate = lambda *args, **kw: 1.0  # stage 0 passed at this evaluation
+        tr._test_rollouts = lambda stage, n, *rest: EvalOutcome(1.0, n, n, n)  # stage 0 passed at this evaluation
         tr._evaluate_and_schedule()
         assert tr.state.stage == 1 and len(tr.goals.queue) == 0
         tr.goals.options(1)

@@ -9,7 +9,7 @@ from typer.testing import CliRunner
 
 from coher_kit.cli import app
 from coher_kit.train.api import compose_config, prepare_training
-from coher_kit.train.config import SECTIONS, ConfigError, TrainConfig, by_section, parse_sets, section_of
+from coher_kit.train.config import SAME_NUMBERS_FIELDS, SECTIONS, ConfigError, TrainConfig, by_section, parse_sets, section_of
 from coher_kit.train.recipes import DEFAULT_RECIPE, load_recipe, recipe_names
 from coher_kit.train.runtime import NUMBER_FIELDS, PROFILES, RUNTIME_FIELDS, choose_profile
 from coher_kit.sweep.sweep import RunSpec, train_command
@@ -62,6 +62,8 @@ def test_a_profile_is_chosen_from_the_cores_each_run_has():
     assert PROFILES["one-core"].values == {"num_envs": 1, "torch_threads": 1, "parallel_grads": False, "test_envs": 10}
     assert PROFILES["standard"].values == {}
     assert {section_of(k) for k in RUNTIME_FIELDS} == {"runtime"} and set(NUMBER_FIELDS) <= set(RUNTIME_FIELDS)
+    # the others are the ones tested to give the same numbers (torch_threads: not tested either way)
+    assert set(RUNTIME_FIELDS) - set(NUMBER_FIELDS) - {"torch_threads"} <= set(SAME_NUMBERS_FIELDS)
 
 
 def test_a_sweep_gives_new_runs_its_profile_and_resumed_ones_none():
