@@ -1,21 +1,107 @@
 """The `coher-kit` command line: thin typer commands over library functions.
 
-Each command catches the project's errors at the boundary, prints one line and exits non-zero.
-Sub-commands of heavier parts live next to their code (`register(app)` functions) and import
-their dependencies inside the command body, so `coher-kit validate` starts fast.
+Each command catches the project's errors at the boundary and prints them as `error: coher-kit
+COMMAND: what is wrong` (coher_kit.cliutil). Sub-commands of heavier parts live next to their code
+(`register(app)` functions) and import their dependencies inside the command body, so `coher-kit
+validate` starts fast.
 """
 
 from __future__ import annotations
 
-import typer
+import sys
+from typing import Annotated, Any
 
-app = typer.Typer(
+import typer
+from typer._click import exceptions
+from typer.core import TyperArgument, TyperCommand, TyperGroup
+
+from coher_kit import __version__
+
+
+def _one_line(text: str) -> str:
+    # typer 0.2x words a refused choice as pydantic does ("Value error, 'x' is not one of ...")
+    return " ".join(text.replace("Value error, ", "").split())
+
+
+class _Argument(TyperArgument):
+    """An argument whose help shows its metavar (FILE, RUN) without the Python type typer 0.2x
+    prints beside it (`<list[Path]>`)."""
+
+    def display_type_rich(self, ctx) -> str | None:
+        return None if self.metavar is not None else super().display_type_rich(ctx)
+
+
+class Command(TyperCommand):
+    """A coher-kit command: its arguments' help without Python types (see _Argument)."""
+
+    def __init__(self, *args: Any, **kwargs: Any):
+        super().__init__(*args, **kwargs)
+        for p in self.params:
+            if type(p) is TyperArgument:
+                p.__class__ = _Argument
+
+
+class Group(TyperGroup):
+    """The `coher-kit` group: a malformed command line (an unknown option or command, a bad value,
+    a missing argument) gives one line, `error: COMMAND: what is wrong (see 'COMMAND --help')`, and
+    exit code 2, under the console script and under typer's CliRunner alike; the bare command
+    prints the help."""
+
+    def main(self, args=None, prog_name=None, complete_var=None, standalone_mode=True, **extra):
+        try:
+            code = super().main(args, prog_name or "coher-kit", complete_var, standalone_mode=False, **extra)
+        except exceptions.NoArgsIsHelpError as e:
+            typer.echo(e.ctx.get_help())
+            code = e.exit_code
+        except exceptions.UsageError as e:
+            where = e.ctx.command_path if e.ctx is not None else "coher-kit"
+            typer.echo(f"error: {where}: {_one_line(e.format_message())} (see '{where} --help')", err=True)
+            code = e.exit_code
+        except exceptions.ClickException as e:
+            typer.echo(f"error: coher-kit: {_one_line(e.format_message())}", err=True)
+            code = e.exit_code
+        except exceptions.Abort:
+            typer.echo("error: coher-kit: aborted", err=True)
+            code = 1
+        code = code if isinstance(code, int) else 0
+        if not standalone_mode:
+            return code
+        sys.exit(code)
+
+
+class _App(typer.Typer):
+    """typer.Typer whose commands are `Command`s unless told otherwise."""
+
+    def command(self, *args: Any, cls: type[TyperCommand] | None = None, **kwargs: Any):
+        return super().command(*args, cls=cls or Command, **kwargs)
+
+
+app = _App(
     name="coher-kit",
+    cls=Group,
     help="Author, check, preview and train COHER environment curricula.",
+    epilog="Examples:\n\n\b\n  coher-kit validate curricula/*.yaml\n  coher-kit train curricula/reach_wall.yaml\n"
+           "  coher-kit COMMAND --help",
     no_args_is_help=True,
-    add_completion=False,
+    add_completion=True,  # --install-completion / --show-completion for bash, zsh, fish, PowerShell
+    rich_markup_mode=None,  # click's plain help: typer's rich panels print `<bool>` beside every flag
     pretty_exceptions_enable=False,
 )
+
+
+def _show_version(value: bool) -> None:
+    if value:
+        typer.echo(f"coher-kit {__version__}")
+        raise typer.Exit()
+
+
+@app.callback()
+def _root(
+    version: Annotated[bool, typer.Option("--version", callback=_show_version, is_eager=True,
+                                          help="Print the version and exit.")] = False,
+) -> None:
+    """Author, check, preview and train COHER environment curricula."""
+
 
 # Sub-command modules register here (each defines `register(app: typer.Typer) -> None`).
 _COMMAND_MODULES = (
@@ -45,40 +131,12 @@ def _one_line_warning(message, category, filename, lineno, line=None) -> str:
     return f"warning: {message}\n"
 
 
-def _one_line(text: str) -> str:
-    return " ".join(text.split())
-
-
 def main(argv: list[str] | None = None) -> None:
-    """The console script. A malformed command line (an unknown option or command, a value of the
-    wrong type, a missing argument) gives one line, `error: COMMAND: what is wrong (see 'COMMAND
-    --help')`, and exit code 2, instead of the parser's usage block; `coher-kit` alone prints the
-    help."""
-    import sys
+    """The console script (see Group.main for how errors are printed)."""
     import warnings
 
-    try:  # typer >= 0.2x carries its own copy of click
-        from typer._click import exceptions
-    except ImportError:
-        from click import exceptions
-
     warnings.formatwarning = _one_line_warning
-    try:
-        code = app(args=argv, prog_name="coher-kit", standalone_mode=False)
-    except exceptions.NoArgsIsHelpError as e:
-        typer.echo(e.ctx.get_help())
-        sys.exit(e.exit_code)
-    except exceptions.UsageError as e:
-        where = e.ctx.command_path if e.ctx is not None else "coher-kit"
-        typer.echo(f"error: {where}: {_one_line(e.format_message())} (see '{where} --help')", err=True)
-        sys.exit(e.exit_code)
-    except exceptions.ClickException as e:
-        typer.echo(f"error: {_one_line(e.format_message())}", err=True)
-        sys.exit(e.exit_code)
-    except getattr(exceptions, "Abort", typer.Abort):
-        typer.echo("error: aborted", err=True)
-        sys.exit(1)
-    sys.exit(code if isinstance(code, int) else 0)
+    app(args=argv, prog_name="coher-kit")
 
 
 if __name__ == "__main__":

@@ -21,6 +21,21 @@ from coher_kit.robots import WORKSPACES
 # Keep-out radius around the gripper start (the Fetch gripper's fingers span about 0.1 m).
 GRIPPER_CLEARANCE_M = 0.05
 EPS = 1e-9
+# Fetch's own push set-up puts the mocap target at reset 45 mm below the table-top plane
+# (gymnasium-robotics' _env_setup: the grip site + (-0.498, 0.005, -0.431)); the table stops the
+# gripper, which settles about 16 mm above the top. A gripper start down to that depth is Fetch's
+# set-up, accepted by validate and export-franka alike (with a note from the export, whose layout
+# a real robot follows); a deeper one is a warning in both.
+FETCH_START_DEPTH_M = 0.045
+START_DEPTH_TOL_M = 1e-3
+NOTE_START_BELOW = (
+    "the gripper start is {mm:.1f} mm below the table top, as in Fetch's push set-up: a mocap target that "
+    "the table stops (the simulated gripper settles on the table top); start the real gripper above the table"
+)
+WARN_START_BELOW = (
+    "the gripper start is {mm:.1f} mm below the table top, deeper than Fetch's push set-up ({fetch:.0f} mm): "
+    "the table stops the gripper short of it"
+)
 GRID = 48  # grid points per axis for the "is anything left free" test
 
 Check = tuple[str, str, str]  # (path, message, severity)
@@ -245,7 +260,21 @@ def _reach_checks(cur: Curriculum, s: _Setting) -> list[Check]:
     elif far > ws.reach_m:
         out.append(("gripper.start_m", f"is {far:.3f} m from the {ws.title} shoulder, beyond its {ws.reach_m} m reach "
                     "(the arm stops short of it)", "warning"))
+    below = gripper_start_below_table(s.grip[2]) if s.grip_near else None
+    if below is not None and below[0] == "warning":
+        out.append(("gripper.start_m", below[1], "warning"))
     return out
+
+
+def gripper_start_below_table(z_m: float) -> tuple[str, str] | None:
+    """('note' | 'warning', message) for a gripper start z_m (table frame, metres) below the table
+    top; None when it is not below. The one rule validate and export-franka share."""
+    depth = -float(z_m)
+    if depth <= START_DEPTH_TOL_M:
+        return None
+    if depth <= FETCH_START_DEPTH_M + START_DEPTH_TOL_M:
+        return "note", NOTE_START_BELOW.format(mm=depth * 1e3)
+    return "warning", WARN_START_BELOW.format(mm=depth * 1e3, fetch=FETCH_START_DEPTH_M * 1e3)
 
 
 def _obstacle_placement_checks(ob: Obstacle, p: str, s: _Setting, reserved: frozenset[str]) -> list[Check]:

@@ -277,6 +277,39 @@ class Curriculum(_Model):
             raise ValueError("; ".join(f"{p}: {m}" for p, m in problems))
         return tuple(resolved)
 
+    def stage_index(self, spec: int | str) -> int:
+        """The 0-based index of the stage given by its index (an int or a numeric string, as
+        `--stage 2`) or its name (`--stage open_table`); StageLookupError naming the stages
+        otherwise. Stages are numbered from 0 everywhere: options, messages, metrics, reports."""
+        if isinstance(spec, bool):
+            raise StageLookupError(self._stage_range(spec))
+        if isinstance(spec, int):
+            if 0 <= spec < len(self.stages):
+                return spec
+            raise StageLookupError(self._stage_range(spec))
+        text = str(spec).strip()
+        for i, st in enumerate(self.stages):
+            if st.name == text:
+                return i
+        if re.fullmatch(r"[+-]?\d+", text):
+            return self.stage_index(int(text))
+        raise StageLookupError(self._stage_range(text))
+
+    def stage_label(self, index: int) -> str:
+        """How every message and figure names a stage: `stage 0 'open_table'`."""
+        return f"stage {index} '{self.stages[index].name}'"
+
+    def _stage_range(self, spec) -> str:
+        names = ", ".join(f"{i} {st.name}" for i, st in enumerate(self.stages))
+        return ERR_STAGE_LOOKUP.format(spec=spec, name=self.name, names=names)
+
+
+ERR_STAGE_LOOKUP = "no stage '{spec}' in curriculum '{name}' (stages: {names})"
+
+
+class StageLookupError(ValueError):
+    """A stage number or name that the curriculum does not have (the message lists its stages)."""
+
 
 def slug(text: str) -> str:
     """File-system friendly form of a name."""

@@ -18,7 +18,7 @@ import pydantic
 
 from coher_kit.curriculum.loader import load_curriculum
 from coher_kit.franka._io import select_stage, sha256_of, write_atomic
-from coher_kit.franka.importer import LayoutImportError, curriculum_yaml, import_layout
+from coher_kit.franka.importer import DEFAULT_TOLERANCE_M, LayoutImportError, curriculum_yaml, import_layout
 from coher_kit.franka.layout import LayoutDoc, build_layout, layout_files, read_layout, write_layout
 from coher_kit.franka.mounting import DEFAULT_MOUNTING, WARN_MOUNT_DIFFERS, Mounting, curriculum_mounting
 
@@ -35,6 +35,10 @@ class ExportResult:
     @property
     def warnings(self) -> tuple[str, ...]:
         return self.layout.warnings
+
+    @property
+    def notes(self) -> tuple[str, ...]:
+        return self.layout.notes
 
 
 def export_franka(
@@ -112,11 +116,13 @@ def default_import_path(layout_path: str | os.PathLike, doc: LayoutDoc) -> Path:
     return Path(layout_path).with_name(f"{doc.source.curriculum_name}_as_built.yaml")
 
 
-def import_franka(layout_path: str | os.PathLike, out: str | os.PathLike | None = None) -> tuple[Path, list[str]]:
-    """layout.json -> one-stage curriculum YAML (atomically written); returns its path and the warnings."""
+def import_franka(layout_path: str | os.PathLike, out: str | os.PathLike | None = None,
+                  tolerance_m: float = DEFAULT_TOLERANCE_M) -> tuple[Path, list[str]]:
+    """layout.json -> one-stage curriculum YAML (atomically written); returns its path and the
+    warnings. tolerance_m: the measurement tolerance (see coher_kit.franka.importer), metres."""
     doc = load_layout_file(layout_path)
     try:
-        _, data, warnings = import_layout(doc)
+        _, data, warnings = import_layout(doc, tolerance_m)
     except LayoutImportError as e:
         raise LayoutImportError(f"{os.fspath(layout_path)}: {e}") from None
     target = Path(out) if out is not None else default_import_path(layout_path, doc)

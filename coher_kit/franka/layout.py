@@ -19,6 +19,7 @@ from typing import Annotated, Literal
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field
 
+from coher_kit.curriculum.checks import gripper_start_below_table
 from coher_kit.curriculum.models import Curriculum, Region, ResolvedStage
 from coher_kit.frames import box_footprint_xy
 from coher_kit.franka._io import write_atomic
@@ -139,6 +140,7 @@ class LayoutDoc(_Model):
     editing: str = EDITING_NOTE
     items: tuple[LayoutItem, ...]
     warnings: tuple[str, ...] = ()
+    notes: tuple[str, ...] = ()
 
     def item(self, name: str) -> LayoutItem:
         for it in self.items:
@@ -260,6 +262,17 @@ def layout_items(cur: Curriculum, stage: ResolvedStage, mount: Mounting) -> list
     return items
 
 
+def layout_notes(items: list[LayoutItem], table_top_z_m: float) -> list[str]:
+    """What the person building the scene should know that is not a problem (Fetch's push start)."""
+    out = []
+    for it in items:
+        if it.kind == "gripper_start":
+            below = gripper_start_below_table(it.center_m[2] - table_top_z_m)
+            if below is not None and below[0] == "note":
+                out.append(f"gripper_start: {below[1]}")
+    return out
+
+
 def layout_warnings(items: list[LayoutItem], table_top_z_m: float) -> list[str]:
     """Reach and below-the-table warnings; items are in the base frame."""
     out = []
@@ -276,6 +289,11 @@ def layout_warnings(items: list[LayoutItem], table_top_z_m: float) -> list[str]:
         if it.kind == "table":
             continue
         bottom = float(corners[:, 2].min()) - table_top_z_m
+        if it.kind == "gripper_start":  # validate's rule (Fetch's push start is below the top)
+            below = gripper_start_below_table(bottom)
+            if below is not None and below[0] == "warning":
+                out.append(f"gripper_start: {below[1]}")
+            continue
         if bottom < -TOUCH_TOL_M:
             out.append(WARN_BELOW.format(name=it.name, kind=it.kind, depth=-bottom))
         elif it.kind == "obstacle" and bottom > TOUCH_TOL_M:
@@ -325,6 +343,7 @@ def build_layout(
         ),
         items=tuple(items),
         warnings=tuple(layout_warnings(items, mount.table_top_z_base_m)),
+        notes=tuple(layout_notes(items, mount.table_top_z_base_m)),
     )
 
 

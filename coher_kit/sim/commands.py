@@ -7,32 +7,37 @@ from typing import Annotated
 
 import typer
 
+from coher_kit.cliutil import STAGE_METAVAR, examples, fail, stage_option
+
 DEFAULT_OUT = Path("scenes")
 
 
 def register(app: typer.Typer) -> None:
-    @app.command("compile")
+    @app.command("compile", epilog=examples("coher-kit compile curricula/push.yaml",
+                                            "coher-kit compile curricula/push.yaml --out /tmp/scenes --stage open_table"))
     def compile_(
-        file: Annotated[Path, typer.Argument(help="curriculum YAML file", show_default=False)],
-        out: Annotated[Path, typer.Option("--out", help="export root (stage files go to <out>/<curriculum>/)")] = DEFAULT_OUT,
-        stage: Annotated[int | None, typer.Option("--stage", help="only this stage index")] = None,
+        file: Annotated[Path, typer.Argument(help="curriculum YAML file", show_default=False, metavar="FILE")],
+        out: Annotated[Path, typer.Option("--out", metavar="DIR",
+                                          help="export root (stage files go to <out>/<curriculum>/)")] = DEFAULT_OUT,
+        stage: Annotated[str | None, typer.Option("--stage", metavar=STAGE_METAVAR,
+                                                  help="only this stage: its number (from 0) or its name")] = None,
     ) -> None:
         """Compile every stage (or one) into MuJoCo scenes; meshes are shared under <out>/assets."""
         from coher_kit.curriculum.loader import load_curriculum
         from coher_kit.curriculum.problems import CurriculumError
-        from coher_kit.sim.compiler import CompileError, check_stage_index
+        from coher_kit.sim.compiler import CompileError
         from coher_kit.sim.export import write_scenes
 
         try:
             cur = load_curriculum(file)
-            stages = None if stage is None else [check_stage_index(cur, stage)]
-            paths = write_scenes(cur, out, stages)
-        except (CurriculumError, CompileError) as e:
-            typer.echo(f"{file}: {e}" if isinstance(e, CompileError) else str(e), err=True)
-            raise typer.Exit(1) from None
+            index = stage_option(cur, stage)
+            paths = write_scenes(cur, out, None if index is None else [index])
+        except CurriculumError as e:
+            fail(str(e))
+        except CompileError as e:
+            fail(f"{file}: {e}")
         except OSError as e:
-            typer.echo(f"{e.filename or out}: {e.strerror or e}", err=True)
-            raise typer.Exit(1) from None
+            fail(f"{e.filename or out}: {e.strerror or e}")
         for p in paths:
             typer.echo(f"wrote {p}")
         if not paths:

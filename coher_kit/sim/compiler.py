@@ -15,7 +15,7 @@ import hashlib
 
 from dm_control import mjcf
 
-from coher_kit.curriculum.models import Curriculum, Region
+from coher_kit.curriculum.models import Curriculum, Region, StageLookupError
 from coher_kit.frames import FETCH_WORLD_FROM_TABLE_M, world_from_table_m, yaw_quat_wxyz
 from coher_kit.curriculum import fetch_assets
 from coher_kit.sim import panda_assets
@@ -28,7 +28,6 @@ GOAL_REGION_SITE = "goal_region"
 REGION_MIN_HALF_HEIGHT_M = 0.001
 HASH_TEXT_NAME = "coher_kit_source"
 
-ERR_STAGE_RANGE = "stage {index} is out of range: curriculum '{name}' has {n} stages (0..{last})"
 ERR_RESERVED_NAME = (
     "stage {stage} '{stage_name}': obstacle name '{name}' is used by the {robot} scene; pick another"
 )
@@ -44,12 +43,13 @@ def curriculum_digest(curriculum: Curriculum) -> str:
     return hashlib.sha256(curriculum.model_dump_json().encode()).hexdigest()
 
 
-def check_stage_index(curriculum: Curriculum, index: int) -> int:
-    """The index itself when valid, else a CompileError naming the valid range."""
-    n = len(curriculum.stages)
-    if isinstance(index, bool) or not isinstance(index, int) or not 0 <= index < n:
-        raise CompileError(ERR_STAGE_RANGE.format(index=index, name=curriculum.name, n=n, last=n - 1))
-    return index
+def check_stage_index(curriculum: Curriculum, index: int | str) -> int:
+    """The 0-based index of the stage given by number or name, else a CompileError naming the
+    curriculum's stages."""
+    try:
+        return curriculum.stage_index(index)
+    except StageLookupError as e:
+        raise CompileError(str(e)) from None
 
 
 def _world(p_table, origin=FETCH_WORLD_FROM_TABLE_M):
@@ -101,9 +101,9 @@ def reserved_names(robot: str, task: str) -> frozenset[str]:
     return panda_assets.scene_names(task) if robot == "panda" else fetch_assets.scene_names(task)
 
 
-def compile_stage(curriculum: Curriculum, index: int) -> mjcf.RootElement:
-    """A fresh MJCF model of stage `index`; nothing is cached or mutated between calls."""
-    check_stage_index(curriculum, index)
+def compile_stage(curriculum: Curriculum, index: int | str) -> mjcf.RootElement:
+    """A fresh MJCF model of stage `index` (number or name); nothing is cached or mutated between calls."""
+    index = check_stage_index(curriculum, index)
     stage = curriculum.resolved_stages()[index]
     robot = curriculum.robot
     origin = world_from_table_m(robot)

@@ -161,7 +161,7 @@ class StageEnv(gymnasium.Env):
         self.max_episode_steps = curriculum.episode_steps
         self.render_mode = render_mode
         self.width, self.height = width, height
-        check_stage_index(curriculum, stage)
+        stage = check_stage_index(curriculum, stage)  # a number or a name
         self._stages = curriculum.resolved_stages()
         if _models is None:
             _models = compile_models(curriculum, scenes_dir)
@@ -291,9 +291,10 @@ class StageEnv(gymnasium.Env):
     def dt(self) -> float:
         return self._sim.dt
 
-    def set_stage(self, index: int) -> None:
-        """Switch to stage `index` (already compiled and set up); call reset() before stepping."""
-        check_stage_index(self.curriculum, index)
+    def set_stage(self, index: int | str) -> None:
+        """Switch to stage `index` (a number or a name; already compiled and set up); call reset()
+        before stepping."""
+        index = check_stage_index(self.curriculum, index)
         self._stage_index = index
         self._sim = self._sims[index]
         self._needs_reset = True
@@ -347,10 +348,12 @@ class StageEnv(gymnasium.Env):
             mujoco.mj_comPos(m, d)
         obs = self._get_obs()
         self._elapsed += 1
-        # One distance for both (compute_reward's formula; float32 values as in Fetch).
+        # One distance for both (compute_reward's formula). The reward is a Python float, as
+        # gymnasium's Env.step documents and Stable-Baselines3's check_env requires; is_success
+        # keeps Fetch's float32.
         dist = math.dist(self._achieved_t, self._goal_t)
         info = {"is_success": np.float32(dist < self.distance_threshold)}
-        reward = np.float32(-1.0 if dist > self.distance_threshold else 0.0)
+        reward = -1.0 if dist > self.distance_threshold else 0.0
         return obs, reward, False, self._elapsed >= self.max_episode_steps, info
 
     def _get_obs(self):

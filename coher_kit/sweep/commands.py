@@ -7,15 +7,16 @@ from typing import Annotated
 
 import typer
 
+from coher_kit.cliutil import bad_value, choices, command_path, examples, fail
+from coher_kit.train import METHODS
+
 
 def register(app: typer.Typer) -> None:
-    app.command()(sweep)
-    app.command()(report)
-
-
-def _fail(message: str) -> None:
-    typer.echo(message, err=True)
-    raise typer.Exit(1)
+    app.command(epilog=examples(
+        "coher-kit sweep curricula/reach_wall.yaml --methods coher,her --seeds 0-4 --report",
+        "coher-kit sweep curricula/push.yaml --seeds 0-19 --ray-address auto --gpus-per-run 0.25"))(sweep)
+    app.command(epilog=examples("coher-kit report runs/sweep_push --out report_push",
+                                "coher-kit report runs/push-coher-s0 runs/push-her-s0"))(report)
 
 
 def _check_sweep_args(file: Path, methods: str, seeds: str, config: Path | None, recipe: str | None,
@@ -51,46 +52,58 @@ def _train_args(recipe: str | None, max_episodes: int | None, config: Path | Non
 
 
 def sweep(
-    file: Annotated[Path, typer.Argument(help="curriculum YAML file", show_default=False)],
-    methods: Annotated[str, typer.Option("--methods", help="comma-separated, e.g. coher,her")] = "coher,her",
-    seeds: Annotated[str, typer.Option("--seeds", help="e.g. 0-19 or 0,3,7")] = "0-2",
-    recipe: Annotated[str, typer.Option("--recipe", help="fast (default) or paper, for every run; see coher-kit recipes")] = None,
-    workers: Annotated[int, typer.Option("--workers", min=1, help="parallel local runs (default: cores)")] = None,
-    out: Annotated[Path, typer.Option("--out", help="sweep directory (default runs/sweep_<curriculum>)")] = None,
-    ray_address: Annotated[str, typer.Option("--ray-address", help="Ray cluster address, 'auto', or 'local'")] = None,
-    gpus_per_run: Annotated[float, typer.Option("--gpus-per-run", help="with --ray-address: GPUs reserved per run "
+    file: Annotated[Path, typer.Argument(help="curriculum YAML file", show_default=False, metavar="FILE")],
+    methods: Annotated[str, typer.Option("--methods", metavar="M,M...",
+                                         help=f"comma-separated methods from {choices(METHODS)}")] = "coher,her",
+    seeds: Annotated[str, typer.Option("--seeds", metavar="SEEDS", help="e.g. 0-19 or 0,3,7")] = "0-2",
+    recipe: Annotated[str | None, typer.Option("--recipe", metavar="NAME", help="fast (default) or paper, for every run; see coher-kit recipes")] = None,
+    workers: Annotated[int | None, typer.Option("--workers", min=1, metavar="N", help="parallel local runs (default: cores)")] = None,
+    out: Annotated[Path | None, typer.Option("--out", metavar="DIR", help="sweep directory (default runs/sweep_<curriculum>)")] = None,
+    ray_address: Annotated[str | None, typer.Option("--ray-address", metavar="ADDR",
+                                                    help="Ray cluster address (host:port, ray://host:port), 'auto', or 'local'")] = None,
+    gpus_per_run: Annotated[float, typer.Option("--gpus-per-run", metavar="G", help="with --ray-address: GPUs reserved per run "
                                                 "(0.25 = four runs share one); 0 = the runs train on CPUs")] = 0.0,
-    max_episodes: Annotated[int, typer.Option("--max-episodes", min=1, help="episode budget per run")] = None,
-    config: Annotated[Path, typer.Option("--config", help="train override YAML passed to every run")] = None,
-    runtime: Annotated[str, typer.Option("--runtime", help="runtime profile of new runs: auto (default: one-core "
-                                         "when each run has one core), standard or one-core")] = None,
-    sets: Annotated[list[str], typer.Option("--set", help="KEY=VALUE config value for every run, over --config "
-                                            "(repeatable)")] = None,
+    max_episodes: Annotated[int | None, typer.Option("--max-episodes", min=1, metavar="N", help="episode budget per run")] = None,
+    config: Annotated[Path | None, typer.Option("--config", metavar="FILE", help="train override YAML passed to every run")] = None,
+    runtime: Annotated[str | None, typer.Option("--runtime", metavar="NAME", help="runtime profile of new runs: auto (default: one-core "
+                                                "when each run has one core), standard or one-core")] = None,
+    sets: Annotated[list[str] | None, typer.Option("--set", metavar="KEY=VALUE", help="config value for every run, over --config "
+                                                   "(repeatable)")] = None,
     report: Annotated[bool, typer.Option("--report", help="also write the report into OUT/report")] = False,
 ) -> None:
-    """Run every (method, seed); finished runs are skipped, unfinished ones resume with their recorded config."""
+    """Run every (method, seed); finished runs are skipped, unfinished ones resume with their recorded config.
+
+    One sweep at a time writes a sweep directory: a second one is refused (exit 1)."""
     from coher_kit.curriculum.problems import CurriculumError
-    from coher_kit.sweep.sweep import SweepError, run_sweep
+    from coher_kit.sweep.sweep import SweepError, parse_seeds, run_sweep
     from coher_kit.train.commands import _check_recipe_and_runtime
     from coher_kit.train.config import ConfigError
 
     _check_recipe_and_runtime(recipe, runtime)
+    method_list = [m.strip() for m in methods.split(",") if m.strip()]
+    bad = [m for m in method_list if m not in METHODS]
+    if bad or not method_list:
+        bad_value("--methods", f"unknown method '{bad[0] if bad else methods}' (known: {', '.join(METHODS)})")
+    try:
+        parse_seeds(seeds)
+    except SweepError as e:
+        bad_value("--seeds", str(e))
     try:
         cur, method_list, seed_list = _check_sweep_args(file, methods, seeds, config, recipe, runtime, max_episodes,
                                                             sets)
     except (CurriculumError, SweepError, ConfigError) as e:
-        _fail(str(e))
+        fail(str(e))
     out = out or Path("runs") / f"sweep_{cur.name}"
     if out.exists() and not out.is_dir():
-        _fail(f"--out {out}: is a file, not a sweep directory")
+        fail(f"--out {out}: is a file, not a sweep directory")
     if report and (out / "report").exists() and not (out / "report").is_dir():
-        _fail(f"{out / 'report'}: is a file, not a report directory")
+        fail(f"{out / 'report'}: is a file, not a report directory")
     try:
         result = run_sweep(file.resolve(), method_list, seed_list, out, workers, ray_address,
                            _train_args(recipe, max_episodes, config, sets), echo=typer.echo, gpus_per_run=gpus_per_run,
                            runtime=None if runtime in (None, "auto") else runtime)
     except SweepError as e:
-        _fail(str(e))
+        fail(str(e))
     except KeyboardInterrupt:
         raise typer.Exit(130) from None
     typer.echo(f"sweep: results in {out}")
@@ -102,8 +115,8 @@ def sweep(
 
 
 def report(
-    run_dirs: Annotated[list[Path], typer.Argument(help="run or sweep directories", show_default=False)],
-    out: Annotated[Path, typer.Option("--out", help="report directory")] = Path("report"),
+    run_dirs: Annotated[list[Path], typer.Argument(help="run or sweep directories", show_default=False, metavar="RUN")],
+    out: Annotated[Path, typer.Option("--out", metavar="DIR", help="report directory")] = Path("report"),
 ) -> None:
     """Table 1 statistics (with a Wilcoxon rank-sum test) and Fig. 3/4-style plots over runs."""
     _report(run_dirs, out)
@@ -115,22 +128,21 @@ def _report(run_dirs: list[Path], out: Path) -> None:
     from coher_kit.sweep.stats import describe_setting_values, median_all_text
 
     if out.exists() and not out.is_dir():
-        typer.echo(f"--out {out}: is a file, not a report directory", err=True)
-        raise typer.Exit(1)
+        fail(f"--out {out}: is a file, not a report directory")
     try:
         doc = build_report(run_dirs, out)
     except RunReadError as e:
-        typer.echo(str(e), err=True)
-        raise typer.Exit(1) from None
+        fail(str(e))
     except OSError as e:  # e.g. a report directory that cannot be created or written
-        typer.echo(f"--out {out}: cannot write the report: {e.strerror or e}", err=True)
-        raise typer.Exit(1) from None
+        fail(f"--out {out}: cannot write the report: {e.strerror or e}")
     for row in doc["table1"]:
         med = "-" if row["median"] is None else f"{row['median']:.0f}"
         line = f"{row['method']}: {row['solved']}/{row['runs']} solved, median episodes {med}"
         if row["solved"] < row["runs"]:  # unsolved runs as lower bounds
             line += f" (all runs: {median_all_text(row['median_all'], row['median_all_exact'], '{:.0f}'.format)})"
         typer.echo(line)
+    for w in doc["warnings"]:
+        typer.echo(f"warning: {command_path()}: {w}", err=True)
     for method, keys in doc["setting_differences"].items():  # as the report's own warning says
         what = " | ".join(f"{k}: {describe_setting_values(vals)}" for k, vals in keys.items())
         typer.echo(f"warning: the {method} runs were not all trained with the same settings: {what}", err=True)

@@ -7,3 +7,10 @@ COHER state machine), `trainer` (the loop), `rundir` (run directory, checkpoints
 fast), `runtime` (runtime profiles; `runtime.kernels`: oneDNN kernels, bf16, fused Adam), `envs` (the env interface, vectorised rollouts, tasks
 from a curriculum file / FetchReach / the 2-D `toy` env), `api` and `commands` (the CLI).
 """
+
+from typing import Literal, get_args
+
+# The training methods, in one place for the config model and the command line's choices (this
+# module stays light: `coher-kit --help` imports it).
+Method = Literal["coher", "her", "hgg", "cher"]
+METHODS: tuple[str, ...] = get_args(Method)

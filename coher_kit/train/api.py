@@ -9,6 +9,7 @@ import numpy as np
 import yaml
 
 from coher_kit.train.config import METHODS, ConfigError, TrainConfig, build_config, load_overrides
+from coher_kit.train.policy import PolicyError, load_policy
 from coher_kit.train.rundir import RunDir, RunDirError, RunIdentity, effective_config, library_versions, machine_info, task_sha256
 
 # Settings that may change when a run is resumed: the budget and the machinery, not the task or the
@@ -151,50 +152,33 @@ def curriculum_resolved(file: Path) -> dict:
 # --- evaluate -----------------------------------------------------------------------------------
 
 
-class PolicyError(RuntimeError):
-    """A run directory without a readable policy."""
-
-
-def load_policy(root: Path, which: str = "final") -> tuple[dict, Path]:
-    import torch
-
-    names = {"final": ("policy_final.pt", "policy_best.pt"), "best": ("policy_best.pt", "policy_final.pt")}[which]
-    for name in names:
-        path = Path(root) / name
-        if path.exists():
-            try:
-                return torch.load(path, map_location="cpu", weights_only=False), path
-            except Exception as e:  # noqa: BLE001 - any unpickling failure means a corrupt file
-                raise PolicyError(f"{path}: unreadable policy ({type(e).__name__}: {e})") from None
-    raise PolicyError(f"{root}: no policy_final.pt or policy_best.pt (is this a coher-kit run directory?)")
-
-
-def evaluate_run(root: Path, stage: int | None = None, episodes: int = 100, video: Path | None = None,
-                 which: str = "final", seed: int = 12345) -> dict:
-    """Success rate of a run's saved policy on one stage: deterministic rollouts, success at the last step."""
-    import torch
-
-    from coher_kit.curriculum.loader import load_curriculum
+def _stage_env_for(curriculum: Path, render: bool):
+    """The run's curriculum env, rendering frames when a video is asked for."""
     from coher_kit.train.envs import make_stage_env
-    from coher_kit.train.networks import Actor
-    from coher_kit.train.normalizer import RunningNormalizer
+
+    return make_stage_env(str(curriculum), render_mode="rgb_array" if render else None)
+
+
+def evaluate_run(root: Path, stage: int | str | None = None, episodes: int = 100, video: Path | None = None,
+                 which: str = "final", seed: int = 12345, video_episodes: int | None = None,
+                 progress: Callable[[int, int], None] | None = None) -> dict:
+    """Success rate of a run's saved policy on one stage (number or name; default the stage it
+    was saved on): deterministic rollouts, success at the last step.
+
+    video: also write an mp4 of the first `video_episodes` rollouts (all when None).
+    progress: called as progress(done, total) after each episode. Raises PolicyError,
+    CurriculumError, or StageLookupError for a stage the curriculum does not have."""
+    from coher_kit.curriculum.loader import load_curriculum
 
     root = Path(root)
     curriculum = root / "curriculum.yaml"
     if not curriculum.exists():
         raise PolicyError(f"{root}: no curriculum.yaml (is this a coher-kit run directory?)")
-    policy, policy_path = load_policy(root, which)
+    policy = load_policy(root, which)
     cur = load_curriculum(curriculum)
-    n_stages = len(cur.stages)
-    stage = policy["stage"] if stage is None else stage
-    if not 0 <= stage < n_stages:
-        raise PolicyError(f"--stage {stage}: the curriculum '{cur.name}' has stages 0..{n_stages - 1}")
-    o_dim, g_dim, a_dim = policy["obs_dims"]
-    actor = Actor(o_dim + g_dim, a_dim, tuple(policy["hidden_sizes"]))
-    actor.load_state_dict(policy["actor"])
-    norm = RunningNormalizer(o_dim + g_dim)
-    norm.load_state_dict(policy["normalizer"])
-    env = make_stage_env(str(curriculum), render_mode="rgb_array" if video else None)
+    stage = policy.stage if stage is None else cur.stage_index(stage)  # StageLookupError names the stages
+    filmed = episodes if video_episodes is None else min(video_episodes, episodes)
+    env = _stage_env_for(curriculum, render=video is not None)
     env.set_stage(stage)
     frames, successes = [], []
     try:
@@ -202,20 +186,20 @@ def evaluate_run(root: Path, stage: int | None = None, episodes: int = 100, vide
             obs, _ = env.reset(seed=seed if k == 0 else None)
             info = {}
             for _ in range(cur.episode_steps):
-                x = norm.normalize(np.concatenate([obs["observation"], obs["desired_goal"]]))
-                with torch.no_grad():
-                    a = actor(torch.as_tensor(x[None])).numpy()[0]
-                obs, _, _, _, info = env.step(a)
-                if video is not None:
+                obs, _, _, _, info = env.step(policy.act(obs).astype(np.float32))
+                if video is not None and k < filmed:
                     frames.append(env.render())
             successes.append(float(info.get("is_success", 0.0)))
+            if progress is not None:
+                progress(k + 1, episodes)
     finally:
         env.close()
-    out = {"run": str(root), "policy": policy_path.name, "stage": stage, "stage_name": cur.stages[stage].name,
+    out = {"run": str(root), "policy": policy.source.name, "stage": stage, "stage_name": cur.stages[stage].name,
            "episodes": episodes, "success": float(np.mean(successes))}
     if video is not None:
         write_video(Path(video), frames, fps=int(round(1.0 / 0.04)))
         out["video"] = str(video)
+        out["video_episodes"] = filmed
     return out
 
 

@@ -5,9 +5,12 @@ from __future__ import annotations
 import json
 import signal
 from pathlib import Path
-from typing import Annotated, Optional
+from typing import Annotated, Literal, Optional
 
 import typer
+
+from coher_kit.cliutil import STAGE_METAVAR, Command, bad_value, choices, command_path, examples, fail
+from coher_kit.train import METHODS, Method
 
 
 class _Progress:
@@ -41,18 +44,19 @@ class _Progress:
         self.progress.stop()
 
 
-def _fail(message: str) -> None:
-    typer.echo(f"error: {message}", err=True)
-    raise typer.Exit(1)
-
-
 def register(app: typer.Typer) -> None:
-    app.command("train")(train)
-    app.command("evaluate")(evaluate)
-    app.command("recipes")(recipes)
+    app.command("train", epilog=examples(
+        "coher-kit train curricula/reach_wall.yaml",
+        "coher-kit train curricula/push.yaml --method her --seed 3 --recipe paper --run-dir runs/push-her-s3",
+        "coher-kit train curricula/push.yaml --run-dir runs/push-her-s3 --resume --max-episodes 30000"))(train)
+    app.command("evaluate", epilog=examples(
+        "coher-kit evaluate runs/reach_wall-coher-s0",
+        "coher-kit evaluate runs/push-coher-s0 --stage open_table --episodes 20 --policy best",
+        "coher-kit evaluate runs/push-coher-s0 --video push.mp4 --video-episodes 5 2> summary.txt > result.json"))(evaluate)
+    app.command("recipes", epilog=examples("coher-kit recipes"))(recipes)
     config_app = typer.Typer(help="Training configs: the resolved settings of a recipe, profile and file.",
-                             no_args_is_help=True)
-    config_app.command("show")(config_show)
+                             no_args_is_help=True, rich_markup_mode=None)
+    config_app.command("show", cls=Command, epilog=examples("coher-kit config show --recipe paper --set n_step=3"))(config_show)
     app.add_typer(config_app, name="config")
 
 
@@ -62,11 +66,9 @@ def _check_recipe_and_runtime(recipe: str | None, runtime: str | None) -> None:
     from coher_kit.train.runtime import UNKNOWN_PROFILE, profile_names
 
     if recipe is not None and recipe not in recipe_names():
-        typer.echo(f"error: {UNKNOWN_RECIPE.format(name=recipe, known=' or '.join(recipe_names()))}", err=True)
-        raise typer.Exit(2)
+        bad_value("--recipe", UNKNOWN_RECIPE.format(name=recipe, known=" or ".join(recipe_names())))
     if runtime is not None and runtime not in profile_names():
-        typer.echo(f"error: {UNKNOWN_PROFILE.format(name=runtime, known=', '.join(profile_names()))}", err=True)
-        raise typer.Exit(2)
+        bad_value("--runtime", UNKNOWN_PROFILE.format(name=runtime, known=", ".join(profile_names())))
 
 
 def _parse_sets(sets: list[str] | None) -> dict:
@@ -76,17 +78,7 @@ def _parse_sets(sets: list[str] | None) -> dict:
     try:
         return parse_sets(sets)
     except ConfigError as e:
-        typer.echo(f"error: {e}", err=True)
-        raise typer.Exit(2) from None
-
-
-def _check_train_options(device: str | None, max_episodes: int | None, seed: int | None) -> None:
-    if device is not None and device not in ("cpu", "cuda"):
-        _fail(f"--device: unknown device '{device}' (cpu or cuda)")
-    if max_episodes is not None and max_episodes <= 0:
-        _fail(f"--max-episodes: must be positive, got {max_episodes}")
-    if seed is not None and seed < 0:
-        _fail(f"--seed: must be 0 or more, got {seed}")
+        bad_value("--set", str(e))
 
 
 def _run(trainer, progress: bool):
@@ -102,9 +94,9 @@ def _run(trainer, progress: bool):
         with bar:
             return trainer.run()
     except TrainingError as e:
-        _fail(str(e))
+        fail(str(e))
     except KeyboardInterrupt:
-        _fail(f"interrupted twice: stopped without saving; the last checkpoint in {root / 'checkpoints'} is intact")
+        fail(f"interrupted twice: stopped without saving; the last checkpoint in {root / 'checkpoints'} is intact")
     finally:
         trainer.close()
 
@@ -127,37 +119,40 @@ def _tell_result(trainer, result) -> None:
 
 
 def train(
-    file: Annotated[Path, typer.Argument(help="curriculum YAML file", show_default=False)],
-    method: Annotated[Optional[str], typer.Option("--method", help="coher (default), or a baseline on the last stage: her, hgg, cher")] = None,
-    recipe: Annotated[Optional[str], typer.Option("--recipe", help="a named set of settings: fast (default) or paper; see coher-kit recipes")] = None,
-    seed: Annotated[Optional[int], typer.Option("--seed", help="random seed (default 0)")] = None,
-    run_dir: Annotated[Optional[Path], typer.Option("--run-dir", help="run directory (default runs/<curriculum>-<method>-s<seed>)")] = None,
-    device: Annotated[Optional[str], typer.Option("--device", help="cpu or cuda (default: cuda when present)")] = None,
-    max_episodes: Annotated[Optional[int], typer.Option("--max-episodes", help="episode budget")] = None,
-    config: Annotated[Optional[Path], typer.Option("--config", help="YAML file of config overrides (over the recipe and the runtime profile)")] = None,
-    runtime: Annotated[Optional[str], typer.Option("--runtime", help="runtime profile: auto (default: from the cores), standard or one-core")] = None,
-    sets: Annotated[Optional[list[str]], typer.Option("--set", help="KEY=VALUE config value over --config, e.g. --set n_step=3 (repeatable)")] = None,
+    file: Annotated[Path, typer.Argument(help="curriculum YAML file", show_default=False, metavar="FILE")],
+    method: Annotated[Optional[Method], typer.Option("--method", metavar=choices(METHODS), help="coher (default), or a baseline on the last stage: her, hgg, cher")] = None,
+    recipe: Annotated[Optional[str], typer.Option("--recipe", metavar="NAME", help="a named set of settings: fast (default) or paper; see coher-kit recipes")] = None,
+    seed: Annotated[Optional[int], typer.Option("--seed", min=0, metavar="S", help="random seed (default 0)")] = None,
+    run_dir: Annotated[Optional[Path], typer.Option("--run-dir", metavar="DIR", help="run directory (default runs/<curriculum>-<method>-s<seed>)")] = None,
+    device: Annotated[Optional[Literal["cpu", "cuda"]], typer.Option("--device", metavar=choices(("cpu", "cuda")), help="learner device (default: cuda when present)")] = None,
+    max_episodes: Annotated[Optional[int], typer.Option("--max-episodes", min=1, metavar="N", help="episode budget")] = None,
+    config: Annotated[Optional[Path], typer.Option("--config", metavar="FILE", help="YAML file of config overrides (over the recipe and the runtime profile)")] = None,
+    runtime: Annotated[Optional[str], typer.Option("--runtime", metavar="NAME", help="runtime profile: auto (default: from the cores), standard or one-core")] = None,
+    sets: Annotated[Optional[list[str]], typer.Option("--set", metavar="KEY=VALUE", help="config value over --config, e.g. --set n_step=3 (repeatable)")] = None,
     resume: Annotated[bool, typer.Option("--resume", help="continue the run in --run-dir from its last checkpoint, with its recorded config")] = False,
     progress: Annotated[bool, typer.Option("--progress/--no-progress", help="show a progress bar")] = True,
 ) -> None:
-    """Train DDPG+HER on a curriculum, shifting stages with COHER (or HER on the last stage)."""
+    """Train DDPG+HER on a curriculum, shifting stages with COHER (or HER on the last stage).
+
+    One process at a time writes a run directory: a second one is refused (exit 1)."""
     from coher_kit.curriculum.problems import CurriculumError
     from coher_kit.train.api import prepare_training
     from coher_kit.train.config import ConfigError
     from coher_kit.train.rundir import RunDirError
 
     _check_recipe_and_runtime(recipe, runtime)
-    _check_train_options(device, max_episodes, seed)
     values = _parse_sets(sets)
     try:
         trainer = prepare_training(file, method, seed, run_dir, device, max_episodes, config, resume,
                                    recipe=recipe, runtime=runtime, sets=values)
     except (CurriculumError, ConfigError, RunDirError, ValueError) as e:
-        _fail(str(e))
+        fail(str(e))
     except OSError as e:
-        _fail(f"{e.filename or file}: {e.strerror or e}")
+        fail(f"{e.filename or file}: {e.strerror or e}")
     except KeyboardInterrupt:
-        _fail("interrupted while setting up; no training happened")
+        fail("interrupted while setting up; no training happened")
+    if trainer.run_dir.lock_note:
+        typer.echo(f"note: {command_path()}: {trainer.run_dir.lock_note}", err=True)
     recipe_name = trainer.run_dir.recipe_of(trainer.run_dir.root) or "none recorded"
     typer.echo(f"{'resuming' if resume else 'training'} {trainer.task.name} with {trainer.cfg.method} "
                f"(recipe {recipe_name}, seed {trainer.cfg.seed}, device {trainer.device}) in {trainer.run_dir.root}")
@@ -165,33 +160,80 @@ def train(
 
 
 def evaluate(
-    run: Annotated[Path, typer.Argument(help="run directory written by coher-kit train", show_default=False)],
-    stage: Annotated[Optional[int], typer.Option("--stage", help="stage index (default: the policy's stage)")] = None,
-    episodes: Annotated[int, typer.Option("--episodes", help="test rollouts")] = 100,
-    video: Annotated[Optional[Path], typer.Option("--video", help="also write an mp4 of the rollouts")] = None,
-    policy: Annotated[str, typer.Option("--policy", help="final or best")] = "final",
+    run: Annotated[Path, typer.Argument(help="run directory written by coher-kit train", show_default=False, metavar="RUN")],
+    stage: Annotated[Optional[str], typer.Option(
+        "--stage", metavar=STAGE_METAVAR, help="stage number (from 0) or name (default: the policy's stage)")] = None,
+    episodes: Annotated[int, typer.Option("--episodes", min=1, metavar="K", help="test rollouts")] = 100,
+    video: Annotated[Optional[Path], typer.Option("--video", metavar="OUT.mp4", help="also write an mp4 of the first rollouts")] = None,
+    video_episodes: Annotated[int, typer.Option(
+        "--video-episodes", min=1, metavar="K", help="rollouts the video shows (the first K of --episodes)")] = 3,
+    policy: Annotated[Literal["final", "best"], typer.Option(
+        "--policy", metavar=choices(("final", "best")), help="the last policy saved or the best-scoring one")] = "final",
+    progress: Annotated[bool, typer.Option("--progress/--no-progress", help="show a progress bar on stderr")] = True,
 ) -> None:
-    """Success rate of a saved policy on a stage (deterministic rollouts, success at the last step)."""
+    """Success rate of a saved policy on a stage (deterministic rollouts, success at the last step).
+
+    Prints the result as one JSON line on stdout (for tools) and a summary line for a person
+    on stderr."""
     import json
 
+    from coher_kit.curriculum.models import StageLookupError
     from coher_kit.curriculum.problems import CurriculumError
     from coher_kit.train.api import PolicyError, evaluate_run
 
-    if policy not in ("final", "best"):
-        _fail(f"--policy: unknown policy '{policy}' (final or best)")
-    if episodes <= 0:
-        _fail(f"--episodes: must be positive, got {episodes}")
     if not run.is_dir():
-        _fail(f"{run}: no such run directory")
+        fail(f"{run}: no such run directory")
     if video is not None and video.suffix.lower() != ".mp4":  # checked before the rollouts are played
-        _fail(f"--video {video}: the video is an mp4; give a file name ending in .mp4")
+        bad_value("--video", f"{video}: the video is an mp4; give a file name ending in .mp4")
     if video is not None and video.is_dir():
-        _fail(f"--video {video}: is a directory; give a file name ending in .mp4")
+        bad_value("--video", f"{video}: is a directory; give a file name ending in .mp4")
     try:
-        out = evaluate_run(run, stage, episodes, video, policy)
+        with _EpisodeBar(progress, "evaluate") as bar:
+            out = evaluate_run(run, stage, episodes, video, policy, video_episodes=video_episodes, progress=bar)
+    except StageLookupError as e:
+        bad_value("--stage", str(e))
     except (PolicyError, CurriculumError) as e:
-        _fail(str(e))
+        fail(str(e))
     typer.echo(json.dumps(out))
+    typer.echo(summary_line(out), err=True)
+
+
+def summary_line(out: dict) -> str:
+    """The person's line beside evaluate's JSON: success, stage, policy, and the video."""
+    n = out["episodes"]
+    line = (f"{out['run']}: {out['policy']} succeeded in {round(out['success'] * n)}/{n} episodes "
+            f"({out['success']:.0%}) on stage {out['stage']} '{out['stage_name']}'")
+    if "video" in out:
+        line += f"; video of the first {out['video_episodes']} in {out['video']}"
+    return line
+
+
+class _EpisodeBar:
+    """A rich progress bar of episodes on stderr (transient), callable as progress(done, total)."""
+
+    def __init__(self, enabled: bool, label: str):
+        self.enabled, self.label, self.progress, self.task = enabled, label, None, None
+
+    def __enter__(self):
+        if self.enabled:
+            from rich.console import Console
+            from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeRemainingColumn
+
+            self.progress = Progress(TextColumn(self.label), BarColumn(), MofNCompleteColumn(), TextColumn("episodes"),
+                                     TimeRemainingColumn(), console=Console(stderr=True), transient=True)
+            self.progress.start()
+        return self
+
+    def __call__(self, done: int, total: int) -> None:
+        if self.progress is None:
+            return
+        if self.task is None:
+            self.task = self.progress.add_task(self.label, total=total)
+        self.progress.update(self.task, completed=done)
+
+    def __exit__(self, *exc):
+        if self.progress is not None:
+            self.progress.stop()
 
 
 def recipes() -> None:
@@ -206,26 +248,23 @@ def recipes() -> None:
 
 
 def config_show(
-    recipe: Annotated[Optional[str], typer.Option("--recipe", help="fast (default) or paper")] = None,
-    config: Annotated[Optional[Path], typer.Option("--config", help="YAML file of config overrides")] = None,
-    method: Annotated[Optional[str], typer.Option("--method", help="coher (default), her, hgg or cher")] = None,
-    runtime: Annotated[Optional[str], typer.Option("--runtime", help="auto (default), standard or one-core")] = None,
-    sets: Annotated[Optional[list[str]], typer.Option("--set", help="KEY=VALUE config value over --config (repeatable)")] = None,
+    recipe: Annotated[Optional[str], typer.Option("--recipe", metavar="NAME", help="fast (default) or paper")] = None,
+    config: Annotated[Optional[Path], typer.Option("--config", metavar="FILE", help="YAML file of config overrides")] = None,
+    method: Annotated[Optional[Method], typer.Option("--method", metavar=choices(METHODS), help="coher (default), her, hgg or cher")] = None,
+    runtime: Annotated[Optional[str], typer.Option("--runtime", metavar="NAME", help="auto (default), standard or one-core")] = None,
+    sets: Annotated[Optional[list[str]], typer.Option("--set", metavar="KEY=VALUE", help="config value over --config (repeatable)")] = None,
 ) -> None:
     """Print the config a new run would use, by section (defaults < recipe < runtime profile < --config < --set)."""
     from coher_kit.train.api import compose_config
-    from coher_kit.train.config import METHODS, SECTIONS, ConfigError, by_section, load_overrides
+    from coher_kit.train.config import SECTIONS, ConfigError, by_section, load_overrides
 
     _check_recipe_and_runtime(recipe, runtime)
-    if method is not None and method not in METHODS:
-        typer.echo(f"error: --method: unknown method '{method}' (choose {', '.join(METHODS)})", err=True)
-        raise typer.Exit(2)
     cli = {**_parse_sets(sets), **({"method": method} if method else {})}
     try:
         overrides = load_overrides(config) if config is not None else {}
         cfg, name, profile, chosen = compose_config(recipe, runtime, overrides, str(config or "command line"), **cli)
     except ConfigError as e:
-        _fail(str(e))
+        fail(str(e))
     typer.echo(f"# recipe {name}, runtime profile {profile} ({chosen})" + (f", overrides from {config}" if config else ""))
     for section, values in by_section(cfg.model_dump(mode="json")).items():
         typer.echo(f"{section}:  # {SECTIONS[section]}")

@@ -16,7 +16,8 @@ from typing import Literal
 
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, ValidationInfo, field_validator, model_validator
 
-METHODS = ("coher", "her", "hgg", "cher")
+from coher_kit.train import METHODS, Method  # noqa: F401 - METHODS re-exported for its users
+
 SECTIONS = {
     "run": "what is trained, on what, for how long",
     "agent": "the DDPG learner: networks, update, targets, normaliser",

@@ -1,0 +1,86 @@
+"""A trained policy read back from its run directory: the one reader that `coher-kit evaluate`,
+`coher-kit preview --run` and the Python API (`coher_kit.load_policy`) share.
+
+`load_policy(run_dir).act(obs)` plays the deterministic actor pi(normalise([o, g])) on one
+goal-env observation dict (`observation`, `achieved_goal`, `desired_goal`) and returns the action,
+a (4,) float array in [-1, 1] (Fetch semantics).
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+POLICY_FILES = {"final": ("policy_final.pt", "policy_best.pt"), "best": ("policy_best.pt", "policy_final.pt")}
+ERR_DIMS = (
+    "{run}: the policy was trained on observations of size {o} and goals of size {g}; "
+    "this curriculum's env gives {eo} and {eg} (a run of another task?)"
+)
+
+
+class PolicyError(RuntimeError):
+    """A run directory without a readable policy, or a policy that does not fit the env."""
+
+
+def read_policy_state(run_dir: str | Path, which: str = "final") -> tuple[dict, Path]:
+    """The state dict the trainer saved (obs_dims [o, g, a], hidden_sizes, actor, normalizer,
+    stage) and its file: policy_final.pt first for `final`, policy_best.pt first for `best`."""
+    import torch
+
+    if which not in POLICY_FILES:
+        raise PolicyError(f"unknown policy '{which}' (final or best)")
+    for name in POLICY_FILES[which]:
+        path = Path(run_dir) / name
+        if path.exists():
+            try:
+                return torch.load(path, map_location="cpu", weights_only=False), path
+            except Exception as e:  # noqa: BLE001 - any unpickling failure means a corrupt file
+                raise PolicyError(f"{path}: unreadable policy ({type(e).__name__}: {e})") from None
+    raise PolicyError(f"{run_dir}: no policy_final.pt or policy_best.pt (is this a coher-kit run directory?)")
+
+
+class TrainedPolicy:
+    """The deterministic actor of a coher-kit run. stage: the stage it was saved on (0-based);
+    source: the policy file."""
+
+    def __init__(self, state: dict, source: Path):
+        import torch
+
+        from coher_kit.train.networks import Actor
+        from coher_kit.train.normalizer import RunningNormalizer
+
+        o, g, a = (int(v) for v in state["obs_dims"])
+        self.obs_dims = (o, g, a)
+        self.stage = state.get("stage")
+        self.source = Path(source)
+        self.actor = Actor(o + g, a, tuple(state["hidden_sizes"]))
+        self.actor.load_state_dict(state["actor"])
+        self.actor.eval()
+        self.normalizer = RunningNormalizer(o + g)
+        self.normalizer.load_state_dict(state["normalizer"])
+        self._torch = torch
+
+    def act(self, observation: dict[str, np.ndarray]) -> np.ndarray:
+        """Action (act_dim,) in [-1, 1] for one goal-env observation dict."""
+        x = self.normalizer.normalize(np.concatenate([observation["observation"], observation["desired_goal"]]))
+        with self._torch.no_grad():
+            return self.actor(self._torch.as_tensor(x[None])).numpy()[0].astype(float)
+
+    def check_fits(self, env, run: Path | str) -> None:
+        """PolicyError unless the env's observation and goal sizes are those it was trained on."""
+        eo = env.observation_space["observation"].shape[0]
+        eg = env.observation_space["desired_goal"].shape[0]
+        o, g, _ = self.obs_dims
+        if (o, g) != (eo, eg):
+            raise PolicyError(ERR_DIMS.format(run=run, o=o, g=g, eo=eo, eg=eg))
+
+
+def load_policy(run_dir: str | Path, which: str = "final") -> TrainedPolicy:
+    """The trained policy of a run directory (`final`: policy_final.pt, else policy_best.pt;
+    `best`: the other way round). PolicyError with a one-line reason otherwise."""
+    state, path = read_policy_state(run_dir, which)
+    try:
+        return TrainedPolicy(state, path)
+    except (KeyError, TypeError, ValueError, RuntimeError) as e:  # a dict that is not a coher-kit policy
+        raise PolicyError(f"{path}: not a coher-kit policy file ({type(e).__name__}: {e})") from None
