@@ -60,7 +60,7 @@ class Group(TyperGroup):
         except exceptions.ClickException as e:
             typer.echo(f"error: coher-kit: {_one_line(e.format_message())}", err=True)
             code = e.exit_code
-        except exceptions.Abort:
+        except typer.Abort:
             typer.echo("error: coher-kit: aborted", err=True)
             code = 1
         code = code if isinstance(code, int) else 0

@@ -17,7 +17,7 @@ from pathlib import Path
 from typing import Annotated, Literal
 
 import numpy as np
-from pydantic import BaseModel, ConfigDict, Field
+from pydantic import BaseModel, ConfigDict, Field, model_validator
 
 from coher_kit.curriculum.checks import gripper_start_below_table
 from coher_kit.curriculum.models import Curriculum, Region, ResolvedStage
@@ -92,9 +92,16 @@ class Source(_Model):
     curriculum_path: str
     curriculum_sha256: str
     curriculum_name: str
-    stage_index: int = Field(description="0-based, as --stage of export-franka and compile count")
-    stage_number: int = Field(description="1-based, as the paper counts stages (index + 1)")
+    stage_index: int = Field(description="0-based, as --stage and every message count stages")
     stage_name: str
+
+    @model_validator(mode="before")
+    @classmethod
+    def _drop_stage_number(cls, data):
+        # layouts written before 2026-12-24 also carry a 1-based `stage_number`: one numbering now
+        if isinstance(data, dict) and "stage_number" in data:
+            data = {k: v for k, v in data.items() if k != "stage_number"}
+        return data
 
 
 class Settings(_Model):
@@ -323,7 +330,7 @@ def build_layout(
         },
         source=Source(
             curriculum_path=source_path, curriculum_sha256=source_sha256, curriculum_name=cur.name,
-            stage_index=stage.index, stage_number=stage.index + 1, stage_name=stage.name,
+            stage_index=stage.index, stage_name=stage.name,
         ),
         reach={
             "radius_m": PANDA_REACH_M,

@@ -5,8 +5,8 @@
   Every obstacle centre is dimensioned from the table's near edge (the robot side), from the table's
   right edge and from the robot base axis (the base x axis).
 * Two elevations along the table axes (front: looking away from the robot; side: from the robot's
-  right) with every obstacle's height above the table top: for the paper's pick-and-place stage 4
-  these are the walls of Fig. 5 (0.5 m, 0.3 m, 0.9 m).
+  right) with every obstacle's height above the table top: for pick-and-place stage 3 'tall_wall'
+  (the last) these are the walls of the paper's Fig. 5 (0.5 m, 0.3 m, 0.9 m).
 * A table of the numbers, including the faces' distances from the table edges, which is what a tape
   measure gives.
 Text stays text in the SVG (searchable, and the tests read the numbers back).
@@ -59,12 +59,29 @@ class _Frames:
         return c.min(axis=0), c.max(axis=0)
 
 
-def _dim(ax, a, b, text: str, colour: str = DIM_COLOUR) -> None:
-    """A dimension line with arrows between page points a and b and its length label."""
+def _dim(ax, a, b, text: str, colour: str = DIM_COLOUR):
+    """A dimension line with arrows between page points a and b and its label; returns the label."""
     ax.annotate("", xy=b, xytext=a, arrowprops=dict(arrowstyle="<->", color=colour, lw=0.7, shrinkA=0, shrinkB=0))
     mid = (np.asarray(a) + np.asarray(b)) / 2.0
-    ax.text(*mid, text, fontsize=FONT, color=colour, ha="center", va="center",
-            bbox=dict(boxstyle="square,pad=0.1", fc="white", ec="none", alpha=0.85))  # fmt: skip
+    return ax.text(*mid, text, fontsize=FONT, color=colour, ha="center", va="center",
+                   bbox=dict(boxstyle="square,pad=0.1", fc="white", ec="none", alpha=0.85))  # fmt: skip
+
+
+def declutter(ax, labels, step_pt: float = FONT * 1.4, tries: int = 40) -> None:
+    """Move labels (matplotlib Text, in order) down the page one text line at a time until none
+    overlaps an earlier one: dimension labels of neighbouring obstacles would print over each other."""
+    fig = ax.figure
+    ax.apply_aspect()  # the final data-to-page mapping, as the saved page has it
+    renderer = fig.canvas.get_renderer()
+    placed = []
+    for t in labels:
+        for _ in range(tries):
+            box = t.get_window_extent(renderer).expanded(1.05, 1.15)
+            if not any(box.overlaps(b) for b in placed):
+                break
+            x, y = ax.transData.transform(t.get_position())
+            t.set_position(ax.transData.inverted().transform((x, y - step_pt * fig.dpi / 72.0)))
+        placed.append(t.get_window_extent(renderer).expanded(1.05, 1.15))
 
 
 def _poly(ax, corners_page, **kw) -> None:
@@ -104,8 +121,9 @@ def _top_view(ax, doc: LayoutDoc, fr: _Frames) -> None:
     far = max(0.9, max(it.max_corner_m[0] for it in doc.items) + 0.1)
     ax.plot([0, 0], [0, far], color="black", lw=0.6, ls="-.")
     ax.text(0.005, far, "robot base axis (x)", fontsize=FONT, rotation=90, va="top")
-    # Dimensions of every obstacle centre, staggered so that they do not overlap.
+    # Dimensions of every obstacle centre, staggered, each label naming its obstacle and reference.
     hx, hy = fr.half
+    labels = []
     for i, it in enumerate(obstacles):
         ct = fr.to_table(it.center_m)
         near = fr.to_base((-hx, ct[1], 0.0))[:2]
@@ -115,16 +133,19 @@ def _top_view(ax, doc: LayoutDoc, fr: _Frames) -> None:
         # Staggered beside the centre (along the table's -y), with a thin extension line to it.
         side = fr.to_base((ct[0], ct[1] - 0.015 - 0.02 * i, 0.0))[:2] - c
         ax.plot(*np.stack([_page(c), _page(c + side)]).T, color=DIM_COLOUR, lw=0.4)
-        _dim(ax, _page(near + side), _page(c + side), _fmt(ct[0] + hx))
-        _dim(ax, _page(right), _page(c), _fmt(ct[1] + hy))
+        labels.append(_dim(ax, _page(near + side), _page(c + side), f"{it.name}: {_fmt(ct[0] + hx)} from near edge"))
+        labels.append(_dim(ax, _page(right), _page(c), f"{it.name}: {_fmt(ct[1] + hy)} from right edge"))
         axis_pt = np.array([c[0] + 0.03 * (i + 1), 0.0])
-        _dim(ax, _page(axis_pt), _page((axis_pt[0], c[1])), _fmt(c[1]), colour="#aa3377")
+        labels.append(_dim(ax, _page(axis_pt), _page((axis_pt[0], c[1])), f"{it.name}: {_fmt(c[1])} from base axis",
+                           colour="#aa3377"))
     # Table edges named, so that the dimensions read "from the near edge" / "from the right edge".
     ax.text(*_page(fr.to_base((-hx, 0, 0))[:2] + (-0.02, 0)), "table near edge (robot side)",
             fontsize=FONT, ha="center", va="top")  # fmt: skip
     ax.text(*_page(fr.to_base((0, -hy, 0))[:2] + (0, -0.02)), "table right edge", fontsize=FONT,
             rotation=90, ha="left", va="center")  # fmt: skip
     ax.set_aspect("equal")
+    ax.autoscale_view()
+    declutter(ax, labels)
     ax.grid(True, lw=0.3, alpha=0.5)
     ax.set_xlabel("-y in the base frame, m (robot's left is on the left)", fontsize=FONT + 1)
     ax.set_ylabel("x in the base frame, m", fontsize=FONT + 1)
@@ -157,7 +178,7 @@ def _elevation(ax, doc: LayoutDoc, fr: _Frames, axis: int) -> None:
         while any(abs(x - px) < 0.06 for px in placed):
             x, shifts = x + 0.07, shifts + 1
         placed.append(x)
-        _dim(ax, (x, bottom), (x, top), f"{_fmt(top - bottom)}")
+        _dim(ax, (x, bottom), (x, top), f"{it.name}: {_fmt(top - bottom)} tall")
         # A shifted arrow's label goes up by two text lines (in points: independent of the scale).
         leader = dict(arrowstyle="-", color="grey", lw=0.4) if shifts else None
         ax.annotate(f"{it.name}\n{_fmt(top)} m", xy=(x, top), xytext=(0, 3 + 2.6 * FONT * shifts),
@@ -205,10 +226,12 @@ def _numbers_table(ax, doc: LayoutDoc, fr: _Frames) -> None:
 
 def sheet_figure(doc: LayoutDoc):
     """The measurement sheet as a matplotlib Figure (not shown; caller saves it)."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
 
     fr = _Frames(doc)
     fig = Figure(figsize=A3_LANDSCAPE_IN)
+    FigureCanvasAgg(fig)  # a renderer to measure labels with (declutter)
     gs = fig.add_gridspec(3, 2, width_ratios=(1.2, 1.0), height_ratios=(1.0, 1.0, 0.6),
                           left=0.05, right=0.98, top=0.93, bottom=0.02, hspace=0.25, wspace=0.1)  # fmt: skip
     _top_view(fig.add_subplot(gs[0:2, 0]), doc, fr)
@@ -217,8 +240,7 @@ def sheet_figure(doc: LayoutDoc):
     _numbers_table(fig.add_subplot(gs[2, 0]), doc, fr)
     src, m = doc.source, doc.mounting
     fig.suptitle(
-        f"coher-kit Franka layout: '{src.curriculum_name}' stage {src.stage_index} '{src.stage_name}' "
-        f"(paper: stage {src.stage_number})   "
+        f"coher-kit Franka layout: '{src.curriculum_name}' stage {src.stage_index} '{src.stage_name}'   "
         f"(all lengths in metres, boxes are FULL sizes; not to scale, use the numbers)",
         fontsize=FONT + 5, weight="bold",
     )

@@ -114,7 +114,9 @@ def plot_stages(runs, out: Path, method: str = "coher") -> list[Path]:
     fig, ax = plt.subplots(figsize=(6, 4))
     for i in range(n):
         _strip(ax, i, [p[i] for p in per if len(p) > i], f"C{i}", label_lines=False)
-    ax.set_xticks(range(n), [f"stage {i + 1}" for i in range(n)])
+    names = next((r.stage_names for r in runs if r.method == method and r.stage_names), ())
+    # stages numbered from 0 with their names, as in metrics.csv, messages and --stage
+    ax.set_xticks(range(n), [f"stage {i}\n{names[i]}" if i < len(names) else f"stage {i}" for i in range(n)])
     ax.set_ylabel(f"episodes in the stage ({method})")
     return _save(fig, out, "fig_stages")
 
@@ -124,11 +126,13 @@ def _fmt(x, digits=0):
 
 
 def build_report(paths, out: str | Path) -> dict:
-    """Read runs under `paths`, write every artefact into `out`, return the statistics."""
+    """Read runs under `paths`, write every artefact into `out`, return the statistics (with
+    `warnings`: the run directories counted once because they are one run)."""
     import matplotlib
 
     matplotlib.use("Agg")
-    runs = find_runs(paths)
+    warnings: list[str] = []
+    runs = find_runs(paths, warn=warnings.append)
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     methods = _methods(runs)
@@ -147,6 +151,7 @@ def build_report(paths, out: str | Path) -> dict:
         # runs of one method trained with different settings: {method: {key: {value: seeds}}}
         "setting_differences": setting_differences(runs),
         "paper": {t: PAPER_TABLE1[t] for t in tasks if t in PAPER_TABLE1},
+        "warnings": warnings,
     }
     write_atomic(out / "stats.json", json.dumps(doc, indent=2) + "\n")
     csv_lines = ["method,runs,solved,mean,median,std,min,max,unsolved_seeds,median_all_runs,median_all_runs_exact"]

@@ -34,6 +34,16 @@ class RunRecord:
     learners: tuple[str, ...] | None = None
     # the collector of each session in order (repeats dropped): it changes the numbers on a GPU
     collectors: tuple[str, ...] = ()
+    stage_names: tuple[str, ...] = ()  # stages.json: index i is stage i (0-based, as everywhere)
+
+    @property
+    def key(self) -> tuple[str, str | None, str, int]:
+        """What makes two run directories the same run: task (and its file), method, seed."""
+        return (self.task, self.task_sha256, self.method, self.seed)
+
+    def outcome(self) -> tuple:
+        """What the report reads of a run: two copies of one run agree on all of it."""
+        return (self.status, self.episodes, self.episodes_to_solve, self.shift_episodes)
 
     @property
     def solved(self) -> bool:
@@ -111,8 +121,17 @@ def read_run(path: str | Path) -> RunRecord:
         path=path, task=str(ident.get("task", "?")), method=method, seed=seed,
         status=status, episodes=episodes, episodes_to_solve=episodes_to_solve(status, shifts, episodes),
         shift_episodes=tuple(shifts), curve=tuple(curve), task_sha256=ident.get("task_sha256"), config=config,
-        learners=_learners(path, events), collectors=collectors,
+        learners=_learners(path, events), collectors=collectors, stage_names=_stage_names(path),
     )
+
+
+def _stage_names(path: Path) -> tuple[str, ...]:
+    if not (path / "stages.json").is_file():
+        return ()
+    try:
+        return tuple(str(s["name"]) for s in json.loads((path / "stages.json").read_text()))
+    except (OSError, ValueError, KeyError, TypeError):
+        return ()
 
 
 def learner_text(machine: dict) -> str | None:
@@ -147,8 +166,36 @@ def _events(path: Path) -> list[dict]:
         raise RunReadError(str(e)) from None
 
 
-def find_runs(paths) -> list[RunRecord]:
-    """Every run under the given directories (a run directory itself, or a sweep's tree)."""
+ERR_SAME_SEED = (
+    "{a} and {b} are both {method} seed {seed} of '{task}' but disagree ({what}); a seed counts once: "
+    "give one of them"
+)
+WARN_SAME_SEED = "{b} is a copy of {a} ({method} seed {seed} of '{task}'): counted once"
+
+
+def find_runs(paths, warn=None) -> list[RunRecord]:
+    """Every run under the given directories (a run directory itself, or a sweep's tree).
+
+    Two directories of one run (task, method, seed: a copy, or a sweep and its run given together)
+    count once, with warn(message) naming both; RunReadError when the two disagree on what the
+    report reads (status, episodes, shifts), since either could be the result."""
+    runs: dict[tuple, RunRecord] = {}
+    for r in _all_runs(paths):
+        first = runs.get(r.key)
+        if first is None:
+            runs[r.key] = r
+            continue
+        fields = dict(task=r.task, method=r.method, seed=r.seed, a=first.path, b=r.path)
+        if first.outcome() != r.outcome():
+            what = (f"{first.status} at {first.episodes} episodes, shifts {list(first.shift_episodes)} vs "
+                    f"{r.status} at {r.episodes}, shifts {list(r.shift_episodes)}")
+            raise RunReadError(ERR_SAME_SEED.format(what=what, **fields))
+        if warn is not None:
+            warn(WARN_SAME_SEED.format(**fields))
+    return sorted(runs.values(), key=lambda r: (r.method, r.seed, str(r.path)))
+
+
+def _all_runs(paths) -> list[RunRecord]:
     runs, seen = [], set()
     for p in map(Path, paths):
         if not p.exists():
@@ -162,4 +209,4 @@ def find_runs(paths) -> list[RunRecord]:
             if c.resolve() not in seen:
                 seen.add(c.resolve())
                 runs.append(read_run(c))
-    return sorted(runs, key=lambda r: (r.method, r.seed, str(r.path)))
+    return sorted(runs, key=lambda r: (str(r.path), r.method, r.seed))

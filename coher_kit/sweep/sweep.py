@@ -22,6 +22,7 @@ import threading
 import time
 from pathlib import Path
 
+from coher_kit._lock import LOCK_NAME, DirLock, LockHeld
 from coher_kit.train.envs import STOP_SIGNALS
 from coher_kit.train.runtime import choose_profile
 
@@ -163,8 +164,8 @@ def _tar_dir(path: Path) -> bytes | None:
     if not path.exists():
         return None
     buf = io.BytesIO()
-    with tarfile.open(fileobj=buf, mode="w:gz") as tar:
-        tar.add(path, arcname="run")
+    with tarfile.open(fileobj=buf, mode="w:gz") as tar:  # the lock belongs to this machine's writers
+        tar.add(path, arcname="run", filter=lambda info: None if Path(info.name).name == LOCK_NAME else info)
     return buf.getvalue()
 
 
@@ -274,8 +275,24 @@ def run_sweep(curriculum: Path, methods: list[str], seeds: list[int], out: Path,
         raise SweepError("--gpus-per-run needs --ray-address (local sweeps do not split GPUs)")
     if ray_address is not None:
         _check_reachable(ray_address)  # before anything is written
+        _connect_ray(ray_address)  # ... or printed: a refusal is one line
     curriculum, out, extra = Path(curriculum), Path(out), list(extra or [])
     _check_sweep_dir(out)
+    lock = DirLock(out, "sweep directory")  # a second copy of this sweep would restart its runs
+    try:
+        note = lock.acquire()
+    except LockHeld as e:
+        raise SweepError(str(e)) from None
+    try:
+        if note:
+            echo(f"note: {note}")
+        return _run_locked(curriculum, methods, seeds, out, workers, ray_address, extra, echo, gpus_per_run, runtime)
+    finally:
+        lock.release()
+
+
+def _run_locked(curriculum: Path, methods, seeds, out: Path, workers, ray_address, extra, echo, gpus_per_run,
+                runtime: str | None) -> dict:
     (out / "logs").mkdir(parents=True, exist_ok=True)
     specs = [RunSpec(m, s) for m in methods for s in seeds]
     _check_same_curriculum(curriculum, [s.run_dir(out) for s in specs])
@@ -349,17 +366,34 @@ def _sweep_local(curriculum, todo, out, workers, extra, budget, prog, result, ec
         raise KeyboardInterrupt
 
 
-def _sweep_ray(curriculum, todo, out, address, extra, budget, prog, result, echo, gpus: float = 0.0,
-               runtime: str | None = None) -> None:
+def _connect_ray(address: str) -> None:
+    """Connect to the Ray cluster at address ('local' starts a throw-away one on this machine);
+    SweepError with one line when none answers there (no cluster, or a server that is not Ray)."""
     try:
         import ray
     except ImportError:
         raise SweepError("--ray-address needs Ray: pip install 'coher-kit[ray]'") from None
-    if not ray.is_initialized():
+    if ray.is_initialized():
+        return
+    import logging
+
+    try:
         if address == "local":  # a throw-away single-machine cluster (tests, laptops)
-            ray.init(num_cpus=os.cpu_count(), include_dashboard=False, log_to_driver=False)
+            ray.init(num_cpus=os.cpu_count(), include_dashboard=False, log_to_driver=False, logging_level=logging.ERROR)
         else:
-            ray.init(address=address, log_to_driver=False)
+            ray.init(address=address, log_to_driver=False, logging_level=logging.ERROR)
+    except (ConnectionError, RuntimeError, ValueError, TimeoutError) as e:
+        # ConnectionError: no cluster for 'auto'; ray.exceptions.AuthenticationError (a
+        # ConnectionError too): a server that is not Ray's, or a cluster that wants a token
+        reason = str(e).strip().split(". ")[0].splitlines()[0] if str(e).strip() else type(e).__name__
+        raise SweepError(f"--ray-address {address}: no Ray cluster to connect to ({reason})") from None
+
+
+def _sweep_ray(curriculum, todo, out, address, extra, budget, prog, result, echo, gpus: float = 0.0,
+               runtime: str | None = None) -> None:
+    import ray
+
+    _connect_ray(address)
     have = ray.cluster_resources().get("GPU", 0) if gpus else 0
     if gpus and have < gpus:
         echo(f"warning: the Ray cluster has {have:g} GPUs now, each run asks for {gpus:g}: the runs wait until "

@@ -37,11 +37,20 @@ from pathlib import Path
 import numpy as np
 
 from coher_kit._fs import write_atomic
+from coher_kit._lock import LOCK_NAME, DirLock, LockHeld
 
 FORMAT = 1
 METRIC_FIELDS = ("episodes", "env_steps", "stage", "stage_name", "success", "critic_loss", "actor_loss",
                  "q_mean", "goal_moved_share", "goal_shift", "updates", "wall_s", "episodes_per_s",
                  "test_played", "success_lo", "success_hi")
+# TensorBoard groups: the deterministic test rollouts' success rate (the one COHER promotes on),
+# its interval and the rollouts played are test statistics; everything else is the training's.
+TEST_METRICS = ("success", "test_played", "success_lo", "success_hi")
+
+
+def tensorboard_tag(key: str) -> str:
+    """The TensorBoard tag of a metrics.csv column: test/success, train/critic_loss, ..."""
+    return f"{'test' if key in TEST_METRICS else 'train'}/{key}"
 
 
 class RunDirError(RuntimeError):
@@ -165,6 +174,8 @@ class RunDir:
         self.identity = identity
         self.ckpt_root = self.root / "checkpoints"
         self._tb = None
+        self.lock = DirLock(self.root, "run directory")
+        self.lock_note: str | None = None  # set when a stale lock of a crashed process was taken over
 
     # --- opening ------------------------------------------------------------------------------
 
@@ -190,9 +201,27 @@ class RunDir:
 
     @classmethod
     def open(cls, root: Path, identity: RunIdentity, resume: bool, meta: dict | None = None) -> RunDir:
-        """Check that `root` may hold this run (a new run writes run.json: the identity and `meta`).
-        Raises RunDirError with the reason."""
+        """Check that `root` may hold this run (a new run writes run.json: the identity and `meta`)
+        and take its lock (one writer at a time; `close()` frees it). Raises RunDirError with the
+        reason, also while another process writes it."""
         root = Path(root)
+        if resume and not root.is_dir():
+            raise RunDirError(f"{root}: no run to resume here (no run.json); drop --resume to start one")
+        lock = DirLock(root, "run directory")
+        try:
+            note = lock.acquire()  # before reading anything: the holder may be writing it right now
+        except LockHeld as e:
+            raise RunDirError(str(e)) from None
+        try:
+            run = cls._open_locked(root, identity, resume, meta)
+        except BaseException:
+            lock.release()
+            raise
+        run.lock, run.lock_note = lock, note
+        return run
+
+    @classmethod
+    def _open_locked(cls, root: Path, identity: RunIdentity, resume: bool, meta: dict | None) -> RunDir:
         existing = cls._read_identity(root) if root.exists() else None
         if resume:
             if existing is None:
@@ -206,7 +235,7 @@ class RunDir:
         if existing is not None:
             raise RunDirError(f"{root}: already holds a run ({existing.describe()}); "
                               "pass --resume to continue it or choose another --run-dir")
-        if root.exists() and any(root.iterdir()):
+        if root.exists() and any(p.name != LOCK_NAME for p in root.iterdir()):
             raise RunDirError(f"{root}: directory is not empty and holds no coher-kit run; choose another --run-dir")
         root.mkdir(parents=True, exist_ok=True)
         run = cls(root, identity)
@@ -253,7 +282,7 @@ class RunDir:
         if tb is not None:
             for k, v in row.items():
                 if isinstance(v, (int, float)) and k != "episodes":
-                    tb.add_scalar(f"train/{k}", v, global_step=int(row["episodes"]))
+                    tb.add_scalar(tensorboard_tag(k), v, global_step=int(row["episodes"]))
             tb.flush()
 
     def append_event(self, event: dict) -> None:
@@ -411,3 +440,4 @@ class RunDir:
         if self._tb is not None:
             self._tb.close()
             self._tb = None
+        self.lock.release()
