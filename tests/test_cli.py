@@ -19,9 +19,9 @@ def run(argv, capsys) -> tuple[int, str, str]:
 @pytest.mark.parametrize("argv, message", [
     (["train", PUSH, "--bogus"], "error: coher-kit train: No such option: --bogus (see 'coher-kit train --help')"),
     (["trian"], "error: coher-kit: No such command 'trian'. Did you mean 'train'? (see 'coher-kit --help')"),
-    (["train"], "error: coher-kit train: Missing argument 'file'. (see 'coher-kit train --help')"),
+    (["train"], "error: coher-kit train: Missing argument 'FILE'. (see 'coher-kit train --help')"),
     (["validate", "--format", "xml", PUSH],
-     "error: coher-kit validate: Invalid value for --format: 'xml' is not one of: text, json "
+     "error: coher-kit validate: Invalid value for '--format': 'xml' is not one of 'text', 'json'. "
      "(see 'coher-kit validate --help')"),
 ])
 def test_a_malformed_command_line_is_one_line_and_exit_code_2(argv, message, capsys):
@@ -44,4 +44,5 @@ def test_help_and_the_commands_own_outcomes_keep_their_exit_codes(capsys):
     code, out, _ = run(["validate", "-q", PUSH], capsys)
     assert code == 0
     code, _, err = run(["train", PUSH, "--method", "foo"], capsys)
-    assert code == 1 and err == "error: --method: unknown method 'foo' (choose coher, her, hgg or cher)\n"
+    assert code == 2 and err == ("error: coher-kit train: Invalid value for '--method': 'foo' is not one of 'coher', "
+                                 "'her', 'hgg', 'cher'. (see 'coher-kit train --help')\n")

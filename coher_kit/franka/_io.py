@@ -13,7 +13,11 @@ ERR_STAGE_RANGE = "--stage {spec}: curriculum '{name}' has stages 0..{last} (or 
 
 
 class StageError(ValueError):
-    """A --stage value that names no stage of the curriculum."""
+    """A stage that cannot be exported (the message names it)."""
+
+
+class StageChoiceError(StageError):
+    """A --stage value that names no stage of the curriculum (a bad option value: exit code 2)."""
 
 
 def sha256_of(path: str | os.PathLike) -> str:
@@ -41,4 +45,4 @@ def select_stage(cur: Curriculum, spec: str | int | None) -> ResolvedStage:
     if 0 <= i < len(stages):
         return stages[i]
     names = ", ".join(st.name for st in stages)
-    raise StageError(ERR_STAGE_RANGE.format(spec=text, name=cur.name, last=len(stages) - 1, names=names))
+    raise StageChoiceError(ERR_STAGE_RANGE.format(spec=text, name=cur.name, last=len(stages) - 1, names=names))

@@ -27,7 +27,7 @@ def register(app: typer.Typer) -> None:
         """Export a stage as a real-world layout for a Franka: layout.json/csv (Franka base frame),
         a printable measurement sheet (SVG, PDF), meshes (STL, GLB) and a MoveIt planning scene."""
         from coher_kit.curriculum.problems import CurriculumError
-        from coher_kit.franka._io import StageError
+        from coher_kit.franka._io import StageChoiceError, StageError
         from coher_kit.franka.export import export_franka
         from coher_kit.franka.mounting import MountError, parse_mount
 
@@ -37,9 +37,9 @@ def register(app: typer.Typer) -> None:
             bad_value("--mount", str(e))
         try:
             result = export_franka(file, stage, out, mounting)
-        except StageError as e:
+        except StageChoiceError as e:
             bad_value("--stage", str(e))
-        except CurriculumError as e:
+        except (CurriculumError, StageError) as e:
             fail(str(e))
         except OSError as e:
             fail(f"{e.filename or out}: cannot write: {e.strerror or e}")

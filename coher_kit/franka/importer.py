@@ -103,12 +103,13 @@ def _onto_table(name: str, centre_xy, size_xy, yaw_deg: float, half_xy, tol_m: f
     corners = box_footprint_xy(centre, size_xy, yaw_deg)
     over = np.maximum(np.abs(corners) - half_xy, 0.0).max(axis=0)  # per axis, metres
     worst = float(over.max())
-    if worst <= 1e-9:
+    if worst <= 10 ** -DIGITS:  # the export's own rounding after a rotation, not a measurement
         return centre
     if worst > tol_m + 1e-9:
         raise LayoutImportError(ERR_BEYOND.format(name=name, mm=worst * 1e3, tol=tol_m * 1e3))
     side = np.sign(corners[np.argmax(np.abs(corners), axis=0), [0, 1]])  # the edge each axis pokes over
-    centre -= side * over
+    # 20 micrometres more, so that rounding the written numbers (DIGITS) cannot put it back over
+    centre -= side * np.where(over > 0, over + 2 * 10**-DIGITS, 0.0)
     warnings.append(WARN_NUDGED.format(name=name, mm=worst * 1e3, tol=tol_m * 1e3))
     return centre
 

@@ -19,7 +19,7 @@ def test_export_then_import(tmp_path):
                               "--mount", "x=-0.42,yaw=5"])  # fmt: skip
     assert res.exit_code == 0, res.output
     assert "stage 3 'tall_wall'" in res.stdout
-    assert "warning: obstacle2 (obstacle)" in res.stderr
+    assert "warning: coher-kit export-franka: obstacle2 (obstacle)" in res.stderr
     for f in ("layout.json", "layout.csv", "sheet.svg", "sheet.pdf", "meshes/scene.glb", "meshes/scene.stl",
               "moveit/collision_objects.yaml", "moveit/pick_and_place_tall_wall.scene"):  # fmt: skip
         assert (out / f).is_file(), f
@@ -39,15 +39,17 @@ def test_bad_inputs_one_line_exit_1(tmp_path):
     cases = [
         (["export-franka", str(clash), "--out", str(tmp_path)],
          "stage 1 'wall': obstacle name 'table' is also a name of the layout's own items"),
-        (["export-franka", str(PICK_AND_PLACE), "--stage", "4", "--out", str(tmp_path)], "--stage 4: curriculum"),
-        (["export-franka", str(PICK_AND_PLACE), "--mount", "pitch=3", "--out", str(tmp_path)], "--mount: unknown key"),
+        (["export-franka", str(PICK_AND_PLACE), "--stage", "4", "--out", str(tmp_path)], "'--stage': --stage 4: curriculum"),
+        (["export-franka", str(PICK_AND_PLACE), "--mount", "pitch=3", "--out", str(tmp_path)], "'--mount': --mount: unknown key"),
         (["export-franka", str(tmp_path / "none.yaml"), "--out", str(tmp_path)], "none.yaml:1: <file>: "),
         (["import-franka", str(tmp_path / "none.json")], "none.json: cannot read"),
-        (["import-franka", str(tmp_path / "none.json"), "--out", str(tmp_path)], f"--out {tmp_path}: is a directory"),
+        (["import-franka", str(tmp_path / "none.json"), "--out", str(tmp_path)], f"'--out': {tmp_path} is a directory"),
     ]
     for args, start in cases:
         res = runner.invoke(app, args)
-        assert res.exit_code == 1 and isinstance(res.exception, SystemExit), (args, res.output, res.exception)
+        code = 2 if start.startswith("'--") else 1  # a bad option value, else a bad file
+        assert res.exit_code == code and isinstance(res.exception, SystemExit), (args, res.output, res.exception)
+        assert res.stderr.startswith(f"error: coher-kit {args[0]}: ")
         assert start in res.stderr
         assert len(res.stderr.strip().splitlines()) == 1 and "Traceback" not in res.output
     assert not (tmp_path / "layout.json").exists()

@@ -104,7 +104,7 @@ def test_measured_positions_come_back_in_the_table_frame(stage4_export, tmp_path
 
     _edit(layout, measured)
     path, warnings = import_franka(layout)
-    assert any(w.startswith("obstacle2: min/max corners disagree") for w in warnings)
+    assert any(w.startswith("import read center_m/size_m/yaw_deg; the derived min/max corners of obstacle2 ") for w in warnings)
     st = load_curriculum(path).resolved_stages()[0]
     ob2 = {o.name: o for o in st.obstacles}["obstacle2"]
     np.testing.assert_allclose(ob2.center_m, (0.13, -0.10, 0.445), atol=1e-6)

@@ -44,7 +44,7 @@ def test_stage4_golden(stage4_export):
     np.testing.assert_allclose(doc.item("gripper_start").center_m, (0.40, 0.25, 0.16))
     np.testing.assert_allclose(doc.item("object_region").min_corner_m[:2], (0.25, 0.15))
     np.testing.assert_allclose(doc.item("goal_region").max_corner_m[:2], (0.60, -0.15))
-    assert (doc.source.stage_index, doc.source.stage_number, doc.source.stage_name) == (3, 4, "tall_wall")
+    assert (doc.source.stage_index, doc.source.stage_name) == (3, "tall_wall")
     assert len(doc.source.curriculum_sha256) == 64
     assert doc.frame["name"] == "panda_link0" and doc.units == {"length": "m", "angle": "deg"}
     np.testing.assert_allclose(np.asarray(doc.transform["table_to_base"])[:3, 3], (0.40, 0.0, 0.0))

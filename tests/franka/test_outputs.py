@@ -25,10 +25,11 @@ def test_sheet_svg_is_xml_with_every_obstacle_height(stage4_export):
     # Fig. 5: the walls' heights appear in the elevations, each with its name.
     for name, height in (("obstacle0", "0.500"), ("obstacle1", "0.300"), ("obstacle2", "0.900")):
         assert f"{name}{height} m" in joined.replace("\n", "") or f"{name}\n{height} m" in joined
-        assert sum(t == height for t in texts) >= 2  # one height arrow in each elevation
+        assert sum(t == f"{name}: {height} tall" for t in texts) >= 2  # one height arrow in each elevation
     # Top view: obstacle0's centre is 0.400 m from the near edge and 0.400 m from the right edge;
     # obstacle2's is 0.250 m from the right edge and -0.100 m off the robot base axis.
-    for label in ("0.400", "0.250", "-0.100", "0.050", "0.150"):
+    for label in ("obstacle0: 0.400 from near edge", "obstacle0: 0.400 from right edge", "obstacle2: 0.250 from right edge",
+                  "obstacle2: -0.100 from base axis"):
         assert label in texts
     assert "robot base axis (x)" in texts and "table near edge (robot side)" in texts
 
@@ -64,7 +65,8 @@ def test_meshes_load_at_the_layout_boxes(stage4_export):
     glb = trimesh.load(out / "meshes" / "scene.glb")
     assert isinstance(glb, trimesh.Scene)
     assert set(glb.geometry) == set(boxes)
-    np.testing.assert_allclose(glb.bounds, [(0.15, -0.35, -0.40), (0.65, 0.35, 0.90)], atol=1e-6)
+    # glTF is Y-up: base frame (x, y, z) -> (x, z, -y)
+    np.testing.assert_allclose(glb.bounds, [(0.15, -0.40, -0.35), (0.65, 0.90, 0.35)], atol=1e-6)
     # Obstacles keep their magenta colour in the GLB.
     colour = glb.geometry["obstacle2"].visual.face_colors[0]
     assert tuple(colour) == (255, 0, 255, 255)

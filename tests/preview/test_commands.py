@@ -5,10 +5,8 @@ from __future__ import annotations
 from pathlib import Path
 
 import pytest
-import typer
 from typer.testing import CliRunner
 
-from coher_kit.preview.commands import register
 from tests.preview.test_static import scene_nodes
 
 REPO = Path(__file__).resolve().parents[2]
@@ -17,26 +15,23 @@ REACH = str(REPO / "curricula" / "reach_wall.yaml")
 
 @pytest.fixture(scope="module")
 def app():
-    app = typer.Typer(pretty_exceptions_enable=False)
-    register(app)
+    from coher_kit import cli
 
-    @app.command("noop", hidden=True)
-    def _noop() -> None:  # a second command keeps typer from collapsing the app into `preview`
-        pass
-
-    return app
+    return cli.app
 
 
 def run(app, *args):
     return CliRunner().invoke(app, ["preview", *args])
 
 
-def one_error_line(r) -> str:
-    assert r.exit_code == 1 and isinstance(r.exception, SystemExit), (r.output, r.exception)
+def one_error_line(r, code: int = 1) -> str:
+    """The error without its `error: coher-kit preview: ` prefix."""
+    assert r.exit_code == code and isinstance(r.exception, SystemExit), (r.output, r.exception)
     assert "Traceback" not in r.output
     lines = [ln for ln in r.output.splitlines() if ln.strip()]
     assert len(lines) == 1, r.output
-    return lines[0]
+    assert lines[0].startswith("error: coher-kit preview: "), lines[0]
+    return lines[0].removeprefix("error: coher-kit preview: ")
 
 
 def test_png_and_html_exports(app, tmp_path):
@@ -63,30 +58,30 @@ def test_invalid_curriculum_names_file_and_line(app, tmp_path):
 
 
 def test_stage_out_of_range_before_anything_is_written(app, tmp_path):
-    line = one_error_line(run(app, REACH, "--stage", "4", "--png", str(tmp_path / "png")))
-    assert "stage 4 is out of range: curriculum 'reach_wall' has 2 stages (0..1)" in line
+    line = one_error_line(run(app, REACH, "--stage", "4", "--png", str(tmp_path / "png")), 2)
+    assert "Invalid value for '--stage': no stage '4' in curriculum 'reach_wall' (stages: 0 open, 1 wall)" in line
     assert not (tmp_path / "png").exists()
-    line = one_error_line(run(app, REACH, "--stage", "4"))  # the server is never started
-    assert "stage 4 is out of range" in line
+    line = one_error_line(run(app, REACH, "--stage", "4"), 2)  # the server is never started
+    assert "no stage '4'" in line
 
 
 def test_unusable_host_or_port_is_one_line_not_a_hang(app):
     line = one_error_line(run(app, REACH, "--host", "192.0.2.254"))  # TEST-NET: not this machine
     assert line.startswith("--host 192.0.2.254: cannot listen there"), line
-    line = one_error_line(run(app, REACH, "--port", "70000"))
-    assert line == "--port 70000: must be between 1 and 65535", line
+    line = one_error_line(run(app, REACH, "--port", "70000"), 2)
+    assert line.startswith("Invalid value for '--port': "), line
 
 
 def test_policy_of_a_missing_run_is_one_line(app, tmp_path):
-    line = one_error_line(run(app, REACH, "--policy", str(tmp_path / "run")))
-    assert line.startswith(f"--policy {tmp_path / 'run'}: ") and "policy_final.pt" in line
+    line = one_error_line(run(app, REACH, "--run", str(tmp_path / "run")))
+    assert line.startswith(f"--run {tmp_path / 'run'}: ") and "policy_final.pt" in line
 
 
 def test_static_outputs_refuse_a_directory_page_and_a_policy(app, tmp_path):
-    line = one_error_line(run(app, REACH, "--html", str(tmp_path)))
-    assert line.startswith(f"--html {tmp_path}: is a directory; give the page's file name"), line
-    line = one_error_line(run(app, REACH, "--html", str(tmp_path / "p.html"), "--policy", str(tmp_path / "run")))
-    assert line.startswith("--policy: rollouts play in the live viewer only"), line
+    line = one_error_line(run(app, REACH, "--html", str(tmp_path)), 2)
+    assert line.startswith(f"Invalid value for '--html': {tmp_path} is a directory; give the page's file name"), line
+    line = one_error_line(run(app, REACH, "--html", str(tmp_path / "p.html"), "--run", str(tmp_path / "run")), 2)
+    assert line.startswith("Invalid value for '--run': rollouts play in the live viewer only"), line
     assert list(tmp_path.iterdir()) == []  # nothing written, no temporary file left
 
 
@@ -95,4 +90,4 @@ def test_registered_in_the_coher_kit_cli():
 
     assert "coher_kit.preview.commands" in cli._COMMAND_MODULES
     r = CliRunner().invoke(cli.app, ["preview", "--help"])
-    assert r.exit_code == 0 and "--html" in r.output and "--policy" in r.output
+    assert r.exit_code == 0 and "--html" in r.output and "--run RUN" in r.output

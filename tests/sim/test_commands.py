@@ -30,8 +30,9 @@ def test_compile_bad_stage_and_missing_file(tmp_path):
     r = CliRunner().invoke(app, ["compile", str(REPO / "curricula" / "push.yaml"), "--out", str(tmp_path), "--stage", "7"])
     # CliRunner turns an uncaught exception into exit code 1 without printing it: the command must
     # have exited itself (SystemExit), with one line naming the problem
-    assert r.exit_code == 1 and isinstance(r.exception, SystemExit), r.exception
-    assert "stage 7 is out of range" in r.output and len(r.output.strip().splitlines()) == 1
+    assert r.exit_code == 2 and isinstance(r.exception, SystemExit), r.exception  # a bad option value
+    assert "Invalid value for '--stage': no stage '7' in curriculum 'push'" in r.output
+    assert len(r.output.strip().splitlines()) == 1
     r = CliRunner().invoke(app, ["compile", str(tmp_path / "none.yaml"), "--out", str(tmp_path)])
     assert r.exit_code == 1 and isinstance(r.exception, SystemExit), r.exception
-    assert r.output == f"{tmp_path / 'none.yaml'}:1: <file>: no such file\n"
+    assert r.output == f"error: coher-kit compile: {tmp_path / 'none.yaml'}:1: <file>: no such file\n"

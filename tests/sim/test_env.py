@@ -175,10 +175,10 @@ def test_reach_has_no_object_option():
 
 
 def test_stage_out_of_range():
-    with pytest.raises(CompileError, match=r"stage 4 is out of range: curriculum 'push' has 4 stages \(0..3\)"):
+    with pytest.raises(CompileError, match=r"no stage '4' in curriculum 'push' \(stages: 0 open_table, 1 far_wall, "):
         StageEnv(PUSH, stage=4)
     env = StageEnv(REACH)
-    with pytest.raises(CompileError, match=r"stage -1 is out of range: curriculum 'reach_wall' has 2 stages"):
+    with pytest.raises(CompileError, match=r"no stage '-1' in curriculum 'reach_wall' \(stages: 0 open, 1 wall\)"):
         env.set_stage(-1)
     assert env.stage == 0
 

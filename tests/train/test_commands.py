@@ -28,8 +28,8 @@ def train(*args):
     return result
 
 
-def one_line_error(result, contains):
-    assert result.exit_code == 1 and isinstance(result.exception, SystemExit), (result.output, result.exception)
+def one_line_error(result, contains, code: int = 1):
+    assert result.exit_code == code and isinstance(result.exception, SystemExit), (result.output, result.exception)
     lines = result.stderr.strip().splitlines()
     assert len(lines) == 1 and contains in lines[0], result.stderr
     assert "Traceback" not in result.output
@@ -82,9 +82,9 @@ def evaluate_bad_input(run: Path):
     def ev(*args):
         return CliRunner().invoke(app, ["evaluate", *map(str, args)])
 
-    one_line_error(ev(run, "--stage", 2), "--stage 2: the curriculum 'reach_wall' has stages 0..1")
+    one_line_error(ev(run, "--stage", 2), "'--stage': no stage '2' in curriculum 'reach_wall' (stages: 0 open, 1 wall)", 2)
     one_line_error(ev(run.parent / "nope"), "nope: no such run directory")
-    one_line_error(ev(run, "--policy", "worst"), "--policy: unknown policy 'worst' (final or best)")
+    one_line_error(ev(run, "--policy", "worst"), "'--policy': 'worst' is not one of 'final', 'best'", 2)
     bad = run.parent / "bad"
     bad.mkdir()
     (bad / "curriculum.yaml").write_text(CURRICULUM.read_text())
@@ -92,9 +92,9 @@ def evaluate_bad_input(run: Path):
     one_line_error(ev(bad), "policy_final.pt: unreadable policy")
     out = run.parent / "out"
     out.mkdir()
-    one_line_error(ev(run, "--video", out / "v.txt"), "v.txt: the video is an mp4; give a file name ending in .mp4")
+    one_line_error(ev(run, "--video", out / "v.txt"), "v.txt: the video is an mp4; give a file name ending in .mp4", 2)
     (out / "d.mp4").mkdir()
-    one_line_error(ev(run, "--video", out / "d.mp4"), "d.mp4: is a directory")
+    one_line_error(ev(run, "--video", out / "d.mp4"), "d.mp4: is a directory", 2)
     (out / "notes").write_text("mine")
     one_line_error(ev(run, "--episodes", 1, "--video", out / "notes" / "v.mp4"), "v.mp4: cannot write the video: ")
     assert sorted(p.name for p in out.iterdir()) == ["d.mp4", "notes"]  # nothing left behind
@@ -110,7 +110,7 @@ def test_her_trains_directly_on_the_last_stage(tmp_path):
 
 
 @pytest.mark.parametrize("args, message", [
-    (["--method", "hgg2"], "--method: unknown method 'hgg2' (choose coher, her, hgg or cher)"),
+    (["--method", "hgg2"], "'--method': 'hgg2' is not one of 'coher', 'her', 'hgg', 'cher'"),
     (["--config", FIXTURES / "unknown_key.yaml"], "unknown_key.yaml: unknown key 'learning_rate' (known: method,"),
     (["--config", FIXTURES / "bad_value.yaml"], "bad_value.yaml: gamma: Input should be less than 1"),
     (["--config", FIXTURES / "not_a_mapping.yaml"], "not_a_mapping.yaml: an override file must be a mapping"),
@@ -120,14 +120,14 @@ def test_her_trains_directly_on_the_last_stage(tmp_path):
     (["--config", FIXTURES / "near_miss_key.yaml"], "near_miss_key.yaml: unknown key 'n_stepp' (did you mean 'n_step'? known:"),
     (["--config", FIXTURES / "malformed.yaml"], "malformed.yaml:3: not valid YAML: expected the node content"),
     (["--config", FIXTURES / "binary.yaml"], "binary.yaml: not a UTF-8 text file"),
-    (["--seed", "-1"], "--seed: must be 0 or more, got -1"),
-    (["--device", "tpu"], "--device: unknown device 'tpu' (cpu or cuda)"),
+    (["--seed", "-1"], "'--seed': Input should be greater than or equal to 0"),
+    (["--device", "tpu"], "'--device': 'tpu' is not one of 'cpu', 'cuda'"),
     pytest.param(["--device", "cuda"], "--device cuda: no CUDA device is available to torch here",
                  marks=pytest.mark.skipif(torch.cuda.is_available(), reason="CUDA is present")),
 ])
 def test_bad_options_give_one_line(tmp_path, args, message):
     r = train("--run-dir", tmp_path / "run", *args)
-    one_line_error(r, message)
+    one_line_error(r, message, 2 if message.startswith("'--") else 1)  # a bad value, or a bad file
     assert not (tmp_path / "run" / "run.json").exists()
 
 

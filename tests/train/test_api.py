@@ -1,0 +1,95 @@
+"""The documented Python API (the README's example, run as written), TensorBoard's tags, and
+evaluate's video, progress and summary line."""
+
+from __future__ import annotations
+
+import json
+import os
+import re
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+from typer.testing import CliRunner
+
+import coher_kit
+from coher_kit.cli import app
+
+ROOT = Path(__file__).resolve().parents[2]
+REACH = ROOT / "curricula" / "reach_wall.yaml"
+TINY = Path(__file__).parent / "fixtures" / "tiny.yaml"
+
+
+@pytest.fixture(scope="module")
+def workdir(tmp_path_factory):
+    """A folder like the README's: curricula/ and runs/reach_wall-coher-s0 (a tiny trained run)."""
+    d = tmp_path_factory.mktemp("api")
+    (d / "curricula").symlink_to(ROOT / "curricula")
+    r = CliRunner().invoke(app, ["train", str(REACH), "--config", str(TINY), "--no-progress", "--max-episodes", "4",
+                                 "--run-dir", str(d / "runs" / "reach_wall-coher-s0")])
+    assert r.exit_code == 0, r.output
+    return d
+
+
+def test_the_readme_example_runs_as_written(workdir):
+    readme = (ROOT / "README.md").read_text()
+    section = readme.split("## Python API", 1)[1]
+    code = re.search(r"```python\n(.*?)```", section, re.S).group(1)
+    assert "coher_kit.make_env(" in code and "coher_kit.load_policy(" in code
+    p = subprocess.run([sys.executable, "-c", code], cwd=workdir, capture_output=True, text=True, timeout=300,
+                       env={**os.environ, "PYTHONPATH": str(ROOT)})
+    assert p.returncode == 0, p.stderr
+    assert re.fullmatch(r"success: [01]\.0\n", p.stdout), p.stdout
+
+
+def test_one_load_policy(workdir):
+    from coher_kit.preview import policy as preview_policy
+    from coher_kit.train import api as train_api
+    from coher_kit.train.policy import load_policy
+
+    assert coher_kit.load_policy is load_policy is preview_policy.load_policy
+    assert not hasattr(train_api, "load_policy") or train_api.load_policy is load_policy
+    policy = coher_kit.load_policy(workdir / "runs" / "reach_wall-coher-s0", "best")
+    env = coher_kit.make_env(REACH, stage="wall")
+    obs, _ = env.reset(seed=0)
+    a = policy.act(obs)
+    assert a.shape == (4,) and (abs(a) <= 1).all() and env.stage == 1
+
+
+def test_tensorboard_calls_test_success_so(workdir):
+    from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
+
+    acc = EventAccumulator(str(workdir / "runs" / "reach_wall-coher-s0" / "tb"))
+    acc.Reload()
+    tags = acc.Tags()["scalars"]
+    assert "test/success" in tags and "train/success" not in tags and "train/critic_loss" in tags
+
+
+def test_evaluate_video_films_a_few_episodes_with_a_summary_line(workdir, tmp_path):
+    import imageio.v2 as imageio
+
+    run = workdir / "runs" / "reach_wall-coher-s0"
+    video = tmp_path / "v.mp4"
+    r = CliRunner().invoke(app, ["evaluate", str(run), "--episodes", "4", "--video", str(video), "--video-episodes", "2",
+                                 "--stage", "open"])
+    assert r.exit_code == 0, r.output
+    out = json.loads(r.stdout)  # stdout stays one JSON line for tools
+    assert out["episodes"] == 4 and out["video_episodes"] == 2 and out["stage"] == 0
+    assert imageio.get_reader(video).count_frames() == 2 * 50
+    k = round(out["success"] * 4)
+    assert r.stderr.strip().splitlines()[-1] == (f"{run}: {out['policy']} succeeded in {k}/4 episodes "
+                                                 f"({out['success']:.0%}) on stage 0 'open'; video of the first 2 in {video}")
+
+
+def test_evaluate_default_films_three_and_shows_progress():
+    from coher_kit.train.commands import _EpisodeBar
+
+    seen = []
+    with _EpisodeBar(True, "evaluate") as bar:
+        for k in range(1, 4):
+            bar(k, 3)
+            seen.append(bar.progress.tasks[0].completed)
+    assert seen == [1, 2, 3]
+    r = CliRunner().invoke(app, ["evaluate", "--help"], env={"COLUMNS": "200"})
+    assert re.search(r"--video-episodes K .*\[default: 3; x>=1\]", r.output)
