@@ -158,7 +158,8 @@ def summary_lines(doc: dict) -> list[str]:
     for name, arm in doc["arms"].items():
         lines.append(f"{name:>18}: median per stage (runs that passed it) " + " / ".join(cell(s) for s in arm["stages"]))
     largest = {n: max(a["stages"], key=lambda s: s.get("share_of_mean_total", -1)) for n, a in doc["arms"].items()}
-    parts = [f"{n} stage {s['stage_index'] + 1} {s['share_of_mean_total']:.0%}"
+    # stages counted from 0, as every coher-kit message, option and figure counts them
+    parts = [f"{n} stage {s['stage_index']} {s['share_of_mean_total']:.0%}"
              for n, s in largest.items() if "share_of_mean_total" in s]
     lines.append(f"stages: {len(doc['arms'])} arms; largest share of the mean total: {', '.join(parts) or '-'}")
     return lines

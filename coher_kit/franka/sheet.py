@@ -67,13 +67,14 @@ def _dim(ax, a, b, text: str, colour: str = DIM_COLOUR):
                    bbox=dict(boxstyle="square,pad=0.1", fc="white", ec="none", alpha=0.85))  # fmt: skip
 
 
-def declutter(ax, labels, step_pt: float = FONT * 1.4, tries: int = 40) -> None:
-    """Move labels (matplotlib Text, in order) down the page one text line at a time until none
-    overlaps an earlier one: dimension labels of neighbouring obstacles would print over each other."""
+def declutter(ax, labels, fixed=(), step_pt: float = FONT * 1.4, tries: int = 40) -> None:
+    """Move labels (matplotlib Text in data coordinates, in order) down the page one text line at
+    a time until none overlaps an earlier one or a `fixed` text: dimension labels of neighbouring
+    obstacles would print over each other."""
     fig = ax.figure
     ax.apply_aspect()  # the final data-to-page mapping, as the saved page has it
     renderer = fig.canvas.get_renderer()
-    placed = []
+    placed = [t.get_window_extent(renderer).expanded(1.05, 1.15) for t in fixed]
     for t in labels:
         for _ in range(tries):
             box = t.get_window_extent(renderer).expanded(1.05, 1.15)
@@ -166,6 +167,7 @@ def _elevation(ax, doc: LayoutDoc, fr: _Frames, axis: int) -> None:
     ax.axhline(0.0, color="black", lw=0.8)
     obstacles = sorted(doc.of_kind("obstacle"), key=lambda it: -it.height_above_table_m)
     placed: list[float] = []
+    labels, names = [], []
     max_top = max([it.height_above_table_m for it in obstacles] or [0.1])
     for it in obstacles:
         lo, hi = fr.table_aabb(it)
@@ -178,11 +180,12 @@ def _elevation(ax, doc: LayoutDoc, fr: _Frames, axis: int) -> None:
         while any(abs(x - px) < 0.06 for px in placed):
             x, shifts = x + 0.07, shifts + 1
         placed.append(x)
-        _dim(ax, (x, bottom), (x, top), f"{it.name}: {_fmt(top - bottom)} tall")
+        labels.append(_dim(ax, (x, bottom), (x, top), f"{it.name}: {_fmt(top - bottom)} tall"))
         # A shifted arrow's label goes up by two text lines (in points: independent of the scale).
         leader = dict(arrowstyle="-", color="grey", lw=0.4) if shifts else None
-        ax.annotate(f"{it.name}\n{_fmt(top)} m", xy=(x, top), xytext=(0, 3 + 2.6 * FONT * shifts),
-                    textcoords="offset points", fontsize=FONT, ha="center", va="bottom", arrowprops=leader)  # fmt: skip
+        names.append(ax.annotate(f"{it.name}\n{_fmt(top)} m", xy=(x, top), xytext=(0, 3 + 2.6 * FONT * shifts),
+                                 textcoords="offset points", fontsize=FONT, ha="center", va="bottom",
+                                 arrowprops=leader))  # fmt: skip
     ref = "right edge" if axis == 1 else "near edge"
     ax.set_xlabel(
         f"{'-y' if axis == 1 else 'x'} in the table frame, m from the table centre (table {ref} at "
@@ -196,6 +199,7 @@ def _elevation(ax, doc: LayoutDoc, fr: _Frames, axis: int) -> None:
     ax.set_title(f"{view}: obstacle heights above the table top", fontsize=FONT + 2)
     ax.set_xlim(-half - 0.08, half + 0.12)
     ax.set_ylim(-min(t.size_m[2], 0.15), max_top * 1.25 + 0.1)
+    declutter(ax, labels, fixed=names)
 
 
 def _numbers_table(ax, doc: LayoutDoc, fr: _Frames) -> None:

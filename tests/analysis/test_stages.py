@@ -48,7 +48,7 @@ def test_per_stage_statistics_keep_unfinished_runs_apart(tmp_path, capsys):
     lines = stdout.splitlines()
     assert lines[0] == "      paper (mean): 5,810 / 2,332 / 3,454 / 9,741"
     assert lines[1] == "                n3: median per stage (runs that passed it) 800 (3) / 300 (3) / 200 (2) +1 on it / 400 (2)"
-    assert lines[2] == "stages: 1 arms; largest share of the mean total: n3 stage 1 47%"
+    assert lines[2] == "stages: 1 arms; largest share of the mean total: n3 stage 0 47%"
     assert lines[3] == f"wrote {out}"
 
 

@@ -122,5 +122,13 @@ def test_sheet_labels_name_their_item_and_do_not_overlap(stage4_export):
     for i, a in enumerate(boxes):
         for j in range(i):
             assert not a.overlaps(boxes[j]), (dims[i].get_text(), dims[j].get_text())
+    for elevation in fig.axes[1:3]:  # heights: each names its obstacle; no label over another
+        texts = [t for t in elevation.texts if t.get_text()]
+        tall = [t for t in texts if t.get_text().endswith(" tall")]
+        assert sorted(t.get_text().split(":")[0] for t in tall) == sorted(names)
+        boxes = [t.get_window_extent(renderer) for t in texts]
+        for i, a in enumerate(boxes):
+            for j in range(i):
+                assert not a.overlaps(boxes[j]), (texts[i].get_text(), texts[j].get_text())
     assert "paper: stage" not in fig._suptitle.get_text() and "stage 3 'tall_wall'" in fig._suptitle.get_text()
     assert "stage_number" not in (json.loads(Path(doc.files[0]).read_text())["source"])

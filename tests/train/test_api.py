@@ -92,4 +92,4 @@ def test_evaluate_default_films_three_and_shows_progress():
             seen.append(bar.progress.tasks[0].completed)
     assert seen == [1, 2, 3]
     r = CliRunner().invoke(app, ["evaluate", "--help"], env={"COLUMNS": "200"})
-    assert re.search(r"--video-episodes K .*\[default: 3; x>=1\]", r.output)
+    assert re.search(r"--video-episodes K .*\[default: 3; x>=1\]", " ".join(r.output.split()))
