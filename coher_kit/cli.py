@@ -13,32 +13,15 @@ from typing import Annotated, Any
 
 import typer
 from typer._click import exceptions
-from typer.core import TyperArgument, TyperCommand, TyperGroup
+from typer.core import TyperCommand, TyperGroup
 
 from coher_kit import __version__
+from coher_kit.cliutil import Command
 
 
 def _one_line(text: str) -> str:
     # typer 0.2x words a refused choice as pydantic does ("Value error, 'x' is not one of ...")
     return " ".join(text.replace("Value error, ", "").split())
-
-
-class _Argument(TyperArgument):
-    """An argument whose help shows its metavar (FILE, RUN) without the Python type typer 0.2x
-    prints beside it (`<list[Path]>`)."""
-
-    def display_type_rich(self, ctx) -> str | None:
-        return None if self.metavar is not None else super().display_type_rich(ctx)
-
-
-class Command(TyperCommand):
-    """A coher-kit command: its arguments' help without Python types (see _Argument)."""
-
-    def __init__(self, *args: Any, **kwargs: Any):
-        super().__init__(*args, **kwargs)
-        for p in self.params:
-            if type(p) is TyperArgument:
-                p.__class__ = _Argument
 
 
 class Group(TyperGroup):

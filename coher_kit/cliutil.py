@@ -9,12 +9,31 @@ input file or a failure.
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING, NoReturn
+from typing import TYPE_CHECKING, Any, NoReturn
 
 import typer
+from typer.core import TyperArgument, TyperCommand
 
 if TYPE_CHECKING:
     from coher_kit.curriculum.models import Curriculum
+
+class _Argument(TyperArgument):
+    """An argument whose help shows its metavar (FILE, RUN) without the Python type typer 0.2x
+    prints beside it (`<list[Path]>`)."""
+
+    def display_type_rich(self, ctx) -> str | None:
+        return None if self.metavar is not None else super().display_type_rich(ctx)
+
+
+class Command(TyperCommand):
+    """A coher-kit command: its arguments' help without Python types (see _Argument)."""
+
+    def __init__(self, *args: Any, **kwargs: Any):
+        super().__init__(*args, **kwargs)
+        for p in self.params:
+            if type(p) is TyperArgument:
+                p.__class__ = _Argument
+
 
 EXIT_FAILURE = 1
 EXIT_USAGE = 2

@@ -16,7 +16,7 @@ REPO = Path(__file__).resolve().parents[1]
 PUSH = str(REPO / "curricula" / "push.yaml")
 REACH = str(REPO / "curricula" / "reach_wall.yaml")
 COMMANDS = ("validate", "schema", "compile", "preview", "train", "evaluate", "sweep", "report", "export-franka",
-            "import-franka")
+            "import-franka", "results collect", "results table")
 
 
 def invoke(*args):
@@ -91,7 +91,7 @@ def test_every_line_of_a_curriculum_error_has_the_prefix(tmp_path):
 
 @pytest.mark.parametrize("command", COMMANDS)
 def test_help_shows_choices_and_an_example_without_python_types(command):
-    r = invoke(command, "--help")
+    r = invoke(*command.split(), "--help")
     assert r.exit_code == 0, r.output
     assert "Examples:" in r.output and f"coher-kit {command}" in r.output.split("Examples:")[1]
     assert not re.search(r"<(bool|str|int|float|path|list\[[A-Za-z]+\]|int range)>", r.output), r.output

@@ -9,51 +9,46 @@ from typing import Annotated
 
 import typer
 
+from coher_kit.cliutil import Command, examples, fail
+
 
 def register(app: typer.Typer) -> None:
     results = typer.Typer(help="Per-seed result records (committed) and the Table 1 made from them.",
-                          no_args_is_help=True)
+                          no_args_is_help=True, rich_markup_mode=None)
     app.add_typer(results, name="results")
 
-    @results.command()
+    @results.command(cls=Command, epilog=examples(
+        "coher-kit results collect runs/table1_pnp_paper --recipe paper --cap 100000 --into docs/results/table1_runs.json"))
     def collect(
-        run_dirs: Annotated[list[Path], typer.Argument(help="run or sweep directories", show_default=False)],
-        into: Annotated[Path, typer.Option("--into", help="records file (JSON), created if missing")],
-        recipe: Annotated[str, typer.Option("--recipe", help="the recipe the runs trained with, where the run "
-                                            "does not record it")] = None,
-        cap: Annotated[int, typer.Option("--cap", min=1, help="the declared episode cap of these runs")] = None,
+        run_dirs: Annotated[list[Path], typer.Argument(help="run or sweep directories", show_default=False, metavar="RUN")],
+        into: Annotated[Path, typer.Option("--into", metavar="FILE", help="records file (JSON), created if missing")],
+        recipe: Annotated[str | None, typer.Option("--recipe", metavar="NAME", help="the recipe the runs trained with, "
+                                                   "where the run does not record it")] = None,
+        cap: Annotated[int | None, typer.Option("--cap", min=1, metavar="N", help="the declared episode cap of these runs")] = None,
     ) -> None:
-        """Add or update the records of runs; a record only moves forward (more episodes or finished).
-
-        Example: coher-kit results collect runs/table1_pnp_paper --recipe paper --cap 100000 --into docs/results/table1_runs.json
-        """
+        """Add or update the records of runs; a record only moves forward (more episodes or finished)."""
         from coher_kit.sweep.runs import RunReadError
         from coher_kit.sweep.table1 import RecordsError, collect as collect_runs
 
         try:
             changes = collect_runs(run_dirs, into, recipe, cap, datetime.date.today().isoformat())
         except (RecordsError, RunReadError) as e:
-            typer.echo(f"error: results collect: {e}", err=True)
-            raise typer.Exit(1) from None
+            fail(str(e))
         for line in changes:
             typer.echo(line)
         typer.echo(f"results: {len(changes)} record(s) changed in {into}")
 
-    @results.command()
+    @results.command(cls=Command, epilog=examples("coher-kit results table docs/results/table1_runs.json --out docs/results"))
     def table(
-        records: Annotated[Path, typer.Argument(help="records file (JSON)", show_default=False)],
-        out: Annotated[Path, typer.Option("--out", help="output directory")] = Path("report"),
+        records: Annotated[Path, typer.Argument(help="records file (JSON)", show_default=False, metavar="RECORDS")],
+        out: Annotated[Path, typer.Option("--out", metavar="DIR", help="output directory")] = Path("report"),
     ) -> None:
-        """Table 1 (Markdown and JSON) with Kaplan-Meier medians and COHER-vs-HER tests, and figures.
-
-        Example: coher-kit results table docs/results/table1_runs.json --out docs/results
-        """
+        """Table 1 (Markdown and JSON) with Kaplan-Meier medians and COHER-vs-HER tests, and figures."""
         from coher_kit.sweep.table1 import RecordsError, write_table
 
         try:
             paths = write_table(records, out)
         except RecordsError as e:
-            typer.echo(f"error: results table: {e}", err=True)
-            raise typer.Exit(1) from None
+            fail(str(e))
         typer.echo((out / "table1.md").read_text(), nl=False)
         typer.echo(f"results: wrote {len(paths)} files into {out}")

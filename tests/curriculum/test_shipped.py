@@ -80,11 +80,12 @@ def test_schema_out_that_cannot_be_written_is_one_line(tmp_path):
     runner = CliRunner()
     r = runner.invoke(app, ["schema", "--out", str(tmp_path)])
     assert r.exit_code == 1 and isinstance(r.exception, SystemExit)
-    assert r.output == f"{tmp_path}: is a directory; give the schema file's name\n"
+    assert r.output == f"error: coher-kit schema: {tmp_path}: is a directory; give the schema file's name\n"
     (tmp_path / "file").write_text("mine")
     r = runner.invoke(app, ["schema", "--out", str(tmp_path / "file" / "s.json")])
     assert r.exit_code == 1 and isinstance(r.exception, SystemExit)
-    assert r.output.startswith(f"{tmp_path / 'file' / 's.json'}: cannot write the schema: ") and r.output.count("\n") == 1
+    assert r.output.startswith(f"error: coher-kit schema: {tmp_path / 'file' / 's.json'}: cannot write the schema: ")
+    assert r.output.count("\n") == 1
     assert (tmp_path / "file").read_text() == "mine"
 
 
