@@ -16,7 +16,7 @@ REPO = Path(__file__).resolve().parents[1]
 PUSH = str(REPO / "curricula" / "push.yaml")
 REACH = str(REPO / "curricula" / "reach_wall.yaml")
 COMMANDS = ("validate", "schema", "compile", "preview", "train", "evaluate", "sweep", "report", "export-franka",
-            "import-franka", "results collect", "results table")
+            "import-franka", "results collect", "results table", "recipes", "config show")
 
 
 def invoke(*args):

@@ -119,7 +119,7 @@ def test_a_resume_keeps_the_recorded_config_and_refuses_another_recipe(tmp_path)
     r = CliRunner().invoke(app, ["train", str(CURRICULUM), "--recipe", "fast", "--run-dir", str(run), "--resume",
                                  "--no-progress"])
     assert r.exit_code == 1
-    assert r.stderr.strip() == (f"error: --recipe fast: the run in {run} was started with recipe paper; resume it "
+    assert r.stderr.strip() == (f"error: coher-kit train: --recipe fast: the run in {run} was started with recipe paper; resume it "
                                 "with --recipe paper or without --recipe")
 
 
@@ -139,3 +139,4 @@ def test_recipes_and_config_show_commands():
     for bad in (["--recipe", "nope"], ["--runtime", "many"], ["--set", "n_step"]):
         r = CliRunner().invoke(app, ["config", "show", *bad])
         assert r.exit_code == 2 and r.stderr.count("\n") == 1, (bad, r.output)
+        assert r.stderr.startswith(f"error: coher-kit config show: Invalid value for '{bad[0]}': "), r.stderr
