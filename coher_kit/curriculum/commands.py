@@ -1,17 +1,28 @@
-"""`coher-kit validate` and `coher-kit schema`."""
+"""`coher-kit validate`, `coher-kit schema` and `coher-kit curriculum generate`."""
 
 from __future__ import annotations
 
 import json
 from pathlib import Path
-from typing import Annotated, Literal
+from typing import Annotated, Literal, Optional
 
 import typer
 
 from coher_kit.cliutil import choices, examples, fail
 
 
+GENERATE_HELP = """Write a curriculum that leads up to FINAL (a curriculum file with one stage, the final
+environment): `add` brings in the obstacles one at a time, least blocking first; `grow` grows
+every obstacle from the open table to its final size; `ramp` is add's order with each obstacle
+entering at half size. Each stage gets a comment saying how it was derived; the last stage is
+FINAL's."""
+
+
 def register(app: typer.Typer) -> None:
+    curriculum_app = typer.Typer(help="Curricula made from other files: generate.", no_args_is_help=True)
+    app.add_typer(curriculum_app, name="curriculum")
+    _generate_command(curriculum_app)
+
     @app.command(epilog=examples("coher-kit validate curricula/push.yaml",
                                  "coher-kit validate -q curricula/*.yaml",
                                  "coher-kit validate --format json curricula/push.yaml > problems.json"))
@@ -67,3 +78,33 @@ def register(app: typer.Typer) -> None:
             typer.echo(f"wrote {write_schema(path)}")
         except OSError as e:
             fail(f"{path}: cannot write the schema: {e.strerror or e}")
+
+
+def _generate_command(curriculum_app: typer.Typer) -> None:
+    @curriculum_app.command("generate", help=GENERATE_HELP,
+                            short_help="a curriculum leading up to a final environment (add, grow or ramp)",
+                            epilog=examples("coher-kit curriculum generate curricula/final/push.yaml --out push_add.yaml",
+                                            "coher-kit curriculum generate curricula/final/push.yaml --out push_grow.yaml "
+                                            "--strategy grow --stages 5"))
+    def generate(
+        final: Annotated[Path, typer.Argument(help="curriculum file with one stage", show_default=False, metavar="FINAL")],
+        out: Annotated[Path, typer.Option("--out", help="the curriculum file to write", show_default=False)],
+        stages: Annotated[Optional[int], typer.Option("--stages", help="stages in all, the final one included "
+                          "(add: 2 to obstacles + 1, default obstacles + 1; grow: default 4; ramp: obstacles + 2)")] = None,
+        strategy: Annotated[str, typer.Option("--strategy", help="how the stages are derived",
+                                              metavar=choices(("add", "grow", "ramp")))] = "add",
+        seed: Annotated[int, typer.Option("--seed", help="seed of the cube-to-goal segments sampled to measure blocking")] = 0,
+    ) -> None:
+        from coher_kit.curriculum.generate import GenerateError, OptionError
+        from coher_kit.curriculum.generate import generate as run
+        from coher_kit.curriculum.problems import CurriculumError
+
+        try:
+            path = run(final, out, strategy, stages, seed)
+        except OptionError as e:
+            fail(str(e), 2)
+        except CurriculumError as e:
+            fail("\n".join(p.format() for p in e.problems if p.severity == "error"))
+        except GenerateError as e:
+            fail(str(e))
+        typer.echo(f"wrote {path}")

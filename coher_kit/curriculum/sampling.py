@@ -127,6 +127,21 @@ class PointSampler:
             )
         )
 
+    def sample_many(self, rng: np.random.Generator, n: int) -> np.ndarray:
+        """n points (n, 3) of the same law as `sample`, drawn in batches of n candidates (for
+        Monte Carlo estimates over many tasks); SamplingError when a batch of n (at least BATCH)
+        holds no free point."""
+        out: list[np.ndarray] = []
+        got = 0
+        while got < n:
+            cand = self._draw(rng, max(n, BATCH))
+            free = cand[~self.boxes.overlaps(cand, self.clearance_m)] if self.boxes.names else cand
+            if not len(free):
+                return np.stack([self.sample(rng) for _ in range(n)])  # raises with the region's message
+            out.append(free[: n - got])
+            got += len(out[-1])
+        return np.concatenate(out)
+
     def blocked(self, point: np.ndarray) -> bool:
         """Whether a given point (3,) touches an obstacle with this sampler's clearance."""
         return bool(self.boxes.overlaps(np.asarray(point, dtype=float)[None], self.clearance_m)[0])
