@@ -15,15 +15,11 @@ import numpy as np
 
 from coher_kit.curriculum.models import Curriculum, Obstacle, ResolvedStage
 from coher_kit.frames import table_to_fetch_world
-from coher_kit.sim.sampling import REACH_GOAL_CLEARANCE_M, Boxes, stage_samplers
+from coher_kit.curriculum.scaling import cube_half_m
+from coher_kit.sim.sampling import Boxes, stage_samplers
 
 PAIRS = 50_000  # segments per estimate: standard error <= 0.0023 on a share
 SEED = 0
-
-
-def clearance_m(cur: Curriculum) -> float:
-    """Half edge of the moved thing: the cube, or for reach the goal clearance of the sampler."""
-    return cur.object.half_size_m if cur.object is not None else REACH_GOAL_CLEARANCE_M
 
 
 def segments_hit_box(p0: np.ndarray, p1: np.ndarray, centre, half, yaw_rad: float = 0.0) -> np.ndarray:
@@ -79,5 +75,5 @@ def hits(obstacles: tuple[Obstacle, ...], starts: np.ndarray, goals: np.ndarray,
 def blocked_fractions(cur: Curriculum, stage: ResolvedStage, n: int = PAIRS, seed: int = SEED) -> dict[str, float]:
     """Each obstacle of `stage` by name -> the share of its cube-to-goal segments it blocks."""
     starts, goals = sample_segments(cur, stage, n, seed)
-    h = hits(stage.obstacles, starts, goals, clearance_m(cur))
+    h = hits(stage.obstacles, starts, goals, cube_half_m(cur))
     return {ob.name: float(row.mean()) for ob, row in zip(stage.obstacles, h)}

@@ -29,7 +29,7 @@ import yaml
 
 from coher_kit.curriculum import blocking
 from coher_kit.curriculum.models import Curriculum, Obstacle, ResolvedStage
-from coher_kit.curriculum.scaling import growth_axis, grown, grown_all
+from coher_kit.curriculum.scaling import cube_half_m, growth_axis, grown, grown_all
 
 STRATEGIES = ("add", "grow", "ramp")
 GROW_STAGES = 4  # grow's default: the open table, 1/3, 2/3, the final stage
@@ -268,7 +268,7 @@ def generate_text(path: Path, out: Path, strategy: str = "add", n_stages: int | 
     cur, raw, text = _read_final(path)
     final = cur.resolved_stages()[0]
     starts, goals = blocking.sample_segments(cur, final, seed=seed)
-    probe = Probe(starts, goals, blocking.clearance_m(cur))
+    probe = Probe(starts, goals, cube_half_m(cur))
     if strategy == "grow":
         stages = _grow(final, probe, n_stages or GROW_STAGES)
     else:

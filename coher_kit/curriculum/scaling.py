@@ -9,7 +9,7 @@ MuJoCo model compiled at s = 1 bounds every smaller box (its bounding volumes st
 
 from __future__ import annotations
 
-from coher_kit.curriculum.models import Obstacle
+from coher_kit.curriculum.models import Curriculum, Obstacle
 
 # An obstacle is "low" when it is at most this many cube half sizes tall (two cube edges: 0.1 m
 # for the paper's 5 cm cube, the height of the push walls). A cube slides against such a wall at
@@ -18,6 +18,14 @@ from coher_kit.curriculum.models import Obstacle
 # (with or without the cube) goes over; it grows in height from the table up.
 LOW_HEIGHT_IN_HALF_SIZES = 4.0
 _EPS_M = 1e-9
+
+
+def cube_half_m(cur: Curriculum) -> float:
+    """Half edge of the thing moved past the obstacles: the cube, or for reach the goal clearance
+    of coher_kit.sim.sampling (a cube of that size at the gripper)."""
+    from coher_kit.sim.sampling import REACH_GOAL_CLEARANCE_M
+
+    return cur.object.half_size_m if cur.object is not None else REACH_GOAL_CLEARANCE_M
 
 
 def is_low(ob: Obstacle, cube_half_m: float) -> bool:

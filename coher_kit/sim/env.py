@@ -28,6 +28,7 @@ from gymnasium import spaces
 
 from coher_kit.curriculum.models import Curriculum
 from coher_kit.curriculum.sampling import Boxes, PointSampler, describe, stage_samplers
+from coher_kit.curriculum.scaling import cube_half_m, grown
 from coher_kit.frames import table_to_world, world_from_table_m
 from coher_kit.sim import register
 from coher_kit.sim.compiler import check_stage_index, compile_stage
@@ -77,6 +78,8 @@ class _Sim:
     init_qvel: np.ndarray = field(default_factory=lambda: np.zeros(0))
     initial_gripper_xpos: np.ndarray = field(default_factory=lambda: np.zeros(3))
     height_offset: float = 0.0
+    # obstacle name -> (geom id, body id, contype, conaffinity, rgba) as compiled (full size)
+    obstacles: dict = field(default_factory=dict)
 
 
 def _id(m, kind, name):
@@ -167,6 +170,7 @@ class StageEnv(gymnasium.Env):
             _models = compile_models(curriculum, scenes_dir)
         self._sims = [self._build(i, copy.copy(m)) for i, m in enumerate(_models)]
         self._renderers: dict[int, object] = {}
+        self._difficulty = 1.0
         self.set_stage(stage)
         self.goal = self._sim.initial_gripper_xpos.copy()
 
@@ -189,6 +193,10 @@ class StageEnv(gymnasium.Env):
         ctx = dict(index=index, stage=stage.name)
         sim = _Sim(model, data, None, None)  # samplers need the settled heights, set below
         self._cache_indices(sim)
+        for ob in stage.obstacles:
+            g = _id(model, mujoco.mjtObj.mjOBJ_GEOM, ob.name)
+            sim.obstacles[ob.name] = (g, int(model.geom_bodyid[g]), int(model.geom_contype[g]),
+                                      int(model.geom_conaffinity[g]), model.geom_rgba[g].copy())
 
         # gymnasium-robotics _env_setup: joints, mocap welds, 10 x 20 substeps at the start target.
         for name, value in initial_joints(cur.robot, cur.task):
@@ -298,6 +306,44 @@ class StageEnv(gymnasium.Env):
         self._stage_index = index
         self._sim = self._sims[index]
         self._needs_reset = True
+
+    @property
+    def difficulty(self) -> float:
+        """The obstacles' scale s in [0, 1] (1: as the curriculum gives them)."""
+        return self._difficulty
+
+    def set_difficulty(self, s: float) -> None:
+        """Every stage's obstacles at the fraction s in [0, 1] of their size (the growth rule of
+        coher_kit.curriculum.scaling; at 0 they are gone), changed in the compiled models in place:
+        the boxes shrink inside their full-size volumes, whose bounding data stay valid, and the
+        cube and goal samplers reject positions inside the scaled boxes. Call reset() next."""
+        if not 0.0 <= s <= 1.0:
+            raise ValueError(f"difficulty must be in [0, 1], got {s}")
+        if s == self._difficulty:
+            return
+        for i, sim in enumerate(self._sims):
+            self._scale_obstacles(i, sim, s)
+        self._difficulty = s
+        self._needs_reset = True
+
+    def _scale_obstacles(self, index: int, sim: _Sim, s: float) -> None:
+        stage, m = self._stages[index], sim.model
+        kept = []
+        for ob in stage.obstacles:
+            gid, bid, contype, conaffinity, rgba = sim.obstacles[ob.name]
+            g = grown(ob, s, cube_half_m(self.curriculum))
+            if g is None:  # not there: no contacts, not drawn
+                m.geom_contype[gid] = m.geom_conaffinity[gid] = 0
+                m.geom_rgba[gid, 3] = 0.0
+                continue
+            m.geom_contype[gid], m.geom_conaffinity[gid], m.geom_rgba[gid] = contype, conaffinity, rgba
+            m.geom_size[gid] = np.asarray(g.size_m) / 2.0
+            m.body_pos[bid] = table_to_world(g.center_m, self.curriculum.robot)
+            kept.append(g)
+        boxes = Boxes.of_stage(stage.model_copy(update={"obstacles": tuple(kept)}), self.world_from_table_m)
+        rest = sim.height_offset if self.has_object else None
+        sim.object_sampler, sim.goal_sampler = stage_samplers(
+            self.curriculum, boxes, dict(index=index, stage=stage.name), rest)
 
     # ---------------------------------------------------------------- goal env API
     def compute_reward(self, achieved_goal, desired_goal, info=None):

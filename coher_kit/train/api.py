@@ -93,7 +93,8 @@ def _resume_config(root: Path, recipe: str | None, runtime: str | None, override
 def prepare_training(file: Path, method: str | None = None, seed: int | None = None, run_dir: Path | None = None,
                      device: str | None = None, max_episodes: int | None = None, config: Path | None = None,
                      resume: bool = False, reporter: Callable[[dict], None] | None = None,
-                     recipe: str | None = None, runtime: str | None = None, sets: dict | None = None):
+                     recipe: str | None = None, runtime: str | None = None, sets: dict | None = None,
+                     difficulty: str | None = None):
     """Check everything and build the Trainer (not started). recipe: a shipped recipe's name (None:
     DEFAULT_RECIPE for a new run, the recorded one on resume); runtime: a runtime profile's name
     (None or 'auto': chosen from the cores; on resume None keeps the recorded settings); sets:
@@ -108,7 +109,7 @@ def prepare_training(file: Path, method: str | None = None, seed: int | None = N
     task = curriculum_task(file)  # a file that is not a curriculum (binary, bad YAML) fails here, one line
     text = Path(file).read_text()
     overrides = load_overrides(config) if config is not None else {}
-    named = {"method": method, "seed": seed, "device": device, "max_episodes": max_episodes}
+    named = {"method": method, "seed": seed, "device": device, "max_episodes": max_episodes, "difficulty": difficulty}
     cli = {**(sets or {}), **{k: v for k, v in named.items() if v is not None}}
     src = str(config) if config is not None else "command line"
     if resume:

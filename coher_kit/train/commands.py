@@ -113,6 +113,8 @@ def _tell_result(trainer, result) -> None:
     shifts = ", ".join(str(x.episodes) for x in result.shifts) or "none"
     verdict = ("passed every stage" if result.solved
                else f"stopped at the budget on stage {s.stage} '{trainer.task.stage_names[s.stage]}'")
+    if isinstance(getattr(s, "s", None), float):  # --difficulty auto
+        verdict += f" at difficulty s = {s.s:g}"
     typer.echo(f"{verdict} after {s.episodes} episodes ({result.env_steps} env steps, {result.wall_s:.0f} s); "
                f"shifts at episodes: {shifts}")
     typer.echo(f"wrote {trainer.run_dir.root}")
@@ -131,6 +133,10 @@ def train(
     sets: Annotated[Optional[list[str]], typer.Option("--set", metavar="KEY=VALUE", help="config value over --config, e.g. --set n_step=3 (repeatable)")] = None,
     resume: Annotated[bool, typer.Option("--resume", help="continue the run in --run-dir from its last checkpoint, with its recorded config")] = False,
     progress: Annotated[bool, typer.Option("--progress/--no-progress", help="show a progress bar")] = True,
+    difficulty: Annotated[Optional[Literal["stages", "auto"]], typer.Option(
+        "--difficulty", metavar=choices(("stages", "auto")), help="stages (default): the curriculum's stages; auto: the last "
+        "stage only, its obstacles scaled by one knob s from 0 (open table) to 1, raised when test success "
+        "reaches delta and lowered when a raise makes it collapse")] = None,
 ) -> None:
     """Train DDPG+HER on a curriculum, shifting stages with COHER (or HER on the last stage).
 
@@ -144,7 +150,7 @@ def train(
     values = _parse_sets(sets)
     try:
         trainer = prepare_training(file, method, seed, run_dir, device, max_episodes, config, resume,
-                                   recipe=recipe, runtime=runtime, sets=values)
+                                   recipe=recipe, runtime=runtime, sets=values, difficulty=difficulty)
     except (CurriculumError, ConfigError, RunDirError, ValueError) as e:
         fail(str(e))
     except OSError as e:

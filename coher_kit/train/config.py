@@ -141,6 +141,18 @@ class TrainConfig(BaseModel):
         "only, so neither they nor the training tasks depend on earlier evaluations. 'stream': one stream of test "
         "tasks over the run, as runs started before 2026-12-24 (their config.yaml lacks the key and resumes so)")
 
+    difficulty: Literal["stages", "auto"] = _f(
+        "evaluation", "stages", "stages: the curriculum's stages with COHER's shifts. auto (method coher only): the "
+        "last stage only, its obstacles scaled by one knob s in [0, 1] (0 = the open table, as `curriculum generate "
+        "--strategy grow` grows them) that rises by difficulty_step when test success reaches delta and goes back "
+        "when a raise makes success collapse (coher_kit/train/difficulty.py; not in the paper)")
+    difficulty_step: float = _f("evaluation", 0.25, "difficulty auto: the first raise of s; halved at each collapse",
+                                gt=0, le=1)
+    difficulty_min_step: float = _f("evaluation", 1 / 64, "difficulty auto: the step never halves below this", gt=0, le=1)
+    difficulty_collapse: float = _f(
+        "evaluation", 0.5, "difficulty auto: success below this fraction of delta at the first evaluation after a "
+        "raise is a collapse: the step halves and s goes back to the last s that passed", ge=0, le=1)
+
     # --- per-method settings ---
     coher_hgg_stages: tuple[int, ...] = _f(
         "methods", (), "method coher: the stages (from 0) whose training episodes explore towards HGG's matched goals "
@@ -210,6 +222,13 @@ class TrainConfig(BaseModel):
         if not v:
             raise ValueError("must name at least one stage (None = every stage); for no HGG goals use another method")
         return _stage_list(v)
+
+    @field_validator("difficulty")
+    @classmethod
+    def _difficulty_for_coher(cls, v: str, info: ValidationInfo) -> str:
+        if v == "auto" and info.data.get("method") != "coher":
+            raise ValueError(f"auto is for method coher (this run's method is {info.data.get('method')})")
+        return v
 
     @field_validator("coher_hgg_stages")
     @classmethod

@@ -75,6 +75,17 @@ class StageScheduler:
         delta = self.deltas[stage]
         return success >= delta if self.promotion == ">=" else success > delta
 
+    def settled(self, state: SchedulerState, lower: float, upper: float) -> bool | None:
+        """With the success rate known to lie in [lower, upper] (test rollouts still unplayed): True
+        when promotion is certain, False when it is out of reach, None while it is open."""
+        if self.passes(lower, state.stage):
+            return True
+        return None if self.passes(upper, state.stage) else False
+
+    def restore(self, saved: dict) -> SchedulerState:
+        """The state of a checkpoint (dataclasses.asdict of a SchedulerState)."""
+        return SchedulerState(**saved)
+
     def record(self, state: SchedulerState, success: float) -> tuple[SchedulerState, Shift | None]:
         """Apply one evaluation's success rate (0..1) on the current stage."""
         state = replace(state, evaluations=state.evaluations + 1, evaluated_at=state.episodes)

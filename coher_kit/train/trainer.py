@@ -36,6 +36,7 @@ from coher_kit.train.envs import STOP_SIGNALS, Rollouts, TrainTask
 from coher_kit.train.replay import EpisodeReplay, ReplaySamples, scaled_threshold
 from coher_kit.train.rundir import RunDir
 from coher_kit.train.scheduler import SchedulerState, Shift, StageScheduler
+from coher_kit.train.difficulty import DifficultyScheduler
 
 INTERRUPTED_MESSAGE = "interrupted: saved a checkpoint at episode {episodes}; continue with --resume"
 TERMINATED_MESSAGE = "terminated (SIGTERM): saved a checkpoint at episode {episodes}; continue with --resume"
@@ -69,6 +70,19 @@ def resolve_device(name: str) -> torch.device:
     if name == "auto":
         name = "cuda" if torch.cuda.is_available() else "cpu"
     return torch.device(name)
+
+
+def make_scheduler(task: TrainTask, cfg: TrainConfig) -> StageScheduler | DifficultyScheduler:
+    """The run's scheduler: COHER's stages (or the last stage for the baselines), or with
+    `difficulty: auto` the continuous difficulty on the last stage."""
+    every = cfg.eval_every_episodes or task.eval_every_episodes
+    if cfg.difficulty == "auto":
+        return DifficultyScheduler(delta=task.stage_deltas[-1], stage=task.num_stages - 1, eval_every=every,
+                                   max_episodes=cfg.max_episodes, start_step=cfg.difficulty_step,
+                                   min_step=min(cfg.difficulty_min_step, cfg.difficulty_step),
+                                   collapse=cfg.difficulty_collapse, promotion=cfg.promotion)
+    return StageScheduler(deltas=task.stage_deltas, eval_every=every, max_episodes=cfg.max_episodes,
+                          method="coher" if shifts_stages(cfg) else "her", promotion=cfg.promotion)
 
 
 def set_seeds(seed: int, threads: int | None) -> np.random.Generator:
@@ -201,10 +215,7 @@ class Trainer:
         self.device = resolve_device(cfg.device)
         self.rng = set_seeds(cfg.seed, cfg.torch_threads)  # replay sampling (the learner)
         self.act_rng = np.random.default_rng([cfg.seed, 1])  # exploration (the actor)
-        self.scheduler = StageScheduler(
-            deltas=task.stage_deltas,
-            eval_every=cfg.eval_every_episodes or task.eval_every_episodes,
-            max_episodes=cfg.max_episodes, method="coher" if shifts_stages(cfg) else "her", promotion=cfg.promotion)
+        self.scheduler = make_scheduler(task, cfg)
         self.test_rollouts = cfg.test_rollouts or task.test_rollouts
         if cfg.collector == "process":
             self.rollouts = ProcessRollouts(task.make_env, cfg.num_envs, task.episode_steps)
@@ -230,6 +241,10 @@ class Trainer:
                                               or getattr(self._reward_env.unwrapped, "block_gripper", True)):
                 raise ValueError(f"grasp_start_share: {task.name} has no cube to grasp with free fingers "
                                  "(a pick_and_place curriculum has)")
+            self._auto = isinstance(self.scheduler, DifficultyScheduler)
+            if self._auto and not callable(getattr(self._reward_env, "set_difficulty", None)):
+                raise ValueError(f"difficulty auto: the env of {task.name} cannot scale its obstacles "
+                                 "(it has no set_difficulty); use a curriculum file")
         except BaseException:
             self.rollouts.close()
             if self._test is not None:
@@ -257,6 +272,13 @@ class Trainer:
         self._last_ckpt_episodes = -1
         self._ckpt_good: str | None = None
         self._env_state: dict | None = None  # the reset streams of a checkpoint, continued by run()
+
+    def _apply_difficulty(self) -> None:
+        """Scale the obstacles of every env copy (training and test) to the scheduler's s."""
+        if self._auto:
+            for roll in (self.rollouts, self._test):
+                if roll is not None:
+                    roll.vec.call("set_difficulty", self.state.s)
 
     def _plugins(self):
         """HGG's goal generation or CHER's batch selection, when the method asks for them."""
@@ -412,13 +434,12 @@ class Trainer:
 
     def _decide(self, stage: int, n: int) -> Callable[[int, int], bool | None]:
         """After `played` of n test rollouts with `successes`: True when success >= delta is
-        certain whatever the others give, False when it is out of reach, else None."""
+        certain whatever the others give, False when it is out of reach (and, for the difficulty
+        scheduler, its collapse test decided), else None."""
+        state = self.state
+
         def decide(successes: int, played: int) -> bool | None:
-            if self.scheduler.passes(successes / n, stage):
-                return True
-            if not self.scheduler.passes((successes + n - played) / n, stage):
-                return False
-            return None
+            return self.scheduler.settled(state, successes / n, (successes + n - played) / n)
         return decide
 
     def _evaluate_and_schedule(self) -> None:
@@ -431,6 +452,7 @@ class Trainer:
         self.last_eval_episodes = self.state.episodes
         # an early stop decided on bounds: the scheduler gets the bound that decided (the full
         # rate lies on the same side of delta), the metrics the rate over the rollouts played
+        before = self.state
         self.state, shift = self.scheduler.record(self.state, test.decisive())
         wall = self.wall_s()
         losses = self._acc.means()
@@ -443,12 +465,20 @@ class Trainer:
                "test_played": test.played, "success_lo": test.lower(), "success_hi": test.upper(),
                "wall_s": round(wall, 3),
                "episodes_per_s": round(self.state.episodes / wall, 3) if wall > 0 else 0.0}
+        if self._auto:
+            row["difficulty"] = before.s  # the s this evaluation measured
         self.metrics.append(row)
         if self.run_dir is not None:
             self.run_dir.append_metrics(row)
-            if (stage, success) > self.best:
-                self.best = (stage, success)
+            rank = (stage + before.s, success) if self._auto else (stage, success)
+            if rank > self.best:
+                self.best = rank
                 self.run_dir.save_policy("policy_best.pt", self._policy_file(stage, success))
+        changed = self.scheduler.change(before, self.state, success) if self._auto else None
+        if changed is not None:
+            self._apply_difficulty()
+            if self.run_dir is not None:
+                self.run_dir.append_event({**changed, "env_steps": self.env_steps})
         if shift is not None:
             self.shifts.append(shift)
             if self.run_dir is not None:
@@ -460,7 +490,7 @@ class Trainer:
                     self.goals.new_stage()
         if self.reporter is not None:
             self.reporter({"kind": "evaluation", **row, "finished": self.state.finished})
-        if shift is not None and self.run_dir is not None:
+        if (shift is not None or changed is not None) and self.run_dir is not None:
             self.checkpoint()
 
     def run(self) -> TrainResult:
@@ -469,6 +499,7 @@ class Trainer:
         stop_signal = 0
         self.rollouts.seed(self.cfg.seed + 7919 * self.state.episodes)
         self.rollouts.set_stage(self.state.stage)
+        self._apply_difficulty()
         if self._test is not None:  # its own stream of test tasks (copy i gets seed + i)
             self._test.seed(self.cfg.seed + 7919 * self.state.episodes + 104_729)
         envs, self._env_state = self._env_state, None
@@ -513,6 +544,7 @@ class Trainer:
                 "result": self.state.reason, "episodes": self.state.episodes, "env_steps": self.env_steps,
                 "stage": self.state.stage, "stage_name": self.task.stage_names[self.state.stage],
                 "shifts": [dataclasses.asdict(s) for s in self.shifts], "wall_s": round(self.wall_s(), 2),
+                **({"difficulty": self.state.s} if self._auto else {}),
                 "episode_counting": "training episodes of T steps, all stages; test rollouts not counted"}
 
     def close(self) -> None:
@@ -558,12 +590,12 @@ class Trainer:
         sched = dict(state["scheduler"])
         # checkpoints of older versions lack it: the last evaluation's episodes, kept beside
         sched.setdefault("evaluated_at", max(0, int(state["last_eval_episodes"])))
-        self.state = SchedulerState(**sched)
+        self.state = self.scheduler.restore(sched)
         self.replay.load_state_dict(replay, stages=self._stages_of(state["shifts"]))
         self.env_steps, self.wall_offset_s = int(state["env_steps"]), float(state["wall_s"])
         self._t0 = time.perf_counter()
         self.last_eval_episodes = int(state["last_eval_episodes"])
-        self.best = (int(state["best"][0]), float(state["best"][1]))
+        self.best = (state["best"][0], float(state["best"][1]))  # a float stage + s rank with --difficulty auto
         self.shifts = [Shift(**s) for s in state["shifts"]]
         self.metrics = list(state["metrics"])
         self.rng.bit_generator.state = state["rng"]
