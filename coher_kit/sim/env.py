@@ -78,7 +78,7 @@ class _Sim:
     init_qvel: np.ndarray = field(default_factory=lambda: np.zeros(0))
     initial_gripper_xpos: np.ndarray = field(default_factory=lambda: np.zeros(3))
     height_offset: float = 0.0
-    # obstacle name -> (geom id, body id, contype, conaffinity, rgba) as compiled (full size)
+    # obstacle name -> (geom id, body id, contype, conaffinity, rgba, half size, body pos) as compiled
     obstacles: dict = field(default_factory=dict)
 
 
@@ -195,8 +195,9 @@ class StageEnv(gymnasium.Env):
         self._cache_indices(sim)
         for ob in stage.obstacles:
             g = _id(model, mujoco.mjtObj.mjOBJ_GEOM, ob.name)
-            sim.obstacles[ob.name] = (g, int(model.geom_bodyid[g]), int(model.geom_contype[g]),
-                                      int(model.geom_conaffinity[g]), model.geom_rgba[g].copy())
+            b = int(model.geom_bodyid[g])
+            sim.obstacles[ob.name] = (g, b, int(model.geom_contype[g]), int(model.geom_conaffinity[g]),
+                                      model.geom_rgba[g].copy(), model.geom_size[g].copy(), model.body_pos[b].copy())
 
         # gymnasium-robotics _env_setup: joints, mocap welds, 10 x 20 substeps at the start target.
         for name, value in initial_joints(cur.robot, cur.task):
@@ -330,15 +331,16 @@ class StageEnv(gymnasium.Env):
         stage, m = self._stages[index], sim.model
         kept = []
         for ob in stage.obstacles:
-            gid, bid, contype, conaffinity, rgba = sim.obstacles[ob.name]
+            gid, bid, contype, conaffinity, rgba, size, pos = sim.obstacles[ob.name]
             g = grown(ob, s, cube_half_m(self.curriculum))
             if g is None:  # not there: no contacts, not drawn
                 m.geom_contype[gid] = m.geom_conaffinity[gid] = 0
                 m.geom_rgba[gid, 3] = 0.0
                 continue
             m.geom_contype[gid], m.geom_conaffinity[gid], m.geom_rgba[gid] = contype, conaffinity, rgba
-            m.geom_size[gid] = np.asarray(g.size_m) / 2.0
-            m.body_pos[bid] = table_to_world(g.center_m, self.curriculum.robot)
+            # relative to the compiled values, so that s = 1 gives them back bit for bit
+            m.geom_size[gid] = size * (np.asarray(g.size_m) / np.asarray(ob.size_m))
+            m.body_pos[bid] = pos + (np.asarray(g.center_m) - np.asarray(ob.center_m))
             kept.append(g)
         boxes = Boxes.of_stage(stage.model_copy(update={"obstacles": tuple(kept)}), self.world_from_table_m)
         rest = sim.height_offset if self.has_object else None

@@ -100,3 +100,14 @@ def test_bad_arguments():
         assert str(e.value) == "eval_every must be positive"
     one = StageScheduler(deltas=(0.9,), eval_every=1)  # an evaluation after every episode
     assert one.evaluation_due(one.add_episodes(one.start(), 1))
+
+
+def test_settled_is_the_promotion_decision_on_bounds_and_restore_reads_a_checkpoint():
+    from dataclasses import asdict
+
+    sch = StageScheduler(deltas=(0.9, 0.7), eval_every=10)
+    s = sch.start()
+    assert sch.settled(s, 0.9, 1.0) is True and sch.settled(s, 0.2, 0.89) is False and sch.settled(s, 0.5, 0.95) is None
+    on_second = SchedulerState(stage=1, episodes=30, evaluations=3, evaluated_at=30)
+    assert sch.settled(on_second, 0.7, 0.9) is True
+    assert sch.restore(asdict(on_second)) == on_second
