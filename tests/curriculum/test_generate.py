@@ -252,3 +252,20 @@ def test_command_refuses_a_curriculum_that_is_not_one_final_stage(tmp_path):
     r = invoke(bad, "--out", tmp_path / "g.yaml")
     assert r.exit_code == 1 and re.match(rf"{re.escape(str(bad))}:\d+: stages\[0\]\.delta: ", r.output), r.output
     assert not (tmp_path / "g.yaml").exists()
+
+
+@pytest.mark.parametrize("task", ["push", "pick_and_place"])
+def test_the_final_files_are_the_shipped_last_stages(task):
+    given = load_curriculum(ROOT / "curricula" / f"{task}.yaml").resolved_stages()[-1]
+    assert load_curriculum(ROOT / "curricula/final" / f"{task}.yaml").resolved_stages() == (given.model_copy(update={"index": 0}),)
+
+
+@pytest.mark.parametrize("name", sorted(p.name for p in (ROOT / "curricula/generated").glob("*.yaml")))
+def test_committed_generated_curricula_are_current(tmp_path, name):
+    task, strategy = name.removesuffix(".yaml").rsplit("_", 1)
+    (tmp_path / "final").mkdir()
+    (tmp_path / "final" / f"{task}.yaml").write_bytes((ROOT / "curricula/final" / f"{task}.yaml").read_bytes())
+    out = tmp_path / "generated" / name
+    generate(tmp_path / "final" / f"{task}.yaml", out, strategy)
+    assert out.read_bytes() == (ROOT / "curricula/generated" / name).read_bytes(), \
+        "curricula/generated/ is stale: refresh it with `bash scripts/generate_curricula.sh`"
