@@ -6,7 +6,7 @@ at the cube's height; pick-and-place: the straight 3-D segment from the resting 
 goals in the air included; reach: from the gripper start to the goal. Each box is widened by the
 cube's half edge on every side (the cube's centre must keep that far from a face), which makes
 "the cube's path meets the box" a segment-box test. Everything here is in the Fetch world frame of
-coher_kit.sim.sampling, metres.
+coher_kit.sim.sampling (the Fetch world, or the Panda base frame), metres.
 """
 
 from __future__ import annotations
@@ -14,7 +14,7 @@ from __future__ import annotations
 import numpy as np
 
 from coher_kit.curriculum.models import Curriculum, Obstacle, ResolvedStage
-from coher_kit.frames import table_to_fetch_world
+from coher_kit.frames import FETCH_WORLD_FROM_TABLE_M, table_to_world, world_from_table_m
 from coher_kit.curriculum.scaling import cube_half_m
 from coher_kit.sim.sampling import Boxes, stage_samplers
 
@@ -56,15 +56,19 @@ def sample_segments(cur: Curriculum, stage: ResolvedStage, n: int = PAIRS, seed:
 
     The env's own samplers (coher_kit.sim.sampling), so the positions keep clear of the stage's
     obstacles as in training; reach starts every segment at the gripper start."""
-    cube, goal = stage_samplers(cur, Boxes.of_stage(stage), {"index": stage.index, "stage": stage.name})
+    boxes = Boxes.of_stage(stage, world_from_table_m(cur.robot))
+    cube, goal = stage_samplers(cur, boxes, {"index": stage.index, "stage": stage.name})
     rng = np.random.default_rng(seed)
-    starts = cube.sample_many(rng, n) if cube is not None else np.tile(table_to_fetch_world(cur.gripper.start_m), (n, 1))
+    starts = cube.sample_many(rng, n) if cube is not None else np.tile(table_to_world(cur.gripper.start_m, cur.robot), (n, 1))
     return starts, goal.sample_many(rng, n)
 
 
-def hits(obstacles: tuple[Obstacle, ...], starts: np.ndarray, goals: np.ndarray, margin_m: float) -> np.ndarray:
-    """(len(obstacles), m) bool: which segments pass through each obstacle widened by margin_m."""
-    boxes = Boxes.of_stage(ResolvedStage(index=0, name="probe", delta=1.0, obstacles=tuple(obstacles)))
+def hits(obstacles: tuple[Obstacle, ...], starts: np.ndarray, goals: np.ndarray, margin_m: float,
+         origin=FETCH_WORLD_FROM_TABLE_M) -> np.ndarray:
+    """(len(obstacles), m) bool: which segments pass through each obstacle widened by margin_m.
+    origin: the table frame's origin in the segments' world frame (coher_kit.frames)."""
+    probe = ResolvedStage(index=0, name="probe", delta=1.0, obstacles=tuple(obstacles))
+    boxes = Boxes.of_stage(probe, origin)
     out = np.zeros((len(obstacles), len(starts)), dtype=bool)
     for i in range(len(obstacles)):
         yaw = float(np.arctan2(boxes.sin[i], boxes.cos[i]))
@@ -75,5 +79,5 @@ def hits(obstacles: tuple[Obstacle, ...], starts: np.ndarray, goals: np.ndarray,
 def blocked_fractions(cur: Curriculum, stage: ResolvedStage, n: int = PAIRS, seed: int = SEED) -> dict[str, float]:
     """Each obstacle of `stage` by name -> the share of its cube-to-goal segments it blocks."""
     starts, goals = sample_segments(cur, stage, n, seed)
-    h = hits(stage.obstacles, starts, goals, cube_half_m(cur))
+    h = hits(stage.obstacles, starts, goals, cube_half_m(cur), world_from_table_m(cur.robot))
     return {ob.name: float(row.mean()) for ob, row in zip(stage.obstacles, h)}

@@ -30,6 +30,7 @@ import yaml
 from coher_kit.curriculum import blocking
 from coher_kit.curriculum.models import Curriculum, Obstacle, ResolvedStage
 from coher_kit.curriculum.scaling import cube_half_m, growth_axis, grown, grown_all
+from coher_kit.frames import world_from_table_m
 
 STRATEGIES = ("add", "grow", "ramp")
 GROW_STAGES = 4  # grow's default: the open table, 1/3, 2/3, the final stage
@@ -71,15 +72,16 @@ class Probe:
     starts: np.ndarray
     goals: np.ndarray
     margin_m: float
+    origin: tuple[float, float, float]
 
     def blocked(self, obstacles: tuple[Obstacle, ...]) -> float:
         """Share of the segments that pass through at least one of the obstacles."""
         if not obstacles:
             return 0.0
-        return float(blocking.hits(obstacles, self.starts, self.goals, self.margin_m).any(axis=0).mean())
+        return float(blocking.hits(obstacles, self.starts, self.goals, self.margin_m, self.origin).any(axis=0).mean())
 
     def each(self, obstacles: tuple[Obstacle, ...]) -> list[float]:
-        return [float(r.mean()) for r in blocking.hits(obstacles, self.starts, self.goals, self.margin_m)]
+        return [float(r.mean()) for r in blocking.hits(obstacles, self.starts, self.goals, self.margin_m, self.origin)]
 
 
 def _pct(share: float) -> str:
@@ -269,7 +271,7 @@ def generate_text(path: Path, out: Path, strategy: str = "add", n_stages: int | 
     cur, raw, text = _read_final(path)
     final = cur.resolved_stages()[0]
     starts, goals = blocking.sample_segments(cur, final, seed=seed)
-    probe = Probe(starts, goals, cube_half_m(cur))
+    probe = Probe(starts, goals, cube_half_m(cur), world_from_table_m(cur.robot))
     if strategy == "grow":
         stages = _grow(final, probe, n_stages or GROW_STAGES)
     else:

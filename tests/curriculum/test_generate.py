@@ -148,7 +148,7 @@ def test_grown_low_obstacles_lengthen_about_their_centre_and_tall_ones_rise_from
 # --- generated files ----------------------------------------------------------------------------
 
 
-@pytest.mark.parametrize("shipped", ["push", "pick_and_place", "reach_wall"])
+@pytest.mark.parametrize("shipped", ["push", "pick_and_place", "reach_wall", "panda_push"])
 @pytest.mark.parametrize("strategy", ["add", "grow", "ramp"])
 def test_generated_files_validate_end_on_the_input_stage_and_say_how_each_stage_was_made(tmp_path, shipped, strategy):
     final = final_of(shipped, tmp_path)
