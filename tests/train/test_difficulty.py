@@ -92,17 +92,14 @@ def test_settled_decides_early_only_where_both_the_pass_and_the_collapse_are_cer
     assert sch.settled(raised, 0.45, 0.79) is False  # no pass and no collapse, certain
 
 
-def test_cadence_budget_and_a_checkpoint_round_trip():
+def test_the_budget_ends_the_run_and_a_checkpoint_round_trip():
+    # the cadence is the stage scheduler's (tests/train/test_scheduler.py tests both)
     sch = DifficultyScheduler(delta=0.9, stage=0, eval_every=5, max_episodes=12)
-    s = sch.start()
-    due = []
-    for _ in range(6):
-        s = sch.add_episodes(s, 2)
-        due.append(sch.evaluation_due(s))
-        if due[-1]:
-            s, _ = sch.record(s, 0.95)
-    assert due == [False, False, True, False, True, False]
-    assert s.finished and s.reason == "budget" and s.s == 0.5
+    s = sch.add_episodes(sch.start(), 10)
+    s, _ = sch.record(s, 0.95)
+    assert not s.finished and s.s == 0.25
+    s = sch.add_episodes(s, 2)
+    assert s.finished and s.reason == "budget"
     assert sch.restore(asdict(s)) == s and isinstance(sch.restore(asdict(s)), DifficultyState)
 
 

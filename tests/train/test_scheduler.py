@@ -1,5 +1,6 @@
 import pytest
 
+from coher_kit.train.difficulty import DifficultyScheduler
 from coher_kit.train.scheduler import SchedulerState, Shift, StageScheduler
 
 
@@ -53,8 +54,9 @@ def test_budget_ends_the_run_and_a_final_pass_still_counts():
     assert s.reason == "passed" and shift.to_stage is None
 
 
-def test_evaluation_cadence_counts_episodes_in_steps_of_several():
-    sch = StageScheduler(deltas=(0.9,), eval_every=5)
+@pytest.mark.parametrize("sch", [StageScheduler(deltas=(0.9,), eval_every=5),
+                                 DifficultyScheduler(delta=0.9, stage=0, eval_every=5)], ids=["stages", "difficulty"])
+def test_evaluation_cadence_counts_episodes_in_steps_of_several(sch):
     s, due = sch.start(), []
     for _ in range(6):
         s = sch.add_episodes(s, 2)
