@@ -6,7 +6,7 @@ at the cube's height; pick-and-place: the straight 3-D segment from the resting 
 goals in the air included; reach: from the gripper start to the goal. Each box is widened by the
 cube's half edge on every side (the cube's centre must keep that far from a face), which makes
 "the cube's path meets the box" a segment-box test. Everything here is in the Fetch world frame of
-coher_kit.sim.sampling (the Fetch world, or the Panda base frame), metres.
+coher_kit.curriculum.sampling (the Fetch world, or the Panda base frame), metres.
 """
 
 from __future__ import annotations
@@ -14,9 +14,9 @@ from __future__ import annotations
 import numpy as np
 
 from coher_kit.curriculum.models import Curriculum, Obstacle, ResolvedStage
-from coher_kit.frames import FETCH_WORLD_FROM_TABLE_M, table_to_world, world_from_table_m
+from coher_kit.curriculum.sampling import Boxes, stage_samplers
 from coher_kit.curriculum.scaling import cube_half_m
-from coher_kit.sim.sampling import Boxes, stage_samplers
+from coher_kit.frames import FETCH_WORLD_FROM_TABLE_M, table_to_world, world_from_table_m
 
 PAIRS = 50_000  # segments per estimate: standard error <= 0.0023 on a share
 SEED = 0
@@ -54,7 +54,7 @@ def segments_hit_box(p0: np.ndarray, p1: np.ndarray, centre, half, yaw_rad: floa
 def sample_segments(cur: Curriculum, stage: ResolvedStage, n: int = PAIRS, seed: int = SEED) -> tuple[np.ndarray, np.ndarray]:
     """n (start, goal) pairs, each (n, 3), drawn as the env draws cube and goal on `stage`.
 
-    The env's own samplers (coher_kit.sim.sampling), so the positions keep clear of the stage's
+    The env's own samplers (coher_kit.curriculum.sampling), so the positions keep clear of the stage's
     obstacles as in training; reach starts every segment at the gripper start."""
     boxes = Boxes.of_stage(stage, world_from_table_m(cur.robot))
     cube, goal = stage_samplers(cur, boxes, {"index": stage.index, "stage": stage.name})

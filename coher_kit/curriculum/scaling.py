@@ -22,8 +22,8 @@ _EPS_M = 1e-9
 
 def cube_half_m(cur: Curriculum) -> float:
     """Half edge of the thing moved past the obstacles: the cube, or for reach the goal clearance
-    of coher_kit.sim.sampling (a cube of that size at the gripper)."""
-    from coher_kit.sim.sampling import REACH_GOAL_CLEARANCE_M
+    of coher_kit.curriculum.sampling (a cube of that size at the gripper)."""
+    from coher_kit.curriculum.sampling import REACH_GOAL_CLEARANCE_M
 
     return cur.object.half_size_m if cur.object is not None else REACH_GOAL_CLEARANCE_M
 
@@ -39,7 +39,7 @@ def grown(ob: Obstacle, s: float, cube_half_m: float) -> Obstacle | None:
     Low obstacles (is_low) scale their longer horizontal side (x or y of the box, before yaw) by s
     about their centre; the others scale their height by s, keeping their bottom where it is (a
     box on the table stays on the table). cube_half_m: the cube's half edge (reach: the goal
-    clearance of coher_kit.sim.sampling).
+    clearance of coher_kit.curriculum.sampling).
     """
     if not 0.0 <= s <= 1.0:
         raise ValueError(f"obstacle scale must be in [0, 1], got {s}")
