@@ -142,10 +142,9 @@ class TrainConfig(BaseModel):
         "tasks over the run, as runs started before 2026-12-24 (their config.yaml lacks the key and resumes so)")
 
     difficulty: Literal["stages", "auto"] = _f(
-        "evaluation", "stages", "stages: the curriculum's stages with COHER's shifts. auto (method coher only): the "
-        "last stage only, its obstacles scaled by one knob s in [0, 1] (0 = the open table, as `curriculum generate "
-        "--strategy grow` grows them) that rises by difficulty_step when test success reaches delta and goes back "
-        "when a raise makes success collapse (coher_kit/train/difficulty.py; not in the paper)")
+        "evaluation", "stages", "stages: the curriculum's stages with COHER's shifts. auto (method coher): the last "
+        "stage only, its obstacles scaled by one knob s in [0, 1] that rises when test success reaches delta "
+        "(coher_kit/train/difficulty.py; not in the paper)")
     difficulty_step: float = _f("evaluation", 0.25, "difficulty auto: the first raise of s; halved at each collapse",
                                 gt=0, le=1)
     difficulty_min_step: float = _f("evaluation", 1 / 64, "difficulty auto: the step never halves below this", gt=0, le=1)
