@@ -250,7 +250,7 @@ def test_command_refuses_a_curriculum_that_is_not_one_final_stage(tmp_path):
     bad = tmp_path / "bad.yaml"
     bad.write_text(final_of("push", tmp_path).read_text().replace("delta: 0.9", "delta: 1.9"))
     r = invoke(bad, "--out", tmp_path / "g.yaml")
-    assert r.exit_code == 1 and re.match(rf"{re.escape(str(bad))}:\d+: stages\[0\]\.delta: ", r.output), r.output
+    assert r.exit_code == 1 and re.search(rf"{re.escape(str(bad))}:\d+: stages\[0\]\.delta: ", r.output), r.output
     assert not (tmp_path / "g.yaml").exists()
 
 

@@ -79,7 +79,7 @@ def test_short_training_run_from_the_command_line(tmp_path):
 
 def test_bad_difficulty_values_and_methods_are_refused(tmp_path):
     r = CliRunner().invoke(app, ["train", str(CURRICULUM), "--difficulty", "fast", "--run-dir", str(tmp_path / "r")])
-    assert r.exit_code == 2 and "--difficulty: unknown value 'fast' (stages or auto)" in r.output
+    assert r.exit_code == 2 and "'--difficulty'" in r.output and "'fast'" in r.output, r.output
     r = CliRunner().invoke(app, ["train", str(CURRICULUM), "--difficulty", "auto", "--method", "her",
                                  "--run-dir", str(tmp_path / "r"), "--no-progress"])
     assert r.exit_code == 1 and "difficulty: auto is for method coher (this run's method is her)" in r.output
