@@ -1,5 +1,6 @@
 import pytest
 
+from coher_kit.train.difficulty import DifficultyScheduler
 from coher_kit.train.scheduler import SchedulerState, Shift, StageScheduler
 
 
@@ -53,8 +54,9 @@ def test_budget_ends_the_run_and_a_final_pass_still_counts():
     assert s.reason == "passed" and shift.to_stage is None
 
 
-def test_evaluation_cadence_counts_episodes_in_steps_of_several():
-    sch = StageScheduler(deltas=(0.9,), eval_every=5)
+@pytest.mark.parametrize("sch", [StageScheduler(deltas=(0.9,), eval_every=5),
+                                 DifficultyScheduler(delta=0.9, stage=0, eval_every=5)], ids=["stages", "difficulty"])
+def test_evaluation_cadence_counts_episodes_in_steps_of_several(sch):
     s, due = sch.start(), []
     for _ in range(6):
         s = sch.add_episodes(s, 2)
@@ -100,3 +102,14 @@ def test_bad_arguments():
         assert str(e.value) == "eval_every must be positive"
     one = StageScheduler(deltas=(0.9,), eval_every=1)  # an evaluation after every episode
     assert one.evaluation_due(one.add_episodes(one.start(), 1))
+
+
+def test_settled_is_the_promotion_decision_on_bounds_and_restore_reads_a_checkpoint():
+    from dataclasses import asdict
+
+    sch = StageScheduler(deltas=(0.9, 0.7), eval_every=10)
+    s = sch.start()
+    assert sch.settled(s, 0.9, 1.0) is True and sch.settled(s, 0.2, 0.89) is False and sch.settled(s, 0.5, 0.95) is None
+    on_second = SchedulerState(stage=1, episodes=30, evaluations=3, evaluated_at=30)
+    assert sch.settled(on_second, 0.7, 0.9) is True
+    assert sch.restore(asdict(on_second)) == on_second
