@@ -25,7 +25,9 @@ if TYPE_CHECKING:
     from coher_kit.api import load_policy, make_env
 
 if "gymnasium" in sys.modules:  # registering needs gymnasium, too slow to import for `validate`
-    import coher_kit.sim  # noqa: F401
+    from coher_kit.sim import register as _register
+
+    _register()
 
 
 def __getattr__(name: str):

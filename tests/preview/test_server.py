@@ -170,6 +170,6 @@ def test_invalid_file_and_stage_refused_before_binding(tmp_path):
     bad.write_text("name: [\n")
     with pytest.raises(CurriculumError):
         PreviewServer(bad, port=free_port(), poll_s=None)
-    with pytest.raises(CompileError, match="stage 5 is out of range: curriculum 'reach_wall' has 2 stages"):
+    with pytest.raises(CompileError, match=r"no stage '5' in curriculum 'reach_wall' \(stages: 0 open, 1 wall\)"):
         PreviewServer(REACH, port=free_port(), stage=5, poll_s=None)
 

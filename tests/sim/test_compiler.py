@@ -105,7 +105,7 @@ def test_stage_object_changes_carry_to_later_stages(push):
 
 
 def test_stage_out_of_range(push):
-    with pytest.raises(CompileError, match=r"stage 4 is out of range: curriculum 'push' has 4 stages \(0..3\)"):
+    with pytest.raises(CompileError, match=r"no stage '4' in curriculum 'push' \(stages: 0 open_table, 1 far_wall, 2 ten_cm_gap, 3 middle_block\)"):
         compile_stage(push, 4)
 
 

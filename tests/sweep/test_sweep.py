@@ -143,7 +143,7 @@ def test_gpus_per_run_is_what_ray_reserves_and_needs_ray(tmp_path, monkeypatch):
 
     class Task:  # stops the sweep at its first task, once it has asked Ray for it
         def remote(self, *args):
-            asked["hide_gpus"] = args[-1]
+            asked["hide_gpus"] = args[5]  # (name, text, spec, blob, extra, hide_gpus, runtime)
             raise RuntimeError("asked")
 
     def remote(**options):
@@ -249,9 +249,9 @@ def test_sweep_command_bad_input(tmp_path):
     from coher_kit.cli import app
 
     r = CliRunner().invoke(app, ["sweep", str(CURRICULUM), "--methods", "coher,ppo", "--out", str(tmp_path)])
-    assert r.exit_code == 1 and "--methods: unknown method 'ppo'" in r.output
+    assert r.exit_code == 2 and "Invalid value for '--methods': unknown method 'ppo'" in r.output
     r = CliRunner().invoke(app, ["sweep", str(CURRICULUM), "--seeds", "3-1", "--out", str(tmp_path)])
-    assert r.exit_code == 1 and "runs backwards" in r.output
+    assert r.exit_code == 2 and "runs backwards" in r.output
     (tmp_path / "file").write_text("mine")
     r = CliRunner().invoke(app, ["sweep", str(CURRICULUM), "--out", str(tmp_path / "file")])
     assert r.exit_code == 1 and isinstance(r.exception, SystemExit)
@@ -261,7 +261,7 @@ def test_sweep_command_bad_input(tmp_path):
     bad.write_text("n_stepp: 3\n")
     r = CliRunner().invoke(app, ["sweep", str(CURRICULUM), "--config", str(bad), "--out", str(tmp_path / "sw")])
     assert r.exit_code == 1 and isinstance(r.exception, SystemExit)
-    assert r.stderr.strip().startswith(f"{bad}: unknown key 'n_stepp' (did you mean 'n_step'?")
+    assert r.stderr.strip().startswith(f"error: coher-kit sweep: {bad}: unknown key 'n_stepp' (did you mean 'n_step'?")
     assert len(r.stderr.strip().splitlines()) == 1 and not (tmp_path / "sw").exists()  # no run started
     bad.write_text("seed: -3\nmethod: her\n")  # each run's --seed and --method replace these, as in train
     r = CliRunner().invoke(app, ["sweep", str(CURRICULUM), "--config", str(bad), "--seeds", "0", "--out", str(tmp_path / "sw"),
