@@ -269,10 +269,14 @@ class RunDir:
 
     def append_metrics(self, row: dict) -> None:
         path = self.root / "metrics.csv"
-        # a run started by an older version keeps its file's columns
-        lines = _whole_lines(path).splitlines() if path.exists() else []
-        new = not lines
-        fields = tuple(lines[0].split(",")) if lines else METRIC_FIELDS
+        # a run started by an older version keeps its file's columns: only the header is read (a
+        # header without its newline, torn by a kill, counts as no header, as _whole_lines does)
+        header = ""
+        if path.exists():
+            with open(path, newline="") as f:
+                header = f.readline()
+        new = not header.endswith("\n")
+        fields = METRIC_FIELDS if new else tuple(header.rstrip("\r\n").split(","))
         with open(path, "a", newline="") as f:
             w = csv.DictWriter(f, fieldnames=fields)
             if new:

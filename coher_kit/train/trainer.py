@@ -432,7 +432,7 @@ class Trainer:
             return None
         return int(np.random.default_rng([self.cfg.seed, 5, self.state.evaluations]).integers(2**31 - 2**16))
 
-    def _decide(self, stage: int, n: int) -> Callable[[int, int], bool | None]:
+    def _decide(self, n: int) -> Callable[[int, int], bool | None]:
         """After `played` of n test rollouts with `successes`: True when success >= delta is
         certain whatever the others give, False when it is out of reach (and, for the difficulty
         scheduler, its collapse test decided), else None."""
@@ -446,7 +446,7 @@ class Trainer:
         self._run_pending()
         stage = self.state.stage
         n = self.test_rollouts
-        test = self._test_rollouts(stage, n, self._decide(stage, n) if self.cfg.eval_early_stop else None,
+        test = self._test_rollouts(stage, n, self._decide(n) if self.cfg.eval_early_stop else None,
                                    self._evaluation_seed())
         success = test.success
         self.last_eval_episodes = self.state.episodes
