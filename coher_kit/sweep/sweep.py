@@ -247,16 +247,59 @@ def _check_gpus(gpus: float) -> None:
 
 def _check_reachable(address: str, timeout_s: float = 5.0) -> None:
     """A 'host:port' (or ray://host:port) Ray address must accept a connection: ray.init retries an
-    unreachable one for minutes, printing its own log lines."""
+    unreachable one for minutes, printing its own log lines. 'auto' is resolved as Ray would and
+    the address found is probed the same way (a stale session file names a dead cluster)."""
+    if address == "auto":  # where Ray's own lookup would connect: RAY_ADDRESS, a running GCS, or the
+        resolved = _resolve_auto()  # last cluster's file, which outlives a cluster that died
+        if resolved is None:
+            return  # nothing found: ray.init refuses 'auto' at once
+        _probe(address, resolved, timeout_s)
+        return
+    _probe(address, address, timeout_s)
+
+
+def _resolve_auto() -> str | None:
+    try:
+        from ray._private.services import get_ray_address_from_environment
+    except ImportError:  # Ray not installed (refused later) or its internals moved: ray.init decides
+        return None
+    try:
+        found = get_ray_address_from_environment("auto", None)
+    except Exception:  # noqa: BLE001 - Ray's lookup failing means no cluster; ray.init words it
+        return None
+    return None if found in (None, "auto", "local") else found
+
+
+def _probe(address: str, target: str, timeout_s: float) -> None:
     import socket
 
-    host, sep, port = address.removeprefix("ray://").rpartition(":")
+    host, sep, port = target.removeprefix("ray://").rpartition(":")
     if not sep or not port.isdigit() or not host or (":" in host and not host.startswith("[")):
         return  # 'auto', no port, or an unbracketed IPv6 address: Ray's own lookup
+    where = "there" if target == address else f"at {target}, the address Ray found for it"
     try:
         socket.create_connection((host.strip("[]"), int(port)), timeout=timeout_s).close()
     except OSError as e:
-        raise SweepError(f"--ray-address {address}: no Ray cluster answers there ({e.strerror or e})") from None
+        raise SweepError(f"--ray-address {address}: no Ray cluster answers {where} ({e.strerror or e})") from None
+    if not target.startswith("ray://") and not _speaks_grpc(f"{host}:{port}", timeout_s):
+        # Ray's GCS is a gRPC server; ray.init waits minutes on one that is not (an HTTP server, say)
+        raise SweepError(f"--ray-address {address}: no Ray cluster answers {where} (the server there does not "
+                         "speak gRPC)")
+
+
+def _speaks_grpc(target: str, timeout_s: float) -> bool:
+    try:
+        import grpc  # installed with Ray
+    except ImportError:
+        return True  # cannot tell: ray.init decides
+    channel = grpc.insecure_channel(target)
+    try:
+        grpc.channel_ready_future(channel).result(timeout=timeout_s)
+        return True
+    except grpc.FutureTimeoutError:
+        return False
+    finally:
+        channel.close()
 
 
 def run_sweep(curriculum: Path, methods: list[str], seeds: list[int], out: Path, workers: int | None = None,

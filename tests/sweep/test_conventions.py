@@ -7,6 +7,7 @@ import json
 import shutil
 import socket
 import threading
+import time
 from pathlib import Path
 
 import pytest
@@ -51,6 +52,7 @@ def not_ray():
 def test_a_ray_address_without_a_cluster_is_refused_before_anything_is_written(which, tmp_path, monkeypatch, request):
     pytest.importorskip("ray")
     monkeypatch.delenv("RAY_ADDRESS", raising=False)
+    monkeypatch.setenv("RAY_TMPDIR", str(tmp_path / "raytmp"))  # no session file of an earlier cluster
     address = "auto" if which == "auto" else request.getfixturevalue("not_ray")
     out = tmp_path / "sweep"
     r = CliRunner().invoke(app, ["sweep", str(REACH), "--out", str(out), "--ray-address", address, "--seeds", "0"])
@@ -59,6 +61,36 @@ def test_a_ray_address_without_a_cluster_is_refused_before_anything_is_written(w
     lines = r.stderr.strip().splitlines()
     assert len(lines) == 1 and lines[0].startswith(f"error: coher-kit sweep: --ray-address {address}: no Ray cluster"), r.stderr
     assert "Traceback" not in r.output and not out.exists()
+
+
+def _closed_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]  # nothing listens once the socket is closed
+
+
+@pytest.mark.parametrize("where", ["session_file", "env"])
+def test_ray_auto_pointing_at_a_dead_cluster_is_refused_at_once(where, tmp_path, monkeypatch):
+    """A cluster that died leaves its address in ray_current_cluster; ray.init('auto') then waits on it
+    for minutes. The sweep probes the address Ray's lookup finds and refuses in one line."""
+    pytest.importorskip("ray")
+    dead = f"127.0.0.1:{_closed_port()}"
+    monkeypatch.setenv("RAY_TMPDIR", str(tmp_path / "raytmp"))
+    monkeypatch.delenv("RAY_ADDRESS", raising=False)
+    if where == "env":
+        monkeypatch.setenv("RAY_ADDRESS", dead)
+    else:
+        (tmp_path / "raytmp" / "ray").mkdir(parents=True)
+        (tmp_path / "raytmp" / "ray" / "ray_current_cluster").write_text(dead + "\n")
+    out = tmp_path / "sweep"
+    t0 = time.monotonic()
+    r = CliRunner().invoke(app, ["sweep", str(REACH), "--out", str(out), "--ray-address", "auto", "--seeds", "0"])
+    assert r.exit_code == 1, r.output
+    assert time.monotonic() - t0 < 30  # ray.init would retry for minutes
+    line = r.stderr.strip()
+    assert line == (f"error: coher-kit sweep: --ray-address auto: no Ray cluster answers at {dead}, the address "
+                    "Ray found for it (Connection refused)"), r.stderr
+    assert not out.exists()
 
 
 def test_one_seed_given_twice_counts_once_with_a_warning(tmp_path):
