@@ -160,11 +160,24 @@ def _stage_env_for(curriculum: Path, render: bool):
     return make_stage_env(str(curriculum), render_mode="rgb_array" if render else None)
 
 
+class StartError(ValueError):
+    """evaluate_run's start is not one the run's task allows."""
+
+
+AIR_GOAL_M = 0.01  # a goal this far above the cube's start is "in the air"
+LIFTED_M = 0.05  # a cube that rose this much was lifted, not pushed
+
+
 def evaluate_run(root: Path, stage: int | str | None = None, episodes: int = 100, video: Path | None = None,
                  which: str = "final", seed: int = 12345, video_episodes: int | None = None,
-                 progress: Callable[[int, int], None] | None = None) -> dict:
+                 progress: Callable[[int, int], None] | None = None, start: str = "normal") -> dict:
     """Success rate of a run's saved policy on one stage (number or name; default the stage it
     was saved on): deterministic rollouts, success at the last step.
+
+    Tasks with an object also get `goals`: success apart for goals on the table and goals in the
+    air (the desired z more than 1 cm above the cube's start), and the share of episodes in which
+    the cube rose more than 5 cm (a policy that pushes and never grasps scores 0 there).
+    start: 'grasped' starts every episode with the cube between the closed fingers (pick-and-place).
 
     video: also write an mp4 of the first `video_episodes` rollouts (all when None).
     progress: called as progress(done, total) after each episode. Raises PolicyError,
@@ -181,22 +194,40 @@ def evaluate_run(root: Path, stage: int | str | None = None, episodes: int = 100
     filmed = episodes if video_episodes is None else min(video_episodes, episodes)
     env = _stage_env_for(curriculum, render=video is not None)
     env.set_stage(stage)
-    frames, successes = [], []
+    if start not in ("normal", "grasped"):
+        raise StartError(f"the start is 'normal' or 'grasped'; got {start!r}")
+    if start == "grasped" and cur.task != "pick_and_place":
+        raise StartError(f"a grasped start needs a pick_and_place curriculum; this run's task is '{cur.task}' "
+                         "(its fingers are blocked)")
+    has_object = cur.task != "reach"
+    frames, successes, in_air, rises = [], [], [], []
     try:
         for k in range(episodes):
-            obs, _ = env.reset(seed=seed if k == 0 else None)
-            info = {}
+            obs, _ = env.reset(seed=seed if k == 0 else None,
+                               options={"grasped": True} if start == "grasped" else None)
+            z0 = float(obs["achieved_goal"][2])
+            in_air.append(bool(obs["desired_goal"][2] > z0 + AIR_GOAL_M))
+            top, info = z0, {}
             for _ in range(cur.episode_steps):
                 obs, _, _, _, info = env.step(policy.act(obs).astype(np.float32))
+                top = max(top, float(obs["achieved_goal"][2]))
                 if video is not None and k < filmed:
                     frames.append(env.render())
             successes.append(float(info.get("is_success", 0.0)))
+            rises.append(top - z0)
             if progress is not None:
                 progress(k + 1, episodes)
     finally:
         env.close()
     out = {"run": str(root), "policy": policy.source.name, "stage": stage, "stage_name": cur.stages[stage].name,
            "episodes": episodes, "success": float(np.mean(successes))}
+    if start != "normal":
+        out["start"] = start
+    if has_object:
+        ok, air = np.array(successes), np.array(in_air)
+        out["goals"] = {name: {"episodes": int(mask.sum()), "success": float(ok[mask].mean()) if mask.any() else None}
+                        for name, mask in (("table", ~air), ("air", air))}
+        out["cube_lifted"] = float(np.mean(np.array(rises) > LIFTED_M))
     if video is not None:
         write_video(Path(video), frames, fps=int(round(1.0 / 0.04)))
         out["video"] = str(video)

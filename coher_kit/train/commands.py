@@ -175,9 +175,15 @@ def evaluate(
         "--video-episodes", min=1, metavar="K", help="rollouts the video shows (the first K of --episodes)")] = 3,
     policy: Annotated[Literal["final", "best"], typer.Option(
         "--policy", metavar=choices(("final", "best")), help="the last policy saved or the best-scoring one")] = "final",
+    start: Annotated[Literal["normal", "grasped"], typer.Option(
+        "--start", metavar=choices(("normal", "grasped")),
+        help="how episodes start: as in training's tests, or with the cube already grasped (pick-and-place)")] = "normal",
     progress: Annotated[bool, typer.Option("--progress/--no-progress", help="show a progress bar on stderr")] = True,
 ) -> None:
     """Success rate of a saved policy on a stage (deterministic rollouts, success at the last step).
+
+    With an object, also the success on goals on the table and in the air, and the share of
+    episodes that lifted the cube more than 5 cm.
 
     Prints the result as one JSON line on stdout (for tools) and a summary line for a person
     on stderr."""
@@ -185,7 +191,7 @@ def evaluate(
 
     from coher_kit.curriculum.models import StageLookupError
     from coher_kit.curriculum.problems import CurriculumError
-    from coher_kit.train.api import PolicyError, evaluate_run
+    from coher_kit.train.api import PolicyError, StartError, evaluate_run
 
     if not run.is_dir():
         fail(f"{run}: no such run directory")
@@ -195,9 +201,12 @@ def evaluate(
         bad_value("--video", f"{video}: is a directory; give a file name ending in .mp4")
     try:
         with _EpisodeBar(progress, "evaluate") as bar:
-            out = evaluate_run(run, stage, episodes, video, policy, video_episodes=video_episodes, progress=bar)
+            out = evaluate_run(run, stage, episodes, video, policy, video_episodes=video_episodes, progress=bar,
+                               start=start)
     except StageLookupError as e:
         bad_value("--stage", str(e))
+    except StartError as e:
+        bad_value("--start", str(e))
     except (PolicyError, CurriculumError) as e:
         fail(str(e))
     typer.echo(json.dumps(out))
@@ -209,6 +218,11 @@ def summary_line(out: dict) -> str:
     n = out["episodes"]
     line = (f"{out['run']}: {out['policy']} succeeded in {round(out['success'] * n)}/{n} episodes "
             f"({out['success']:.0%}) on stage {out['stage']} '{out['stage_name']}'")
+    if "goals" in out:
+        parts = [f"{name} goals {g['success']:.0%} of {g['episodes']}" for name, g in out["goals"].items() if g["episodes"]]
+        line += f"; {', '.join(parts)}; cube lifted > 5 cm in {out['cube_lifted']:.0%}"
+    if out.get("start") == "grasped":
+        line += " (started grasped)"
     if "video" in out:
         line += f"; video of the first {out['video_episodes']} in {out['video']}"
     return line

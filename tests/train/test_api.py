@@ -10,11 +10,13 @@ import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 from typer.testing import CliRunner
 
 import coher_kit
 from coher_kit.cli import app
+from coher_kit.train.commands import summary_line
 
 ROOT = Path(__file__).resolve().parents[2]
 REACH = ROOT / "curricula" / "reach_wall.yaml"
@@ -93,3 +95,53 @@ def test_evaluate_default_films_three_and_shows_progress():
     assert seen == [1, 2, 3]
     r = CliRunner().invoke(app, ["evaluate", "--help"], env={"COLUMNS": "200"})
     assert re.search(r"--video-episodes K .*\[default: 3; x>=1\]", " ".join(r.output.split()))
+
+
+class _Scripted:
+    """A stand-in policy with known behaviour: carry the cube to the goal, or stay still."""
+
+    def __init__(self, carry: bool):
+        self.carry, self.stage, self.source = carry, 0, Path("policy_scripted.pt")
+
+    def act(self, obs):
+        o = obs["observation"]
+        if not self.carry:
+            return np.array([0.0, 0.0, 0.0, -1.0])
+        return np.append(np.clip((obs["desired_goal"] - o[3:6]) * 10.0, -1.0, 1.0), -1.0)
+
+
+@pytest.fixture(scope="module")
+def pick_run(tmp_path_factory):
+    d = tmp_path_factory.mktemp("pick") / "run"
+    r = CliRunner().invoke(app, ["train", str(ROOT / "curricula" / "pick_and_place.yaml"), "--config", str(TINY),
+                                 "--no-progress", "--max-episodes", "2", "--run-dir", str(d)])
+    assert r.exit_code == 0, r.output
+    return d
+
+
+def test_evaluate_splits_table_and_air_goals_and_counts_lifts(pick_run, monkeypatch):
+    from coher_kit.train import api
+
+    monkeypatch.setattr(api, "load_policy", lambda root, which: _Scripted(carry=True))
+    held = api.evaluate_run(pick_run, stage=0, episodes=16, seed=5, start="grasped")
+    table, air = held["goals"]["table"], held["goals"]["air"]
+    assert table["episodes"] + air["episodes"] == 16 and table["episodes"] > 0 and air["episodes"] > 0
+    assert held["start"] == "grasped" and held["success"] >= 0.8 and air["success"] >= 0.8
+    assert held["cube_lifted"] > 0  # the air goals more than 5 cm up were reached by lifting
+    monkeypatch.setattr(api, "load_policy", lambda root, which: _Scripted(carry=False))
+    still = api.evaluate_run(pick_run, stage=0, episodes=16, seed=5)
+    assert "start" not in still and still["cube_lifted"] == 0.0 and still["goals"]["air"]["success"] == 0.0
+    # the same seed draws the same tasks whatever the policy: the split is the tasks', not the outcome's
+    assert still["goals"]["air"]["episodes"] == air["episodes"]
+    line = summary_line(held)
+    assert line.endswith(f"air goals {air['success']:.0%} of {air['episodes']}; cube lifted > 5 cm in "
+                         f"{held['cube_lifted']:.0%} (started grasped)"), line
+
+
+def test_evaluate_refuses_a_grasped_start_where_the_fingers_are_blocked(workdir):
+    r = CliRunner().invoke(app, ["evaluate", str(workdir / "runs" / "reach_wall-coher-s0"), "--start", "grasped",
+                                 "--episodes", "1"])
+    assert r.exit_code == 2 and r.stdout == ""
+    assert r.stderr.strip() == ("error: coher-kit evaluate: Invalid value for '--start': a grasped start needs a "
+                                "pick_and_place curriculum; this run's task is 'reach' (its fingers are blocked) "
+                                "(see 'coher-kit evaluate --help')"), r.stderr
