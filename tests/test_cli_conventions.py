@@ -15,8 +15,26 @@ from coher_kit.cli import app
 REPO = Path(__file__).resolve().parents[1]
 PUSH = str(REPO / "curricula" / "push.yaml")
 REACH = str(REPO / "curricula" / "reach_wall.yaml")
-COMMANDS = ("validate", "schema", "compile", "preview", "train", "evaluate", "sweep", "report", "export-franka",
-            "import-franka", "results collect", "results table", "recipes", "config show")
+def _leaf_commands() -> list[str]:
+    """Every command a user can run, from the app itself (a new command is checked without a list to update)."""
+    import typer.main
+
+    def walk(cmd, prefix):
+        subs = getattr(cmd, "commands", None)
+        if not subs:
+            return [prefix]
+        return [c for name, sub in sorted(subs.items()) for c in walk(sub, f"{prefix} {name}".strip())]
+
+    return walk(typer.main.get_command(app), "")
+
+
+COMMANDS = tuple(_leaf_commands())
+
+
+def test_the_command_list_is_the_apps():
+    for command in ("validate", "train", "evaluate", "sweep", "results collect", "config show", "fork",
+                    "analyze stages", "analyze contacts", "curriculum generate"):
+        assert command in COMMANDS
 
 
 def invoke(*args):
@@ -48,11 +66,13 @@ def error_line(r, code: int, command: str) -> str:
     (["export-franka", REACH, "--out", "unused", "--stage", "9"], "--stage"),
     (["export-franka", REACH, "--out", "unused", "--mount", "q=1"], "--mount"),
     (["import-franka", "layout.json", "--tolerance-mm", "-1"], "--tolerance-mm"),
+    (["analyze", "contacts", REPO, "--window", "0"], "--window"),
+    (["evaluate", REPO, "--start", "flying"], "--start"),
 ])
 def test_a_bad_option_value_is_one_line_and_exit_code_2(args, option, tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)
     r = invoke(*args)
-    line = error_line(r, 2, args[0])
+    line = error_line(r, 2, " ".join(str(a) for a in args[:2]) if args[0] == "analyze" else args[0])
     assert f"'{option}'" in line
     assert not (tmp_path / "unused").exists() and not (tmp_path / "runs").exists()
 
@@ -70,6 +90,8 @@ def test_choices_are_named_in_the_refusal():
     (["report", "missing_run"], "report"),
     (["train", "missing.yaml"], "train"),
     (["evaluate", "missing_run"], "evaluate"),
+    (["analyze", "stages", "missing_run"], "analyze stages"),
+    (["fork", "missing_run", "dest", "--checkpoint", "ckpt_000001000", "--set", "n_step=3"], "fork"),
     (["sweep", "missing.yaml"], "sweep"),
 ])
 def test_an_invalid_file_is_exit_code_1_with_the_command_prefix(args, command, tmp_path, monkeypatch):

@@ -8,7 +8,7 @@ from typing import Annotated, Literal, Optional
 
 import typer
 
-from coher_kit.cliutil import choices, examples, fail
+from coher_kit.cliutil import Command, choices, examples, fail
 
 
 GENERATE_HELP = """Write a curriculum that leads up to FINAL (a curriculum file with one stage, the final
@@ -19,7 +19,8 @@ FINAL's."""
 
 
 def register(app: typer.Typer) -> None:
-    curriculum_app = typer.Typer(help="Curricula made from other files: generate.", no_args_is_help=True)
+    curriculum_app = typer.Typer(help="Curricula made from other files: generate.", no_args_is_help=True,
+                                 rich_markup_mode=None)
     app.add_typer(curriculum_app, name="curriculum")
     _generate_command(curriculum_app)
 
@@ -81,19 +82,20 @@ def register(app: typer.Typer) -> None:
 
 
 def _generate_command(curriculum_app: typer.Typer) -> None:
-    @curriculum_app.command("generate", help=GENERATE_HELP,
+    @curriculum_app.command("generate", cls=Command, help=GENERATE_HELP,
                             short_help="a curriculum leading up to a final environment (add, grow or ramp)",
                             epilog=examples("coher-kit curriculum generate curricula/final/push.yaml --out push_add.yaml",
                                             "coher-kit curriculum generate curricula/final/push.yaml --out push_grow.yaml "
                                             "--strategy grow --stages 5"))
     def generate(
         final: Annotated[Path, typer.Argument(help="curriculum file with one stage", show_default=False, metavar="FINAL")],
-        out: Annotated[Path, typer.Option("--out", help="the curriculum file to write", show_default=False)],
-        stages: Annotated[Optional[int], typer.Option("--stages", help="stages in all, the final one included "
+        out: Annotated[Path, typer.Option("--out", metavar="FILE.yaml", help="the curriculum file to write",
+                                          show_default=False)],
+        stages: Annotated[Optional[int], typer.Option("--stages", metavar="N", help="stages in all, the final one included "
                           "(add: 2 to obstacles + 1, default obstacles + 1; grow: default 4; ramp: obstacles + 2)")] = None,
         strategy: Annotated[str, typer.Option("--strategy", help="how the stages are derived",
                                               metavar=choices(("add", "grow", "ramp")))] = "add",
-        seed: Annotated[int, typer.Option("--seed", help="seed of the cube-to-goal segments sampled to measure blocking")] = 0,
+        seed: Annotated[int, typer.Option("--seed", metavar="N", help="seed of the cube-to-goal segments sampled to measure blocking")] = 0,
     ) -> None:
         from coher_kit.curriculum.generate import GenerateError, OptionError
         from coher_kit.curriculum.generate import generate as run

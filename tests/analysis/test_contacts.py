@@ -82,9 +82,9 @@ def test_the_command_reads_the_latest_checkpoint_and_refuses_what_it_cannot_read
     assert err.count("\n") == 1
     assert json.loads(out.read_text()) == doc
     code, _, err = cli(capsys, "analyze", "contacts", tmp_path, "--out", out)
-    assert (code, err) == (1, f"error: {tmp_path}: not a run directory with checkpoints\n")
+    assert (code, err) == (1, f"error: coher-kit analyze contacts: {tmp_path}: not a run directory with checkpoints\n")
     code, _, err = cli(capsys, "analyze", "contacts", run, "--window", "0")
-    assert (code, err) == (2, "error: --window must be at least 1, got 0\n")
+    assert code == 2 and err.startswith("error: coher-kit analyze contacts: Invalid value for '--window': ")
 
 
 def test_a_replay_of_another_task_is_refused(tmp_path):

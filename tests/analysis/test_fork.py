@@ -82,7 +82,7 @@ def test_a_fork_names_the_checkpoints_it_has_when_asked_for_another(source, tmp_
     code, out, err = run(capsys, "fork", source, tmp_path / "fork", "--checkpoint", "ckpt_000000123",
                          "--set", "current_stage_share=0.5")
     assert code == 1 and out == ""
-    assert err == (f"error: {source / 'checkpoints' / 'ckpt_000000123'}: no such checkpoint "
+    assert err == (f"error: coher-kit fork: {source / 'checkpoints' / 'ckpt_000000123'}: no such checkpoint "
                    "(the run has: ckpt_000000004, ckpt_000000008)\n")
     assert not (tmp_path / "fork").exists()
 

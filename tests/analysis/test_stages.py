@@ -82,9 +82,9 @@ def test_bad_input_is_one_line_naming_the_file_and_writes_nothing(tmp_path, caps
     bad.write_text("{not json")
     code, stdout, err = stages(capsys, bad, "--out", out)
     assert (code, stdout) == (1, "")
-    assert err.count("\n") == 1 and err.startswith(f"error: {bad}: not a results file of bench_sample_efficiency.py")
+    assert err.count("\n") == 1 and err.startswith(f"error: coher-kit analyze stages: {bad}: not a results file of bench_sample_efficiency.py")
     code, _, err = stages(capsys, tmp_path / "missing", "--out", out)
-    assert (code, err) == (1, f"error: {tmp_path / 'missing'}: no such file or directory\n")
+    assert (code, err) == (1, f"error: coher-kit analyze stages: {tmp_path / 'missing'}: no such file or directory\n")
     only_her = results_file(tmp_path / "bench_sample_efficiency_her.json", RUNS[3:])
     code, _, err = stages(capsys, only_her, "--out", out)
     assert code == 1 and "no runs through the stages" in err
