@@ -1,13 +1,13 @@
-"""`coher-kit export-franka` and `coher-kit import-franka`."""
+"""`coher-kit export-franka`, `coher-kit import-franka` and `coher-kit rehearse`."""
 
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Annotated, Optional
+from typing import Annotated, Literal, Optional
 
 import typer
 
-from coher_kit.cliutil import STAGE_METAVAR, bad_value, command_path, examples, fail
+from coher_kit.cliutil import STAGE_METAVAR, Command, bad_value, choices, command_path, examples, fail
 from coher_kit.franka.mounting import MOUNT_HELP
 
 
@@ -84,3 +84,64 @@ def register(app: typer.Typer) -> None:
             kind = "note" if w.startswith("import read ") else "warning"
             typer.echo(f"{kind}: {command_path()}: {w}", err=True)
         typer.echo(f"wrote {path}")
+
+    @app.command("rehearse", cls=Command, epilog=examples(
+        "coher-kit export-franka curricula/panda_pick_and_place.yaml --out cell",
+        "coher-kit rehearse runs/panda_pp-coher-s0 cell/layout.json",
+        "coher-kit rehearse runs/panda_pp-coher-s0 measured/layout.json --episodes 100 --camera-noise-mm 5 --out rehearsal.json"))
+    def rehearse_cmd(
+        run: Annotated[Path, typer.Argument(help="run directory written by coher-kit train", show_default=False,
+                                            metavar="RUN")],
+        layout: Annotated[Path, typer.Argument(help="layout.json of the cell (from export-franka, or measured)",
+                                               show_default=False, metavar="LAYOUT")],
+        episodes: Annotated[int, typer.Option("--episodes", min=1, metavar="K", help="tasks per condition")] = 50,
+        policy: Annotated[Literal["final", "best"], typer.Option(
+            "--policy", metavar=choices(("final", "best")), help="the last policy saved or the best-scoring one")] = "final",
+        seed: Annotated[int, typer.Option("--seed", min=0, metavar="N", help="seed of the tasks and the perturbations")] = 0,
+        obstacle_error_mm: Annotated[float, typer.Option(
+            "--obstacle-error-mm", min=0.0, metavar="MM", help="measurement error of each obstacle's place (std, x and y)")] = 10.0,
+        camera_noise_mm: Annotated[float, typer.Option(
+            "--camera-noise-mm", min=0.0, metavar="MM", help="noise of the camera's cube position (std per axis)")] = 3.0,
+        camera_hz: Annotated[float, typer.Option("--camera-hz", min=0.1, metavar="HZ", help="camera frame rate")] = 30.0,
+        drop_rate: Annotated[float, typer.Option(
+            "--drop-rate", min=0.0, max=0.99, metavar="P", help="share of camera frames lost")] = 0.1,
+        latency_steps: Annotated[int, typer.Option(
+            "--latency-steps", min=0, metavar="K", help="control steps between an observation and its command")] = 1,
+        cells: Annotated[int, typer.Option("--cells", min=1, metavar="K",
+                                           help="cells drawn with obstacle errors (the episodes go round them)")] = 5,
+        out: Annotated[Optional[Path], typer.Option("--out", metavar="FILE.json", help="also write the result here")] = None,
+        progress: Annotated[bool, typer.Option("--progress/--no-progress", help="show a progress bar on stderr")] = True,
+    ) -> None:
+        """Rehearse sim-to-real: drive a trained policy through the Franka adapter in a MuJoCo cell built
+        from LAYOUT, nominal and with what a real cell adds (obstacles off by their measurement error, the
+        cube seen by a noisy camera that drops frames, then from the gripper once grasped, one step of
+        latency), each alone and all together.
+
+        Prints one JSON line on stdout and a summary on stderr; the target is at least 90% of the nominal
+        success with every perturbation."""
+        import json
+
+        from coher_kit._fs import write_atomic
+        from coher_kit.franka.importer import LayoutImportError
+        from coher_kit.franka.rehearsal import Perturbations, RehearsalError, rehearse_run, summary_lines
+        from coher_kit.train.commands import _EpisodeBar
+        from coher_kit.train.policy import PolicyError
+
+        if not run.is_dir():
+            fail(f"{run}: no such run directory")
+        if out is not None and out.is_dir():
+            bad_value("--out", f"{out} is a directory; give a file name ending in .json")
+        try:
+            p = Perturbations(obstacle_error_m=obstacle_error_mm / 1000.0, camera_noise_m=camera_noise_mm / 1000.0,
+                              camera_hz=camera_hz, drop_rate=drop_rate, latency_steps=latency_steps, cells=cells)
+            with _EpisodeBar(progress, "rehearse") as bar:
+                result = rehearse_run(run, layout, episodes, policy, seed, p, progress=bar)
+            if out is not None:
+                write_atomic(out, json.dumps(result, indent=2) + "\n")
+        except (RehearsalError, PolicyError, LayoutImportError) as e:
+            fail(str(e))
+        except OSError as e:
+            fail(f"{e.filename or out}: cannot write: {e.strerror or e}")
+        typer.echo(json.dumps(result))
+        for line in summary_lines(result):
+            typer.echo(line, err=True)

@@ -1,0 +1,202 @@
+"""`coher-kit rehearse`: a policy through the sim-to-real adapter in a cell built from a layout, with
+the perturbations of a real cell."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+from typer.testing import CliRunner
+
+from coher_kit.cli import app
+from coher_kit.franka._io import select_stage
+from coher_kit.franka.export import export_franka
+from coher_kit.franka.layout import build_layout
+from coher_kit.franka.mounting import DEFAULT_MOUNTING
+from coher_kit.franka.rehearsal import (CONDITIONS, GRASPED_M, CubeCamera, Perturbations, RehearsalError,
+                                        cell_curricula, rehearse)
+from tests.franka.conftest import PICK_AND_PLACE, ROOT
+
+TINY = ROOT / "tests" / "train" / "fixtures" / "tiny.yaml"
+
+
+class ScriptedPick:
+    """Above the observed cube, down, close, to the goal: a policy whose success we know (20 of 20)."""
+
+    def reset(self):
+        self.closing = 0
+
+    def act(self, obs):
+        grip, cube, goal = obs["observation"][:3], obs["observation"][3:6], obs["desired_goal"]
+        rel = cube - grip
+        if self.closing == 0 and np.linalg.norm(rel[:2]) > 0.01:
+            target, g = cube + (0, 0, 0.05), 1.0
+        elif self.closing == 0 and abs(rel[2]) > 0.008:
+            target, g = cube, 1.0
+        else:
+            self.closing += 1
+            target, g = (goal if self.closing > 3 else grip), -1.0
+        return np.array([*np.clip((target - grip) * 10, -1, 1), g])
+
+
+@pytest.fixture(scope="module")
+def open_table(pick_and_place):
+    return build_layout(pick_and_place, select_stage(pick_and_place, 0), DEFAULT_MOUNTING, "p", "0" * 64)
+
+
+def test_a_scripted_pick_keeps_its_success_under_a_real_cells_perturbations(open_table):
+    r = rehearse(ScriptedPick(), open_table, episodes=8, seed=0)
+    assert list(r["conditions"]) == list(CONDITIONS)
+    assert r["conditions"]["nominal"]["successes"] == 8
+    assert r["conditions"]["all"]["success"] >= 0.9 * r["conditions"]["nominal"]["success"]
+    assert r["ratio_all_to_nominal"] == r["conditions"]["all"]["success"] and r["target_ratio"] == 0.9
+
+
+def test_a_camera_worse_than_the_grasp_tolerance_breaks_the_grasp(open_table):
+    """The perturbation really reaches the policy: 2 cm of camera noise (the fingers close within 8 mm)."""
+    p = Perturbations(camera_noise_m=0.02, drop_rate=0.0)
+    r = rehearse(ScriptedPick(), open_table, episodes=8, seed=0, perturbations=p, conditions=("nominal", "camera"))
+    assert r["conditions"]["nominal"]["successes"] == 8
+    assert r["conditions"]["camera"]["successes"] <= 4
+    assert "ratio_all_to_nominal" not in r
+
+
+def test_the_camera_is_noisy_and_drops_frames_and_the_gripper_reports_a_held_cube():
+    p = Perturbations(camera_noise_m=0.004, camera_hz=1e6, drop_rate=0.25)  # a frame before every step
+    cam = CubeCamera(p, 0.04, np.random.default_rng(0))
+    cube, grip = np.array([1.3, 1.0, 0.425]), np.array([1.3, 1.0, 0.5])
+    seen = np.array([cam.estimate(cube, grip, clamped=False) for _ in range(4000)])
+    assert np.allclose(seen.std(axis=0), 0.004, rtol=0.1) and np.allclose(seen.mean(axis=0), cube, atol=5e-4)
+    repeats = np.mean(np.all(seen[1:] == seen[:-1], axis=1))  # a lost frame repeats the last one received
+    assert 0.2 < repeats < 0.3
+    # closing on the cube: from then on the cube is where the gripper is, plus the offset seen then
+    near = cube + np.array([0.0, 0.0, GRASPED_M / 2])
+    first = cam.estimate(cube, near, clamped=True)
+    offset = first - near
+    assert np.linalg.norm(offset) < GRASPED_M
+    for dz in (0.05, 0.10, 0.20):
+        np.testing.assert_allclose(cam.estimate(cube, near + [0, 0, dz], clamped=True), near + [0, 0, dz] + offset)
+    # released: the camera again (noisy, not the gripper's)
+    assert not np.allclose(cam.estimate(cube, near + [0, 0, 0.2], clamped=False), near + [0, 0, 0.2] + offset)
+
+
+def test_a_slow_camera_repeats_frames_between_its_shots():
+    cam = CubeCamera(Perturbations(camera_noise_m=0.001, camera_hz=10.0, drop_rate=0.0), 0.04, np.random.default_rng(1))
+    seen = [tuple(cam.estimate(np.array([1.0, 1.0, 0.4]), np.zeros(3), False)) for _ in range(25)]  # 1 s
+    assert len(set(seen)) == 10  # 10 frames in one second of 25 control steps
+
+
+def test_latency_holds_the_gripper_for_its_steps(open_table):
+    from coher_kit.franka.adapter import CommandAdapter
+    from coher_kit.franka.backends import EnvBackend
+    from coher_kit.franka.rehearsal import play_episode
+    from coher_kit.sim.env import StageEnv
+
+    class Right:
+        def __init__(self):
+            self.xs = []
+
+        def act(self, obs):
+            self.xs.append(float(obs["observation"][0]))
+            return np.array([1.0, 0.0, 0.0, 1.0])
+
+    env = StageEnv(PICK_AND_PLACE, stage=0)
+    try:
+        moved = {}
+        for k in (0, 2):
+            pol, adapter = Right(), CommandAdapter.from_layout(open_table)
+            p = Perturbations(latency_steps=k).only("latency")  # latency alone
+            play_episode(pol, EnvBackend(env, adapter), adapter, p, seed=0, rng=np.random.default_rng(0))
+            moved[k] = np.diff(pol.xs[:6])
+        assert np.all(moved[0][:5] > 0.01)  # moving from the first step
+        assert np.all(np.abs(moved[2][:2]) < 0.002) and moved[2][2] > 0.01  # two steps late
+    finally:
+        env.close()
+
+
+def test_obstacles_move_by_their_measurement_error_only(stage4_export):
+    result, _ = stage4_export
+    nominal, real, shifts = cell_curricula(result.layout, 0.01, 300, np.random.default_rng(0))
+    want = {o.name: o for o in nominal.stages[0].obstacles}
+    d = {name: [] for name in want}
+    for cell, moved in zip(real, shifts):
+        assert cell.model_dump(exclude={"stages"}) == nominal.model_dump(exclude={"stages"})  # only the walls
+        for o in cell.stages[0].obstacles:
+            w = want[o.name]
+            assert (o.size_m, o.yaw_deg) == (w.size_m, w.yaw_deg)
+            dxy = np.subtract(o.pos_m[:2], w.pos_m[:2])
+            np.testing.assert_allclose(dxy, moved[o.name], atol=1e-9)
+            assert o.pos_m[2:] == w.pos_m[2:]  # heights as measured
+            d[o.name].append(dxy)
+    for name, v in d.items():
+        assert np.allclose(np.std(v, axis=0), 0.01, rtol=0.15), name
+
+
+def test_an_obstacle_error_reaches_the_compiled_cell(stage4_export):
+    """The cell the policy meets has the walls where the errors put them, past the table edge too."""
+    from coher_kit.sim.env import StageEnv
+
+    result, _ = stage4_export
+    nominal, real, shifts = cell_curricula(result.layout, 0.02, 1, np.random.default_rng(3))
+    pos = {}
+    for key, cur in (("measured", nominal), ("real", real[0])):
+        env = StageEnv(cur, stage=0)
+        env.reset(seed=0)
+        pos[key] = {name: env.unwrapped._sim.data.geom(name).xpos.copy() for name in shifts[0]}
+        env.close()
+    for name, (dx, dy) in shifts[0].items():
+        np.testing.assert_allclose(pos["real"][name] - pos["measured"][name], [dx, dy, 0.0], atol=1e-6)
+
+
+def test_bad_settings_are_refused():
+    with pytest.raises(RehearsalError, match="drop_rate must be in"):
+        Perturbations(drop_rate=1.0)
+    with pytest.raises(RehearsalError, match="camera_noise_m must be at least 0"):
+        Perturbations(camera_noise_m=-1.0)
+    with pytest.raises(RehearsalError, match="unknown condition 'wind'"):
+        Perturbations().only("wind")
+
+
+@pytest.fixture(scope="module")
+def pick_run(tmp_path_factory):
+    d = tmp_path_factory.mktemp("rehearse")
+    r = CliRunner().invoke(app, ["train", str(PICK_AND_PLACE), "--config", str(TINY), "--no-progress",
+                                 "--max-episodes", "2", "--run-dir", str(d / "run")])
+    assert r.exit_code == 0, r.output
+    export_franka(PICK_AND_PLACE, 0, d / "cell", DEFAULT_MOUNTING)
+    export_franka(ROOT / "curricula" / "panda_pick_and_place.yaml", 0, d / "panda_cell", None)
+    export_franka(ROOT / "curricula" / "reach_wall.yaml", 0, d / "reach_cell", None)
+    return d
+
+
+def test_the_command_prints_json_and_a_summary_and_writes_the_result(pick_run):
+    out = pick_run / "rehearsal.json"
+    r = CliRunner().invoke(app, ["rehearse", str(pick_run / "run"), str(pick_run / "cell" / "layout.json"),
+                                 "--episodes", "2", "--no-progress", "--out", str(out)])
+    assert r.exit_code == 0, r.output
+    doc = json.loads(r.stdout)
+    assert json.loads(out.read_text()) == doc
+    assert list(doc["conditions"]) == list(CONDITIONS) and doc["episodes"] == 2
+    assert doc["perturbations"] == {"obstacle_error_m": 0.01, "camera_noise_m": 0.003, "camera_hz": 30.0,
+                                    "drop_rate": 0.1, "latency_steps": 1, "cells": 5}
+    lines = r.stderr.strip().splitlines()
+    assert lines[0].endswith("('open_table'), 2 tasks each:") and lines[1].startswith("  nominal ")
+
+
+@pytest.mark.parametrize("cell, message", [
+    ("panda_cell", "the layout is a pick_and_place cell for robot 'panda'; the run trained pick_and_place on 'fetch' (export the layout from the run's curriculum)"),
+    ("reach_cell", "a reach cell has no cube to rehearse with"),
+])
+def test_a_cell_the_policy_was_not_trained_for_is_refused(pick_run, cell, message):
+    layout = pick_run / cell / "layout.json"
+    r = CliRunner().invoke(app, ["rehearse", str(pick_run / "run"), str(layout), "--no-progress"])
+    assert r.exit_code == 1 and r.stdout == ""
+    assert r.stderr.strip() == f"error: coher-kit rehearse: {layout}: {message}", r.stderr
+
+
+def test_a_bad_value_is_exit_code_2(pick_run):
+    r = CliRunner().invoke(app, ["rehearse", str(pick_run / "run"), str(pick_run / "cell" / "layout.json"),
+                                 "--drop-rate", "1.5"])
+    assert r.exit_code == 2 and "'--drop-rate'" in r.stderr
