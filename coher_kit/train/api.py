@@ -73,6 +73,8 @@ def _resume_config(root: Path, recipe: str | None, runtime: str | None, override
             profile = PROFILES[resolve_profile(runtime)[0]].values
         except ValueError as e:
             raise ConfigError(str(e)) from None
+        # the kernels a run chose when it started stay (a probe now might choose otherwise)
+        profile = {k: v for k, v in profile.items() if not (k == "cpu_linear" and v == "auto")}
     stored = _stored_config(root) if (root / "config.yaml").exists() else {}
     requested = {**profile, **overrides, **{k: v for k, v in cli.items() if v is not None}}
     wanted = build_config(requested, src).model_dump(mode="json")  # checks keys and values
@@ -88,6 +90,20 @@ def _resume_config(root: Path, recipe: str | None, runtime: str | None, override
     legacy = {k: v for k, v in LEGACY_DEFAULTS.items() if stored and k not in stored}
     values = {**legacy, **stored, **{k: v for k, v in requested.items() if k in RESUMABLE_OVERRIDES}}
     return build_config(values, str(root / "config.yaml")), stored
+
+
+def _resolve_kernels(cfg: TrainConfig) -> tuple[TrainConfig, dict | None]:
+    """`cpu_linear: auto` of a new run on a CPU: the faster kernels of this machine's probe, written
+    into the config (config.yaml keeps the choice, so a resume computes with the same kernels)."""
+    if cfg.cpu_linear != "auto":
+        return cfg, None
+    from coher_kit.train.runtime.kernels import cfg_threads, probe_cpu_linear
+    from coher_kit.train.trainer import resolve_device
+
+    if resolve_device(cfg.device).type != "cpu" or cfg.precision != "fp32":
+        return cfg.model_copy(update={"cpu_linear": "blas"}), None  # ignored there: say what runs
+    probe = probe_cpu_linear(cfg_threads(cfg))
+    return cfg.model_copy(update={"cpu_linear": probe["choice"]}), probe
 
 
 def prepare_training(file: Path, method: str | None = None, seed: int | None = None, run_dir: Path | None = None,
@@ -117,6 +133,7 @@ def prepare_training(file: Path, method: str | None = None, seed: int | None = N
         cfg, stored = _resume_config(root, recipe, runtime, overrides, cli, src)
     else:
         cfg, recipe, profile, chosen = compose_config(recipe, runtime, overrides, src, **cli)
+        cfg, probe = _resolve_kernels(cfg)
         root = run_dir or default_run_dir(task.name, cfg.method, cfg.seed)
     identity = RunIdentity(task.name, task_sha256(text), cfg.method, cfg.seed)
     trainer = Trainer(task, cfg, None, reporter)  # fails (device, env) before anything is written
@@ -134,7 +151,7 @@ def prepare_training(file: Path, method: str | None = None, seed: int | None = N
             resolved = curriculum_resolved(file)
             dumped = cfg.model_dump(mode="json")
             rd.write_setup(yaml.safe_dump(dumped, sort_keys=False), stages, text, resolved,
-                           device=trainer.agent.device, runtime=runtime_record(profile, chosen, dumped))
+                           device=trainer.agent.device, runtime=runtime_record(profile, chosen, dumped, probe))
     except BaseException:
         trainer.close()
         raise

@@ -440,6 +440,10 @@ class RunDir:
     def write_summary(self, summary: dict) -> None:
         write_atomic(self.root / "summary.json", json.dumps(summary, indent=2) + "\n")
 
+    def write_timing(self, timing: dict) -> None:
+        """timing.json: where the wall time went, per stage and part (coher_kit/train/timing.py)."""
+        write_atomic(self.root / "timing.json", json.dumps(timing, indent=2) + "\n")
+
     def close(self) -> None:
         if self._tb is not None:
             self._tb.close()

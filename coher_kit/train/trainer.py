@@ -37,6 +37,7 @@ from coher_kit.train.replay import EpisodeReplay, ReplaySamples, scaled_threshol
 from coher_kit.train.rundir import RunDir
 from coher_kit.train.scheduler import SchedulerState, Shift, StageScheduler
 from coher_kit.train.difficulty import DifficultyScheduler
+from coher_kit.train.timing import PartClock, wall_by_stage
 
 INTERRUPTED_MESSAGE = "interrupted: saved a checkpoint at episode {episodes}; continue with --resume"
 TERMINATED_MESSAGE = "terminated (SIGTERM): saved a checkpoint at episode {episodes}; continue with --resume"
@@ -262,6 +263,7 @@ class Trainer:
         self.metrics: list[dict] = []
         self._acc = _Accum()
         self._moves = _GoalMoves()
+        self.clock = PartClock()  # where the wall time goes (timing.json)
         self._pending: list[int] = []  # gradient batches owed, one entry per episode
         self._learner = None  # the thread collector's learner thread (with overlap_updates)
         if cfg.overlap_updates and cfg.collector == "thread":
@@ -362,39 +364,48 @@ class Trainer:
         cfg, T = self.cfg, self.task.episode_steps
         before = self.replay.steps_added
         random_only = before < cfg.warmup_steps
+        clock, stage = self.clock, self.state.stage
         # HGG's goals before the learner thread may start (its values read the networks)
-        options = self.goals.options(self.rollouts.num_envs) if self._hgg_goals_now() else None
+        with clock.part(stage, "hgg"):
+            options = self.goals.options(self.rollouts.num_envs) if self._hgg_goals_now() else None
         options = self._with_grasp_starts(options)
         if cfg.overlap_updates and cfg.collector == "process":
             # The worker process plays the episodes with the weights sent now while this thread
             # runs the previous round's batches: the same numbers as the thread collector below.
-            self.rollouts.submit(self._policy(explore=True, random_only=random_only), options)
-            # on an error, close() collects the episode in flight
-            self._run_pending(self.rollouts.busy if cfg.parallel_grads and cfg.grads_yield else None)
-            ep = self.rollouts.result()
+            with clock.part(stage, "acting"):  # the batches run while the worker plays: counted as acting
+                self.rollouts.submit(self._policy(explore=True, random_only=random_only), options)
+                # on an error, close() collects the episode in flight
+                self._run_pending(self.rollouts.busy if cfg.parallel_grads and cfg.grads_yield else None)
+                ep = self.rollouts.result()
         elif cfg.overlap_updates:
             # The learner thread works off the previous round's batches while this thread plays
             # the episodes with a snapshot of the policy taken now: one round of policy lag, and
             # the same result whatever the timing (separate generators, the replay is only
             # written after both finished).
             self._snapshot.sync(self.agent)
-            job = self._learner.submit(self._run_pending) if self._pending else None
-            try:
-                ep = self.rollouts.run(self._policy(explore=True, random_only=random_only, actor=self._snapshot), options)
-            finally:
-                if job is not None:
-                    job.result()  # re-raises a DivergedError of the learner thread
+            with clock.part(stage, "acting"):
+                job = self._learner.submit(self._run_pending) if self._pending else None
+                try:
+                    ep = self.rollouts.run(self._policy(explore=True, random_only=random_only, actor=self._snapshot),
+                                           options)
+                finally:
+                    if job is not None:
+                        job.result()  # re-raises a DivergedError of the learner thread
         else:
-            ep = self.rollouts.run(self._policy(explore=True, random_only=random_only), options)
-        self.replay.add(ep["obs"], ep["ag"], ep["g"], ep["actions"], stage=self.state.stage)
-        self._moves.add(ep["ag"], self.replay.reward_fn)
+            with clock.part(stage, "acting"):
+                ep = self.rollouts.run(self._policy(explore=True, random_only=random_only), options)
+        with clock.part(stage, "replay"):
+            self.replay.add(ep["obs"], ep["ag"], ep["g"], ep["actions"], stage=self.state.stage)
+            self._moves.add(ep["ag"], self.replay.reward_fn)
         if self.goals is not None:
-            self.goals.observe(ep)
+            with clock.part(stage, "hgg"):
+                self.goals.observe(ep)
         n = ep["obs"].shape[0]
-        for i in range(n):
-            self.agent.update_normalizer(self.replay.sample(cfg.batch_size, self.rng))
-            if before + (i + 1) * T >= cfg.warmup_steps:  # as the code: train once the stored steps reach the warm-up
-                self._pending.append(cfg.batches_per_episode)
+        with clock.part(stage, "normaliser"):
+            for i in range(n):
+                self.agent.update_normalizer(self.replay.sample(cfg.batch_size, self.rng))
+                if before + (i + 1) * T >= cfg.warmup_steps:  # as the code: train once the stored steps reach the warm-up
+                    self._pending.append(cfg.batches_per_episode)
         if not cfg.overlap_updates:
             self._run_pending()
         self.env_steps += n * T
@@ -412,6 +423,10 @@ class Trainer:
     def _run_pending(self, busy: Callable[[], bool] | None = None) -> None:
         """The owed gradient batches; the polyak step after each episode's batches (or each batch).
         busy: while it says True, the gradients are computed on one thread (same numbers)."""
+        with self.clock.part(self.state.stage, "updates"):
+            self._run_batches(busy)
+
+    def _run_batches(self, busy: Callable[[], bool] | None) -> None:
         for batches in self._pending:
             for _ in range(batches):
                 self._acc.add(self.agent.update(self._batch(), parallel=False if busy is not None and busy() else None))
@@ -446,8 +461,9 @@ class Trainer:
         self._run_pending()
         stage = self.state.stage
         n = self.test_rollouts
-        test = self._test_rollouts(stage, n, self._decide(n) if self.cfg.eval_early_stop else None,
-                                   self._evaluation_seed())
+        with self.clock.part(stage, "evaluation"):
+            test = self._test_rollouts(stage, n, self._decide(n) if self.cfg.eval_early_stop else None,
+                                       self._evaluation_seed())
         success = test.success
         self.last_eval_episodes = self.state.episodes
         # an early stop decided on bounds: the scheduler gets the bound that decided (the full
@@ -539,6 +555,10 @@ class Trainer:
         return TrainResult(self.state, self.env_steps, list(self.shifts), list(self.metrics), self.wall_s(),
                            stop_signal)
 
+    def timing(self) -> dict:
+        """Where the wall time went, per stage and part (coher_kit/train/timing.py)."""
+        return self.clock.table(list(self.task.stage_names), wall_by_stage(self.metrics))
+
     def summary(self) -> dict:
         return {"task": self.task.name, "method": self.cfg.method, "seed": self.cfg.seed,
                 "result": self.state.reason, "episodes": self.state.episodes, "env_steps": self.env_steps,
@@ -580,7 +600,7 @@ class Trainer:
                 "torch_rng": torch.get_rng_state(),
                 "envs": {"train": self.rollouts.state_dict(), "test": None if self._test is None else self._test.state_dict()},
                 "losses": {"sums": dict(self._acc.sums), "n": self._acc.n}, "pending": list(self._pending),
-                "goal_moves": dataclasses.asdict(self._moves),
+                "goal_moves": dataclasses.asdict(self._moves), "timing": self.clock.state_dict(),
                 "config": self.cfg.model_dump(mode="json"),
                 "plugins": {name: p.state_dict() for name, p in (("goals", self.goals), ("batches", self.batches))
                             if p is not None}}
@@ -608,6 +628,7 @@ class Trainer:
         self._pending = [int(b) for b in state.get("pending", [])]
         # older checkpoints lack it: the first row after the resume counts the episodes since then
         self._moves = _GoalMoves(**state.get("goal_moves", {}))
+        self.clock = PartClock(state.get("timing"))  # older checkpoints lack it: counted from the resume
         for name, plugin in (("goals", self.goals), ("batches", self.batches)):
             if plugin is not None and name in state.get("plugins", {}):
                 plugin.load_state_dict(state["plugins"][name])
@@ -628,8 +649,10 @@ class Trainer:
         # the owed batches are saved, not run: a run stopped here and resumed does what it would have
         # done without the stop, and the checkpoint cadence does not change the numbers
         shifts = frozenset(s.episodes for s in self.shifts) if self.cfg.keep_shift_checkpoints else frozenset()
-        path = self.run_dir.save_checkpoint(self.state.episodes, self.state_dict(), self.replay.state_dict(),
-                                            keep=self.cfg.keep_checkpoints, protect=shifts)
+        with self.clock.part(self.state.stage, "checkpoints"):
+            path = self.run_dir.save_checkpoint(self.state.episodes, self.state_dict(), self.replay.state_dict(),
+                                                keep=self.cfg.keep_checkpoints, protect=shifts)
+        self.run_dir.write_timing(self.timing())
         self._last_ckpt_episodes = self.state.episodes
         self._ckpt_good = str(path)
 

@@ -35,10 +35,12 @@ class RuntimeProfile:
 
 PROFILES = {p.name: p for p in (
     RuntimeProfile("standard", "a run with two or more cores: TrainConfig's runtime defaults (2 env worker "
-                   "processes, gradients on two threads, torch on half the cores)"),
+                   "processes, gradients on two threads, torch on half the cores), the linear kernels probed",
+                   {"cpu_linear": "auto"}),
     RuntimeProfile("one-core", "one run per core (a sweep with --workers = cores): 1 env copy, 1 torch thread, "
-                   "gradients on one thread, the test rollouts on 10 copies in the run's process",
-                   {"num_envs": 1, "torch_threads": 1, "parallel_grads": False, "test_envs": 10}),
+                   "gradients on one thread, the test rollouts on 10 copies in the run's process, the linear "
+                   "kernels probed", {"num_envs": 1, "torch_threads": 1, "parallel_grads": False, "test_envs": 10,
+                                      "cpu_linear": "auto"}),
 )}
 AUTO = "auto"
 UNKNOWN_PROFILE = "--runtime: unknown runtime profile '{name}' (choose {known})"
@@ -75,8 +77,12 @@ def resolve_profile(name: str | None, runs: int = 1) -> tuple[str, str]:
     return name, "--runtime"
 
 
-def runtime_record(profile: str, chosen: str, config: dict) -> dict:
+def runtime_record(profile: str, chosen: str, config: dict, kernel_probe: dict | None = None) -> dict:
     """What runtime.json holds: the profile, how it was chosen, the run's runtime values (after any
-    --config override) and which of them change the numbers."""
-    return {"profile": profile, "chosen": chosen, "cores_available": cores_available(),
-            "values": {k: config[k] for k in RUNTIME_FIELDS}, "changes_numbers": list(NUMBER_FIELDS)}
+    --config override), which of them change the numbers, and the kernel probe that resolved
+    `cpu_linear: auto` (timings of both kernels, the choice)."""
+    out = {"profile": profile, "chosen": chosen, "cores_available": cores_available(),
+           "values": {k: config[k] for k in RUNTIME_FIELDS}, "changes_numbers": list(NUMBER_FIELDS)}
+    if kernel_probe is not None:
+        out["kernel_probe"] = kernel_probe
+    return out

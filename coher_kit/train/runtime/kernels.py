@@ -22,6 +22,13 @@ from coher_kit.train.config import TrainConfig
 LINEAR_KERNELS = ("blas", "onednn")
 
 
+def cfg_threads(cfg: TrainConfig) -> int:
+    """The torch threads a learner of this config computes on (None: half the cores, at most 4)."""
+    import os
+
+    return cfg.torch_threads or max(1, min(4, (os.cpu_count() or 1) // 2))
+
+
 def onednn_available() -> bool:
     """Whether this torch build has oneDNN's fp32 inner product (`torch.ops.mkldnn._linear_pointwise`)."""
     if not torch.backends.mkldnn.is_available():
@@ -173,6 +180,8 @@ def linear_kernel(cfg: TrainConfig, device: torch.device) -> str:
     onednn is asked for and missing."""
     if device.type != "cpu" or cfg.precision != "fp32" or cfg.cpu_linear == "blas":
         return "blas"
+    if cfg.cpu_linear == "auto":
+        return probe_cpu_linear(cfg_threads(cfg))["choice"]
     if not onednn_available():
         raise ValueError(ONEDNN_MISSING_MESSAGE)
     return "onednn"
@@ -256,3 +265,108 @@ class FusedAdamStep:
                            eps=group["eps"], maximize=False)
 
 
+
+
+# --- the kernel probe of `cpu_linear: auto` -------------------------------------------------------
+
+PROBE_MIN_SPEEDUP = 1.10  # oneDNN is taken where it makes a probe update this much faster
+PROBE_VERSION = 1
+
+
+def _probe_rounds(threads: int, pairs: int = 11) -> tuple[list[float], list[float]]:
+    """Seconds of `pairs` rounds with each kernel, alternating (so a load that comes and goes hits
+    both alike): a round is 4 forward + backward passes of push's actor and critic at batch 256,
+    the products of an update."""
+    import time
+
+    from coher_kit.train.networks import mlp
+
+    g = torch.Generator().manual_seed(0)
+    prior_threads = torch.get_num_threads()
+    torch.set_num_threads(threads)
+    try:
+        with torch.random.fork_rng(devices=[]):
+            nets = {k: [mlp(list(w), None, k) for w in PUSH_WIDTHS] for k in LINEAR_KERNELS}
+        xs = [torch.randn(256, w[0], generator=g) for w in PUSH_WIDTHS]
+
+        def one(kernel: str) -> float:
+            t0 = time.perf_counter()
+            for _ in range(4):
+                for net, x in zip(nets[kernel], xs):
+                    net(x).sum().backward()
+            return time.perf_counter() - t0
+
+        one("blas"), one("onednn")  # warm up
+        times: dict[str, list[float]] = {"blas": [], "onednn": []}
+        for i in range(pairs):
+            for k in (("blas", "onednn") if i % 2 == 0 else ("onednn", "blas")):
+                times[k].append(one(k))
+        return times["blas"], times["onednn"]
+    finally:
+        torch.set_num_threads(prior_threads)
+
+
+def _cpu_model() -> str:
+    try:
+        for line in open("/proc/cpuinfo", encoding="utf-8"):
+            if line.startswith("model name"):
+                return line.split(":", 1)[1].strip()
+    except OSError:
+        pass
+    import platform
+
+    return platform.processor() or platform.machine()
+
+
+def _probe_cache_file():
+    import os
+    from pathlib import Path
+
+    base = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
+    return Path(base) / "coher-kit" / "kernel_probe.json"
+
+
+def probe_cpu_linear(threads: int = 1, cache: bool = True) -> dict:
+    """Which fp32 linear kernels a CPU learner should use here ('auto'): both timed on push's update
+    products, interleaved, the faster taken where oneDNN wins by PROBE_MIN_SPEEDUP. The result is
+    kept per machine (CPU model, torch version, threads) in ~/.cache/coher-kit/kernel_probe.json,
+    so every run on this machine makes the same choice; a run records it in runtime.json and its
+    config.yaml holds the chosen kernel, which a resumed run keeps.
+    Returns {"choice", "blas_ms", "onednn_ms", "speedup", "threads", "cpu", "torch", "cached"}."""
+    import json
+
+    key = f"v{PROBE_VERSION}|{_cpu_model()}|torch {torch.__version__}|threads {threads}"
+    path = _probe_cache_file()
+    if cache:
+        try:
+            known = json.loads(path.read_text()).get(key)
+        except (OSError, ValueError, AttributeError):
+            known = None
+        if isinstance(known, dict) and known.get("choice") in LINEAR_KERNELS:
+            return {**known, "cached": True}
+    if not onednn_available():
+        out = {"choice": "blas", "blas_ms": None, "onednn_ms": None, "speedup": None, "reason": "no oneDNN"}
+    else:
+        import statistics
+
+        blas_t, onednn_t = _probe_rounds(threads)
+        speedup = statistics.median(b / o for b, o in zip(blas_t, onednn_t))  # pair by pair: robust to load
+        blas, onednn = statistics.median(blas_t), statistics.median(onednn_t)
+        out = {"choice": "onednn" if speedup >= PROBE_MIN_SPEEDUP else "blas", "blas_ms": round(blas * 1e3, 3),
+               "onednn_ms": round(onednn * 1e3, 3), "speedup": round(speedup, 3)}
+    out.update({"threads": threads, "cpu": _cpu_model(), "torch": torch.__version__})
+    if cache:
+        from coher_kit._fs import write_atomic
+
+        try:
+            try:
+                table = json.loads(path.read_text())
+                table = table if isinstance(table, dict) else {}
+            except (OSError, ValueError):
+                table = {}
+            table[key] = out
+            path.parent.mkdir(parents=True, exist_ok=True)
+            write_atomic(path, json.dumps(table, indent=2) + "\n")
+        except OSError:
+            pass  # a read-only home: the probe is repeated next time
+    return {**out, "cached": False}
