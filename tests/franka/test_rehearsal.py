@@ -17,28 +17,9 @@ from coher_kit.franka.layout import build_layout
 from coher_kit.franka.mounting import DEFAULT_MOUNTING
 from coher_kit.franka.rehearsal import (CONDITIONS, GRASPED_M, CubeCamera, Perturbations, RehearsalError,
                                         cell_curricula, rehearse)
-from tests.franka.conftest import PICK_AND_PLACE, ROOT
+from tests.franka.conftest import PICK_AND_PLACE, ROOT, ScriptedPick
 
 TINY = ROOT / "tests" / "train" / "fixtures" / "tiny.yaml"
-
-
-class ScriptedPick:
-    """Above the observed cube, down, close, to the goal: a policy whose success we know (20 of 20)."""
-
-    def reset(self):
-        self.closing = 0
-
-    def act(self, obs):
-        grip, cube, goal = obs["observation"][:3], obs["observation"][3:6], obs["desired_goal"]
-        rel = cube - grip
-        if self.closing == 0 and np.linalg.norm(rel[:2]) > 0.01:
-            target, g = cube + (0, 0, 0.05), 1.0
-        elif self.closing == 0 and abs(rel[2]) > 0.008:
-            target, g = cube, 1.0
-        else:
-            self.closing += 1
-            target, g = (goal if self.closing > 3 else grip), -1.0
-        return np.array([*np.clip((target - grip) * 10, -1, 1), g])
 
 
 @pytest.fixture(scope="module")

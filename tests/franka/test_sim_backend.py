@@ -12,7 +12,7 @@ from coher_kit.franka.layout import build_layout
 from coher_kit.franka.mounting import DEFAULT_MOUNTING, Mounting
 from coher_kit.sim.env import StageEnv
 
-from tests.franka.conftest import PICK_AND_PLACE
+from tests.franka.conftest import PICK_AND_PLACE, ScriptedPick
 
 
 @pytest.fixture(scope="module")
@@ -20,25 +20,6 @@ def env():
     e = StageEnv(PICK_AND_PLACE, stage=0)  # the open table: the scripted pick has no wall to avoid
     yield e
     e.close()
-
-
-class ScriptedPick:
-    """Fetch-frame pick and place from the observation: above the cube, down, close, to the goal."""
-
-    def __init__(self):
-        self.closing = 0
-
-    def __call__(self, obs) -> np.ndarray:
-        grip, cube, goal = obs["observation"][:3], obs["observation"][3:6], obs["desired_goal"]
-        rel = cube - grip
-        if self.closing == 0 and np.linalg.norm(rel[:2]) > 0.01:
-            target, g = cube + (0, 0, 0.05), 1.0
-        elif self.closing == 0 and abs(rel[2]) > 0.008:
-            target, g = cube, 1.0
-        else:
-            self.closing += 1
-            target, g = (goal if self.closing > 3 else grip), -1.0
-        return np.array([*np.clip((target - grip) * 10, -1, 1), g])
 
 
 @pytest.mark.parametrize("mount", [DEFAULT_MOUNTING, Mounting(-0.45, 0.08, -0.02, 25.0)])
