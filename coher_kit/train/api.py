@@ -177,6 +177,28 @@ def _stage_env_for(curriculum: Path, render: bool):
     return make_stage_env(str(curriculum), render_mode="rgb_array" if render else None)
 
 
+def frame_shift_m(trained_robot: str, played_robot: str) -> np.ndarray | None:
+    """What to add to a position observed in the played robot's world frame to express it in the
+    trained robot's (None when they are the same robot)."""
+    from coher_kit.frames import world_from_table_m
+
+    if trained_robot == played_robot:
+        return None
+    return np.subtract(world_from_table_m(trained_robot), world_from_table_m(played_robot))
+
+
+def in_frame(obs: dict, shift: np.ndarray | None) -> dict:
+    """The observation with its positions (gripper, cube, achieved and desired goal) moved by shift;
+    the relative positions and velocities stay as they are."""
+    if shift is None:
+        return obs
+    o = obs["observation"].copy()
+    o[0:3] += shift
+    if o.shape[0] >= 25:  # with a cube (Fetch's 25-value layout): its position too
+        o[3:6] += shift
+    return {"observation": o, "achieved_goal": obs["achieved_goal"] + shift, "desired_goal": obs["desired_goal"] + shift}
+
+
 class StartError(ValueError):
     """evaluate_run's start is not one the run's task allows."""
 
@@ -187,7 +209,8 @@ LIFTED_M = 0.05  # a cube that rose this much was lifted, not pushed
 
 def evaluate_run(root: Path, stage: int | str | None = None, episodes: int = 100, video: Path | None = None,
                  which: str = "final", seed: int = 12345, video_episodes: int | None = None,
-                 progress: Callable[[int, int], None] | None = None, start: str = "normal") -> dict:
+                 progress: Callable[[int, int], None] | None = None, start: str = "normal",
+                 on: Path | None = None) -> dict:
     """Success rate of a run's saved policy on one stage (number or name; default the stage it
     was saved on): deterministic rollouts, success at the last step.
 
@@ -195,6 +218,9 @@ def evaluate_run(root: Path, stage: int | str | None = None, episodes: int = 100
     air (the desired z more than 1 cm above the cube's start), and the share of episodes in which
     the cube rose more than 5 cm (a policy that pushes and never grasps scores 0 there).
     start: 'grasped' starts every episode with the cube between the closed fingers (pick-and-place).
+    on: another curriculum file to play the policy on (say the Panda version of a Fetch curriculum);
+    where its robot differs, the positions the policy observes are moved into the frame it was
+    trained in (both frames are the table frame translated: coher_kit.frames).
 
     video: also write an mp4 of the first `video_episodes` rollouts (all when None).
     progress: called as progress(done, total) after each episode. Raises PolicyError,
@@ -206,10 +232,17 @@ def evaluate_run(root: Path, stage: int | str | None = None, episodes: int = 100
     if not curriculum.exists():
         raise PolicyError(f"{root}: no curriculum.yaml (is this a coher-kit run directory?)")
     policy = load_policy(root, which)
-    cur = load_curriculum(curriculum)
+    trained = load_curriculum(curriculum)
+    played = Path(on) if on is not None else curriculum
+    cur = load_curriculum(played) if on is not None else trained
+    if on is not None and (cur.task != trained.task):
+        raise StartError(f"{on}: a {cur.task} curriculum; the run trained {trained.task}")
     stage = policy.stage if stage is None else cur.stage_index(stage)  # StageLookupError names the stages
+    if stage >= len(cur.stages):
+        raise StartError(f"{played}: has {len(cur.stages)} stages; the policy's stage is {stage} (give --stage)")
+    shift = frame_shift_m(trained.robot, cur.robot)
     filmed = episodes if video_episodes is None else min(video_episodes, episodes)
-    env = _stage_env_for(curriculum, render=video is not None)
+    env = _stage_env_for(played, render=video is not None)
     env.set_stage(stage)
     if start not in ("normal", "grasped"):
         raise StartError(f"the start is 'normal' or 'grasped'; got {start!r}")
@@ -226,7 +259,7 @@ def evaluate_run(root: Path, stage: int | str | None = None, episodes: int = 100
             in_air.append(bool(obs["desired_goal"][2] > z0 + AIR_GOAL_M))
             top, info = z0, {}
             for _ in range(cur.episode_steps):
-                obs, _, _, _, info = env.step(policy.act(obs).astype(np.float32))
+                obs, _, _, _, info = env.step(policy.act(in_frame(obs, shift)).astype(np.float32))
                 top = max(top, float(obs["achieved_goal"][2]))
                 if video is not None and k < filmed:
                     frames.append(env.render())
@@ -240,6 +273,11 @@ def evaluate_run(root: Path, stage: int | str | None = None, episodes: int = 100
            "episodes": episodes, "success": float(np.mean(successes))}
     if start != "normal":
         out["start"] = start
+    if on is not None:
+        out["on"] = str(on)
+        out["robot"] = cur.robot
+        if shift is not None:
+            out["frame_shift_m"] = [round(float(v), 6) for v in shift]
     if has_object:
         ok, air = np.array(successes), np.array(in_air)
         out["goals"] = {name: {"episodes": int(mask.sum()), "success": float(ok[mask].mean()) if mask.any() else None}

@@ -178,6 +178,9 @@ def evaluate(
     start: Annotated[Literal["normal", "grasped"], typer.Option(
         "--start", metavar=choices(("normal", "grasped")),
         help="how episodes start: as in training's tests, or with the cube already grasped (pick-and-place)")] = "normal",
+    on: Annotated[Optional[Path], typer.Option(
+        "--on", metavar="FILE", help="play on another curriculum of the same task (e.g. the Panda version of a "
+        "Fetch curriculum; the policy observes its own robot's frame)")] = None,
     progress: Annotated[bool, typer.Option("--progress/--no-progress", help="show a progress bar on stderr")] = True,
 ) -> None:
     """Success rate of a saved policy on a stage (deterministic rollouts, success at the last step).
@@ -202,11 +205,11 @@ def evaluate(
     try:
         with _EpisodeBar(progress, "evaluate") as bar:
             out = evaluate_run(run, stage, episodes, video, policy, video_episodes=video_episodes, progress=bar,
-                               start=start)
+                               start=start, on=on)
     except StageLookupError as e:
         bad_value("--stage", str(e))
     except StartError as e:
-        bad_value("--start", str(e))
+        bad_value("--on" if on is not None and str(e).startswith(str(on)) else "--start", str(e))
     except (PolicyError, CurriculumError) as e:
         fail(str(e))
     typer.echo(json.dumps(out))
@@ -218,6 +221,8 @@ def summary_line(out: dict) -> str:
     n = out["episodes"]
     line = (f"{out['run']}: {out['policy']} succeeded in {round(out['success'] * n)}/{n} episodes "
             f"({out['success']:.0%}) on stage {out['stage']} '{out['stage_name']}'")
+    if "on" in out:
+        line += f" of {out['on']} (robot {out['robot']})"
     if "goals" in out:
         parts = [f"{name} goals {g['success']:.0%} of {g['episodes']}" for name, g in out["goals"].items() if g["episodes"]]
         line += f"; {', '.join(parts)}; cube lifted > 5 cm in {out['cube_lifted']:.0%}"

@@ -145,3 +145,32 @@ def test_evaluate_refuses_a_grasped_start_where_the_fingers_are_blocked(workdir)
     assert r.stderr.strip() == ("error: coher-kit evaluate: Invalid value for '--start': a grasped start needs a "
                                 "pick_and_place curriculum; this run's task is 'reach' (its fingers are blocked) "
                                 "(see 'coher-kit evaluate --help')"), r.stderr
+
+
+def test_evaluate_on_the_other_robot_shows_the_policy_its_own_frame(pick_run, monkeypatch):
+    """A Fetch-trained policy on the Panda curriculum observes the Fetch world frame: the Panda's
+    gripper start (table frame) appears where Fetch's world puts that point."""
+    from coher_kit.curriculum.loader import load_curriculum
+    from coher_kit.frames import table_to_world
+    from coher_kit.train import api
+
+    seen = []
+
+    class Recorder(_Scripted):
+        def act(self, obs):
+            seen.append(obs)
+            return super().act(obs)
+
+    monkeypatch.setattr(api, "load_policy", lambda root, which: Recorder(carry=False))
+    panda = ROOT / "curricula" / "panda_pick_and_place.yaml"
+    out = api.evaluate_run(pick_run, stage=0, episodes=1, seed=0, on=panda)
+    start = load_curriculum(panda).gripper.start_m
+    np.testing.assert_allclose(seen[0]["observation"][:3], table_to_world(start, "fetch"), atol=0.02)
+    np.testing.assert_allclose(out["frame_shift_m"], [0.9, 0.75, 0.4])
+    assert out["robot"] == "panda" and out["on"] == str(panda)
+    # the relative positions are the env's own
+    o = seen[0]["observation"]
+    np.testing.assert_allclose(o[6:9], o[3:6] - o[0:3], atol=1e-9)
+    r = CliRunner().invoke(app, ["evaluate", str(pick_run), "--on", str(ROOT / "curricula" / "push.yaml"),
+                                 "--episodes", "1"])
+    assert r.exit_code == 2 and "a push curriculum; the run trained pick_and_place" in r.stderr
