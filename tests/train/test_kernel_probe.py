@@ -82,3 +82,26 @@ def test_a_kernel_set_by_hand_is_not_probed(cache, monkeypatch, tmp_path):
     assert r.exit_code == 0, r.output
     record = json.loads((run / "runtime.json").read_text())
     assert record["values"]["cpu_linear"] == "blas" and "kernel_probe" not in record
+
+
+def test_runs_that_start_together_probe_once(cache, monkeypatch):
+    import threading
+    import time
+
+    calls = []
+
+    def slow(threads):
+        calls.append(threads)
+        time.sleep(0.3)
+        return [0.2] * 3, [0.1] * 3
+
+    monkeypatch.setattr(kernels, "onednn_available", lambda: True)
+    monkeypatch.setattr(kernels, "_probe_rounds", slow)
+    results = []
+    workers = [threading.Thread(target=lambda: results.append(kernels.probe_cpu_linear(1))) for _ in range(3)]
+    for w in workers:
+        w.start()
+    for w in workers:
+        w.join()
+    assert calls == [1] and sorted(r["cached"] for r in results) == [False, True, True]
+    assert {r["choice"] for r in results} == {"onednn"}

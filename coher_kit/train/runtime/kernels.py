@@ -337,6 +337,25 @@ def probe_cpu_linear(threads: int = 1, cache: bool = True) -> dict:
 
     key = f"v{PROBE_VERSION}|{_cpu_model()}|torch {torch.__version__}|threads {threads}"
     path = _probe_cache_file()
+    if not cache:
+        return _probe(key, path, threads, cache=False)
+    import contextlib
+    import fcntl
+
+    # the runs of a sweep start together: one probes, the others wait and read its result
+    with contextlib.ExitStack() as stack:
+        try:
+            path.parent.mkdir(parents=True, exist_ok=True)
+            lock = stack.enter_context(open(path.with_suffix(".lock"), "a"))
+            fcntl.flock(lock, fcntl.LOCK_EX)
+        except OSError:
+            pass  # no lock where the cache folder cannot be written: probe alone
+        return _probe(key, path, threads, cache=True)
+
+
+def _probe(key: str, path, threads: int, cache: bool) -> dict:
+    import json
+
     if cache:
         try:
             known = json.loads(path.read_text()).get(key)
