@@ -187,10 +187,9 @@ class TrainConfig(BaseModel):
         "runtime", None, "env copies in the learner's process that play the test rollouts together, with their own "
         "stream of test tasks; None = the training copies. Changes the numbers (other test tasks)", gt=0)
     cpu_linear: Literal["auto", "blas", "onednn"] = _f(
-        "runtime", "blas", "kernels of a CPU learner's fp32 linear layers: torch's default BLAS (MKL on x86), "
-        "oneDNN's inner product, or auto (the runtime profiles' value): the faster of the two in a probe on this "
-        "machine, resolved when a run starts and recorded. The same maths with other last bits, so it changes the "
-        "numbers; ignored with bf16 and on a GPU")
+        "runtime", "blas", "CPU fp32 linear-layer kernels: torch's BLAS (MKL on x86), oneDNN's, or auto (the "
+        "runtime profiles'): the faster in a probe here, fixed when a run starts. Same maths, other last bits, "
+        "so other numbers; ignored with bf16 and on a GPU")
     precision: Literal["fp32", "bf16"] = _f(
         "runtime", "fp32", "bf16: matrix products in bfloat16 (on a CPU process-wide through oneDNN, where the CPU "
         "has bfloat16 instructions; on a GPU under autocast); weights, losses and Adam stay fp32. Changes the numbers")

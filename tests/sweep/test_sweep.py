@@ -234,13 +234,24 @@ def test_an_unreachable_ray_address_is_one_line_not_a_hang(tmp_path):
     assert not (tmp_path / "sw").exists()
     _check_reachable("::1")  # an unbracketed IPv6 address: left to Ray
     _check_reachable("auto")  # Ray's own lookup: not checked here
-    listening = socket.socket()
+    listening = socket.socket()  # accepts TCP, speaks no gRPC (Ray's GCS does): refused before ray.init
     listening.bind(("127.0.0.1", 0))
     listening.listen()
     try:
-        _check_reachable(f"127.0.0.1:{listening.getsockname()[1]}")
+        with pytest.raises(SweepError, match="does not speak gRPC"):
+            _check_reachable(f"127.0.0.1:{listening.getsockname()[1]}", timeout_s=2)
     finally:
         listening.close()
+    grpc = pytest.importorskip("grpc")  # installed with Ray
+    from concurrent.futures import ThreadPoolExecutor
+
+    server = grpc.server(ThreadPoolExecutor(1))
+    port = server.add_insecure_port("127.0.0.1:0")
+    server.start()
+    try:
+        _check_reachable(f"127.0.0.1:{port}")  # a gRPC server answers: left to ray.init
+    finally:
+        server.stop(None)
 
 
 def test_sweep_command_bad_input(tmp_path):

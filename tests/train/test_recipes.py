@@ -42,7 +42,8 @@ def test_precedence_defaults_recipe_profile_file_command_line():
     assert cfg.reward_threshold_scale == 0.8 and cfg.seed == 4  # the command line's, over everything
     assert cfg.batch_size == TrainConfig().batch_size  # a default
     paper, name, _, _ = compose_config("paper", "standard")
-    assert paper == TrainConfig() and name == "paper"
+    assert paper.cpu_linear == "auto"  # the profile's: a run probes the kernels when it starts
+    assert paper.model_copy(update={"cpu_linear": "blas"}) == TrainConfig() and name == "paper"
     assert compose_config()[1] == DEFAULT_RECIPE
 
 
@@ -59,8 +60,9 @@ def test_a_profile_is_chosen_from_the_cores_each_run_has():
     assert choose_profile(cores=2, runs=2) == "one-core" and choose_profile(cores=1) == "one-core"
     assert choose_profile(cores=2, runs=1) == "standard" and choose_profile(cores=16, runs=4) == "standard"
     # one-core: the settings of the former benchmarks/configs/sweep_one_core.yaml
-    assert PROFILES["one-core"].values == {"num_envs": 1, "torch_threads": 1, "parallel_grads": False, "test_envs": 10}
-    assert PROFILES["standard"].values == {}
+    assert PROFILES["one-core"].values == {"num_envs": 1, "torch_threads": 1, "parallel_grads": False, "test_envs": 10,
+                                           "cpu_linear": "auto"}
+    assert PROFILES["standard"].values == {"cpu_linear": "auto"}
     assert {section_of(k) for k in RUNTIME_FIELDS} == {"runtime"} and set(NUMBER_FIELDS) <= set(RUNTIME_FIELDS)
     # the others are the ones tested to give the same numbers (torch_threads: not tested either way)
     assert set(RUNTIME_FIELDS) - set(NUMBER_FIELDS) - {"torch_threads"} <= set(SAME_NUMBERS_FIELDS)
