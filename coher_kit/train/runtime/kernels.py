@@ -333,15 +333,17 @@ def probe_cpu_linear(threads: int = 1, cache: bool = True) -> dict:
     so every run on this machine makes the same choice; a run records it in runtime.json and its
     config.yaml holds the chosen kernel, which a resumed run keeps.
     Returns {"choice", "blas_ms", "onednn_ms", "speedup", "threads", "cpu", "torch", "cached"}."""
-    import json
-
-    key = f"v{PROBE_VERSION}|{_cpu_model()}|torch {torch.__version__}|threads {threads}"
-    path = _probe_cache_file()
+    cpu = _cpu_model()
     if not cache:
-        return _probe(key, path, threads, cache=False)
+        return {**_measure(threads, cpu), "cached": False}
     import contextlib
     import fcntl
+    import json
 
+    from coher_kit._fs import write_atomic
+
+    key = f"v{PROBE_VERSION}|{cpu}|torch {torch.__version__}|threads {threads}"
+    path = _probe_cache_file()
     # the runs of a sweep start together: one probes, the others wait and read its result
     with contextlib.ExitStack() as stack:
         try:
@@ -350,19 +352,24 @@ def probe_cpu_linear(threads: int = 1, cache: bool = True) -> dict:
             fcntl.flock(lock, fcntl.LOCK_EX)
         except OSError:
             pass  # no lock where the cache folder cannot be written: probe alone
-        return _probe(key, path, threads, cache=True)
-
-
-def _probe(key: str, path, threads: int, cache: bool) -> dict:
-    import json
-
-    if cache:
         try:
-            known = json.loads(path.read_text()).get(key)
-        except (OSError, ValueError, AttributeError):
-            known = None
+            table = json.loads(path.read_text())
+        except (OSError, ValueError):
+            table = {}
+        table = table if isinstance(table, dict) else {}  # a damaged cache is probed again and rewritten
+        known = table.get(key)
         if isinstance(known, dict) and known.get("choice") in LINEAR_KERNELS:
             return {**known, "cached": True}
+        table[key] = out = _measure(threads, cpu)
+        try:
+            write_atomic(path, json.dumps(table, indent=2) + "\n")
+        except OSError:
+            pass  # a read-only home: the probe is repeated next time
+    return {**out, "cached": False}
+
+
+def _measure(threads: int, cpu: str) -> dict:
+    """Both kernels timed (see probe_cpu_linear), and the choice."""
     if not onednn_available():
         out = {"choice": "blas", "blas_ms": None, "onednn_ms": None, "speedup": None, "reason": "no oneDNN"}
     else:
@@ -373,19 +380,4 @@ def _probe(key: str, path, threads: int, cache: bool) -> dict:
         blas, onednn = statistics.median(blas_t), statistics.median(onednn_t)
         out = {"choice": "onednn" if speedup >= PROBE_MIN_SPEEDUP else "blas", "blas_ms": round(blas * 1e3, 3),
                "onednn_ms": round(onednn * 1e3, 3), "speedup": round(speedup, 3)}
-    out.update({"threads": threads, "cpu": _cpu_model(), "torch": torch.__version__})
-    if cache:
-        from coher_kit._fs import write_atomic
-
-        try:
-            try:
-                table = json.loads(path.read_text())
-                table = table if isinstance(table, dict) else {}
-            except (OSError, ValueError):
-                table = {}
-            table[key] = out
-            path.parent.mkdir(parents=True, exist_ok=True)
-            write_atomic(path, json.dumps(table, indent=2) + "\n")
-        except OSError:
-            pass  # a read-only home: the probe is repeated next time
-    return {**out, "cached": False}
+    return {**out, "threads": threads, "cpu": cpu, "torch": torch.__version__}
