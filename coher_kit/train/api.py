@@ -200,7 +200,12 @@ def in_frame(obs: dict, shift: np.ndarray | None) -> dict:
 
 
 class StartError(ValueError):
-    """evaluate_run's start is not one the run's task allows."""
+    """evaluate_run's start, or its other curriculum, is not one the run allows; `option` names the
+    command-line option it came from."""
+
+    def __init__(self, message: str, option: str = "--start"):
+        super().__init__(message)
+        self.option = option
 
 
 AIR_GOAL_M = 0.01  # a goal this far above the cube's start is "in the air"
@@ -236,19 +241,20 @@ def evaluate_run(root: Path, stage: int | str | None = None, episodes: int = 100
     played = Path(on) if on is not None else curriculum
     cur = load_curriculum(played) if on is not None else trained
     if on is not None and (cur.task != trained.task):
-        raise StartError(f"{on}: a {cur.task} curriculum; the run trained {trained.task}")
+        raise StartError(f"{on}: a {cur.task} curriculum; the run trained {trained.task}", "--on")
     stage = policy.stage if stage is None else cur.stage_index(stage)  # StageLookupError names the stages
     if stage >= len(cur.stages):
-        raise StartError(f"{played}: has {len(cur.stages)} stages; the policy's stage is {stage} (give --stage)")
-    shift = frame_shift_m(trained.robot, cur.robot)
-    filmed = episodes if video_episodes is None else min(video_episodes, episodes)
-    env = _stage_env_for(played, render=video is not None)
-    env.set_stage(stage)
+        raise StartError(f"{played}: has {len(cur.stages)} stages; the policy's stage is {stage} (give --stage)",
+                         "--on")
     if start not in ("normal", "grasped"):
         raise StartError(f"the start is 'normal' or 'grasped'; got {start!r}")
     if start == "grasped" and cur.task != "pick_and_place":
         raise StartError(f"a grasped start needs a pick_and_place curriculum; this run's task is '{cur.task}' "
                          "(its fingers are blocked)")
+    shift = frame_shift_m(trained.robot, cur.robot)
+    filmed = episodes if video_episodes is None else min(video_episodes, episodes)
+    env = _stage_env_for(played, render=video is not None)  # after every check: nothing to close on a refusal
+    env.set_stage(stage)
     has_object = cur.task != "reach"
     frames, successes, in_air, rises = [], [], [], []
     try:

@@ -209,7 +209,7 @@ def evaluate(
     except StageLookupError as e:
         bad_value("--stage", str(e))
     except StartError as e:
-        bad_value("--on" if on is not None and str(e).startswith(str(on)) else "--start", str(e))
+        bad_value(e.option, str(e))
     except (PolicyError, CurriculumError) as e:
         fail(str(e))
     typer.echo(json.dumps(out))
