@@ -249,13 +249,11 @@ def _check_reachable(address: str, timeout_s: float = 5.0) -> None:
     """A 'host:port' (or ray://host:port) Ray address must accept a connection: ray.init retries an
     unreachable one for minutes, printing its own log lines. 'auto' is resolved as Ray would and
     the address found is probed the same way (a stale session file names a dead cluster)."""
-    if address == "auto":  # where Ray's own lookup would connect: RAY_ADDRESS, a running GCS, or the
-        resolved = _resolve_auto()  # last cluster's file, which outlives a cluster that died
-        if resolved is None:
-            return  # nothing found: ray.init refuses 'auto' at once
-        _probe(address, resolved, timeout_s)
-        return
-    _probe(address, address, timeout_s)
+    # 'auto': where Ray's own lookup would connect (RAY_ADDRESS, a running GCS, or the last cluster's
+    # file, which outlives a cluster that died); nothing found: ray.init refuses 'auto' at once
+    target = _resolve_auto() if address == "auto" else address
+    if target is not None:
+        _probe(address, target, timeout_s)
 
 
 def _resolve_auto() -> str | None:
