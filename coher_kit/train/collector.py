@@ -67,7 +67,8 @@ def _serve(conn, make_env: Callable[[], StagedGoalEnv], num_envs: int, episode_s
                     if spec["actor"] is not None:
                         policy.load(spec["actor"], spec["normalizer"])
                     rng = generator_of(spec["rng"])
-                    play = EpisodeActing(policy, rng, spec["explore"], spec["random_only"], episode_steps)
+                    play = EpisodeActing(policy, rng, spec["explore"], spec["random_only"], episode_steps,
+                                         spec["hold"])
                     reply = (rollouts.run(play, options), rng.bit_generator.state)
                 else:
                     raise ValueError(f"unknown request {kind!r}")
@@ -195,10 +196,13 @@ class EpisodeActing:
     """
 
     def __init__(self, actor, rng: np.random.Generator, explore: bool, random_only: bool,
-                 episode_steps: int) -> None:
+                 episode_steps: int, hold: np.ndarray | None = None) -> None:
         self.actor, self.rng, self.explore, self.random_only = actor, rng, explore, random_only
         self.color = float(actor.cfg.noise_color) if explore and not random_only else 0.0
         self.episode_steps = episode_steps
+        # copies whose fingers' command stays closed for the first grasp_hold_steps steps
+        self.hold = None if hold is None or not np.any(hold) else np.asarray(hold, dtype=bool)
+        self.hold_steps = int(actor.cfg.grasp_hold_steps) if self.hold is not None else 0
         self._t, self._noise = 0, None
 
     def __call__(self, obs: dict) -> np.ndarray:
@@ -213,8 +217,11 @@ class EpisodeActing:
                 shape = (o.shape[0], self.actor.act_dim, self.episode_steps)
                 self._noise = colorednoise.powerlaw_psd_gaussian(self.color, shape, random_state=self.rng)
             noise = self._noise[:, :, self._t]
-        self._t += 1
-        return self.actor.act(o, g, self.rng, explore=self.explore, random_only=self.random_only, noise=noise)
+        t, self._t = self._t, self._t + 1
+        a = self.actor.act(o, g, self.rng, explore=self.explore, random_only=self.random_only, noise=noise)
+        if t < self.hold_steps:  # after the draws: the generator moves on as without the hold
+            a[self.hold, 3] = -1.0
+        return a
 
 
 class EpisodePolicy:
@@ -224,9 +231,10 @@ class EpisodePolicy:
     are at `submit`; the generator moves on in place when the episode comes back)."""
 
     def __init__(self, agent, rng: np.random.Generator, explore: bool, random_only: bool,
-                 episode_steps: int) -> None:
+                 episode_steps: int, hold: np.ndarray | None = None) -> None:
         self.agent, self.rng, self.explore, self.random_only = agent, rng, explore, random_only
-        self._acting = EpisodeActing(agent, rng, explore, random_only, episode_steps)
+        self.hold = None if hold is None else np.asarray(hold, dtype=bool)
+        self._acting = EpisodeActing(agent, rng, explore, random_only, episode_steps, self.hold)
 
     def spec(self) -> dict:
         agent = self.agent
@@ -237,6 +245,7 @@ class EpisodePolicy:
             {k: v.detach().cpu().numpy().copy() for k, v in agent.actor.state_dict().items()},
             "normalizer": agent.normalizer.state_dict(),
             "rng": self.rng.bit_generator.state, "explore": self.explore, "random_only": self.random_only,
+            "hold": self.hold,
         }
 
     def __call__(self, obs: dict) -> np.ndarray:  # the same policy played in this process

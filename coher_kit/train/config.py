@@ -35,6 +35,8 @@ SAME_NUMBERS_FIELDS = ("parallel_grads", "grads_yield", "collector", "keep_check
 CHER_GAMMA = 0.99  # the authors' CHER code: gamma = 1 - 1/T, for the 100-step episodes of push and pick and place
 POOL_TOO_SMALL = ("hgg_pool_size ({pool}) is smaller than hgg_goals_per_cycle ({k}): HGG matches each goal of a "
                   "cycle to a distinct trajectory of the pool")
+HOLD_WITHOUT_GRASPS = ("grasp_hold_steps ({k}) holds the fingers of grasped starts closed, but grasp_start_share is 0: "
+                       "no training episode starts grasped")
 
 
 class ConfigError(ValueError):
@@ -120,6 +122,10 @@ class TrainConfig(BaseModel):
     grasp_start_share: float = _f(
         "exploration", 0.0, "share of the training episodes (pick-and-place) that start with the cube already grasped, "
         "by a scripted grasp at reset; test episodes never do (the paper and the authors' code: 0)", ge=0.0, le=1.0)
+    grasp_hold_steps: int = _f(
+        "exploration", 0, "training episodes that start grasped (grasp_start_share) keep the fingers' command closed "
+        "(-1) for their first this many steps, whatever the policy, its noise or a random action say; the replay "
+        "stores the command played (the paper and the authors' code: 0)", ge=0)
     warmup_steps: int = _f("exploration", 10_000, "random actions and no training until the replay holds this many "
                            "steps (the authors' code)", ge=0)
 
@@ -246,6 +252,8 @@ class TrainConfig(BaseModel):
     def _pool_holds_a_cycle(self) -> "TrainConfig":
         if self.hgg_pool_size < self.hgg_goals_per_cycle:
             raise ValueError(POOL_TOO_SMALL.format(pool=self.hgg_pool_size, k=self.hgg_goals_per_cycle))
+        if self.grasp_hold_steps > 0 and self.grasp_start_share == 0:
+            raise ValueError(HOLD_WITHOUT_GRASPS.format(k=self.grasp_hold_steps))
         return self
 
 

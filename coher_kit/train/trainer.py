@@ -320,8 +320,10 @@ class Trainer:
 
     # --- acting -------------------------------------------------------------------------------
 
-    def _policy(self, explore: bool, random_only: bool = False, actor=None) -> EpisodePolicy:
-        return EpisodePolicy(actor or self.agent, self.act_rng, explore, random_only, self.rollouts.episode_steps)
+    def _policy(self, explore: bool, random_only: bool = False, actor=None,
+                hold: np.ndarray | None = None) -> EpisodePolicy:
+        return EpisodePolicy(actor or self.agent, self.act_rng, explore, random_only, self.rollouts.episode_steps,
+                             hold)
 
     def evaluate(self, stage: int | None = None, episodes: int | None = None) -> float:
         """Success rate of the deterministic policy over `episodes` test rollouts on `stage`."""
@@ -369,11 +371,13 @@ class Trainer:
         with clock.part(stage, "hgg"):
             options = self.goals.options(self.rollouts.num_envs) if self._hgg_goals_now() else None
         options = self._with_grasp_starts(options)
+        hold = (np.array([bool(o.get("grasped")) for o in options])
+                if options is not None and cfg.grasp_hold_steps > 0 else None)
         if cfg.overlap_updates and cfg.collector == "process":
             # The worker process plays the episodes with the weights sent now while this thread
             # runs the previous round's batches: the same numbers as the thread collector below.
             with clock.part(stage, "acting"):  # the batches run while the worker plays: counted as acting
-                self.rollouts.submit(self._policy(explore=True, random_only=random_only), options)
+                self.rollouts.submit(self._policy(explore=True, random_only=random_only, hold=hold), options)
                 # on an error, close() collects the episode in flight
                 self._run_pending(self.rollouts.busy if cfg.parallel_grads and cfg.grads_yield else None)
                 ep = self.rollouts.result()
@@ -386,14 +390,14 @@ class Trainer:
             with clock.part(stage, "acting"):
                 job = self._learner.submit(self._run_pending) if self._pending else None
                 try:
-                    ep = self.rollouts.run(self._policy(explore=True, random_only=random_only, actor=self._snapshot),
-                                           options)
+                    ep = self.rollouts.run(self._policy(explore=True, random_only=random_only, actor=self._snapshot,
+                                                        hold=hold), options)
                 finally:
                     if job is not None:
                         job.result()  # re-raises a DivergedError of the learner thread
         else:
             with clock.part(stage, "acting"):
-                ep = self.rollouts.run(self._policy(explore=True, random_only=random_only), options)
+                ep = self.rollouts.run(self._policy(explore=True, random_only=random_only, hold=hold), options)
         with clock.part(stage, "replay"):
             self.replay.add(ep["obs"], ep["ag"], ep["g"], ep["actions"], stage=self.state.stage)
             self._moves.add(ep["ag"], self.replay.reward_fn)

@@ -82,3 +82,37 @@ def test_the_trainer_starts_a_share_of_training_episodes_grasped():
     want = [bool(np.random.default_rng([4, 6, e]).random(1)[0] < 0.5) for e in range(12)]
     assert grasped.tolist() == want and 0 < sum(want) < 12
     assert np.all(gap[~grasped] > 0.05)
+
+
+def _warmup_actions(collector: str, hold_steps: int, share: float = 0.5) -> tuple[np.ndarray, np.ndarray]:
+    """The actions and first observations of 12 warm-up episodes (random actions) with grasped starts."""
+    cfg = TrainConfig(hidden_sizes=(16, 16), batch_size=16, warmup_steps=10_000, batches_per_episode=1,
+                      buffer_episodes=20, torch_threads=1, num_envs=1, max_episodes=12, seed=4,
+                      grasp_start_share=share, grasp_hold_steps=hold_steps, eval_every_episodes=100,
+                      collector=collector, overlap_updates=collector == "process")
+    tr = Trainer(curriculum_task(PICK), cfg)
+    try:
+        tr.run()
+        return tr.replay.actions[:12].copy(), tr.replay.obs[:12, 0].copy()
+    finally:
+        tr.close()
+
+
+@pytest.mark.parametrize("collector", ["thread", "process"])
+def test_grasped_starts_keep_the_fingers_closed_for_the_hold_steps_only(collector):
+    free, first = _warmup_actions(collector, 0)
+    held, _ = _warmup_actions(collector, 5)
+    grasped = np.linalg.norm(first[:, 6:9], axis=1) < 0.01
+    assert 0 < grasped.sum() < 12
+    # the grasped starts' first 5 finger commands are closed; nothing else changes: the random
+    # actions are drawn as without the hold (same generator), whatever the env does after them
+    assert np.all(held[grasped, :5, 3] == -1.0)
+    assert np.all(free[grasped, :5, 3] != -1.0)
+    want = free.copy()
+    want[grasped, :5, 3] = -1.0
+    np.testing.assert_array_equal(held, want)
+
+
+def test_the_hold_needs_grasped_starts():
+    with pytest.raises(ValueError, match=r"grasp_hold_steps \(10\) .* grasp_start_share is 0"):
+        TrainConfig(grasp_hold_steps=10)
