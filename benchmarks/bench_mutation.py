@@ -79,7 +79,8 @@ TARGETS: tuple[Target, ...] = (
            "targets and losses only (kernels and precision switches are benchmarked elsewhere)"),
     Target("hgg", "methods/hgg.py", ("tests/methods/test_hgg.py",)),
     Target("cher", "methods/cher.py", ("tests/methods/test_cher.py",)),
-    Target("stats", "sweep/stats.py", ("tests/sweep/test_report.py",)),
+    Target("stats", "sweep/stats.py", ("tests/sweep/test_stats.py", "tests/sweep/test_survival.py"),
+           note="the statistics' own tests on hand-made records; the report tests (seconds each) build on them"),
     Target("mounting", "franka/mounting.py", ("tests/franka/test_mounting.py",)),
     Target("models", "curriculum/models.py", ("tests/curriculum/test_models.py",
                                                "tests/curriculum/test_bad_inputs.py")),
@@ -130,6 +131,38 @@ EQUIVALENT: dict[tuple[str, str], str] = {
         "with size 0 the callable is asked for no episodes and nothing is assigned",
     ("train/scheduler.py", "return state.episodes // self.eval_every > state.evaluated_at / self.eval_every"):
         "an integer floor(e / k) exceeds a / k exactly when it exceeds floor(a / k)",
+    ("sweep/stats.py", "done = np.array([r.episodes_to_solve for r in mine if r.solved], dtype=None)"):
+        "the episode counts are integers: numpy's mean, median and std give the same floats from an integer array, and min and max pass through int()",
+    ("sweep/stats.py", "done = np.array([r.episodes_to_solve for r in mine if r.solved], )"):
+        "the episode counts are integers: numpy's mean, median and std give the same floats from an integer array, and min and max pass through int()",
+    ("sweep/stats.py", "low = np.array([r.episodes_to_solve if r.solved else r.episodes for r in mine], dtype=None)"):
+        "the episode counts are integers: numpy's mean, median and std give the same floats from an integer array, and min and max pass through int()",
+    ("sweep/stats.py", "low = np.array([r.episodes_to_solve if r.solved else r.episodes for r in mine], )"):
+        "the episode counts are integers: numpy's mean, median and std give the same floats from an integer array, and min and max pass through int()",
+    ("sweep/stats.py", "high = np.array([r.episodes_to_solve if r.solved else np.inf for r in mine], dtype=None)"):
+        "np.inf in the list makes the array float anyway; without it the integers give the same median",
+    ("sweep/stats.py", "high = np.array([r.episodes_to_solve if r.solved else np.inf for r in mine], )"):
+        "np.inf in the list makes the array float anyway; without it the integers give the same median",
+    ("sweep/stats.py", "out.pop(\"device\", )"):
+        "comparable_settings fills every missing field with its default, so `device` is always there to pop",
+    ("sweep/stats.py", "hit = np.nonzero(surv < 0.5 + 1e-12)[0]"):
+        "differs from <= only where S is exactly 0.5 + 1e-12, which no product of (1 - d/n) with run counts gives",
+    ("sweep/stats.py", "with np.errstate(divide=None, invalid=\"ignore\"), warnings.catch_warnings():"):
+        "the band's numpy warnings are RuntimeWarnings, which the filter on the next line drops anyway; errstate only spares raising them",
+    ("sweep/stats.py", "with np.errstate(divide=\"ignore\", invalid=None), warnings.catch_warnings():"):
+        "the band's numpy warnings are RuntimeWarnings, which the filter on the next line drops anyway; errstate only spares raising them",
+    ("sweep/stats.py", "with np.errstate(invalid=\"ignore\"), warnings.catch_warnings():"):
+        "the band's numpy warnings are RuntimeWarnings, which the filter on the next line drops anyway; errstate only spares raising them",
+    ("sweep/stats.py", "with np.errstate(divide=\"ignore\", ), warnings.catch_warnings():"):
+        "the band's numpy warnings are RuntimeWarnings, which the filter on the next line drops anyway; errstate only spares raising them",
+    ("sweep/stats.py", "warnings.simplefilter(\"ignore\", )  # undefined where S is 0 or 1: no bound there"):
+        "the only warning scipy's confidence_interval gives is its RuntimeWarning (tested with warnings as errors), which both filters drop",
+    ("sweep/stats.py", "band = sf.confidence_interval(confidence, method=\"LOG-LOG\")"):
+        "scipy lower-cases the method name (ECDFResult's confidence_interval calls method.lower())",
+    ("sweep/stats.py", "low = np.nan_to_num(band.low.probabilities, )"):
+        "nan_to_num's default nan is 0.0, the value written",
+    ("sweep/stats.py", "high = np.nan_to_num(band.high.probabilities, nan=2.0)"):
+        "any value above 0.5 where the upper band is undefined means it never reaches one half there, as 1.0",
 }
 
 STATUS = {1: "killed", 3: "killed", 0: "survived", 5: "no tests", 33: "no tests",

@@ -2,6 +2,7 @@
 
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from coher_kit.sweep.runs import RunRecord
@@ -49,3 +50,54 @@ def test_log_rank_says_which_group_solves_faster():
     assert back.p_a_faster > 0.99
     assert back.p_two_sided == pytest.approx(t.p_two_sided)
     assert log_rank(runs(stopped=(5,)), runs(stopped=(6,)), "a", "b") is None
+
+
+def test_an_even_count_reaches_one_half_exactly_at_its_lower_middle():
+    # S(200) = 2/4 = 0.5 exactly: the median is 200 (the first time S <= 0.5), not 300
+    assert kaplan_meier(runs(solved=(400, 100, 300, 200))).median == 200.0
+
+
+def test_no_solved_run_keeps_the_counts():
+    km = kaplan_meier(runs(stopped=(400, 500)))
+    assert (km.runs, km.solved, km.median, km.ci_low, km.ci_high) == (2, 0, None, None, None)
+    assert km.solved_share == 0.0
+
+
+@pytest.mark.filterwarnings("error")  # the band is undefined where S is 0 or 1: no warning escapes
+def test_the_interval_is_the_log_log_band_by_hand():
+    # 10 runs solved at 100, 200, ..., 1000, none censored. Greenwood: Var(log S(t)) =
+    # sum d / (n (n - d)); the log-log band is S^exp(+-z sqrt(Var) / |log S|)
+    times = np.arange(100, 1001, 100)
+    km = kaplan_meier(runs(solved=tuple(times)))
+    n_at_risk = np.arange(10, 0, -1)
+    surv = np.cumprod(1 - 1 / n_at_risk)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        var = np.cumsum(1 / (n_at_risk * (n_at_risk - 1)))
+        w = 1.959963984540054 * np.sqrt(var) / np.abs(np.log(surv))
+        low, high = surv ** np.exp(w), surv ** np.exp(-w)
+    first = lambda s: float(times[np.nonzero(np.nan_to_num(s, nan=0.0) <= 0.5 + 1e-12)[0][0]])  # noqa: E731
+    assert km.median == 500.0
+    assert (km.ci_low, km.ci_high) == (first(low), first(np.where(surv > 0, high, 1.0)))
+    assert (km.ci_low, km.ci_high) == (100.0, 800.0)  # S(100) = 0.9 already has a lower bound of 0.47
+    # a narrower confidence gives a narrower interval (the band depends on it)
+    narrow = kaplan_meier(runs(solved=tuple(times)), confidence=0.5)
+    assert km.ci_low < narrow.ci_low <= 500.0 <= narrow.ci_high < km.ci_high
+
+
+def test_a_single_solved_run_bounds_the_median_from_below_only():
+    # S drops from 1 to 0 at 100: the band is undefined there, counted as reaching 0 below and 1 above
+    km = kaplan_meier(runs(solved=(100,)))
+    assert (km.median, km.ci_low, km.ci_high) == (100.0, 100.0, None)
+
+
+def test_log_rank_names_its_groups_and_needs_both():
+    fast = runs(solved=(100, 120, 140), method="coher")
+    slow = runs(solved=(300,), stopped=(1000, 1000), method="her")
+    t = log_rank(fast, slow, "coher", "her")
+    from scipy import stats as sps
+
+    from coher_kit.sweep.stats import _censored
+
+    want = sps.logrank(_censored(fast), _censored(slow))
+    assert (t.a, t.b) == ("coher", "her") and t.statistic == pytest.approx(want.statistic)
+    assert log_rank([], slow, "coher", "her") is None and log_rank(fast, [], "coher", "her") is None
