@@ -122,7 +122,7 @@ def test_help_shows_choices_and_an_example_without_python_types(command):
 def test_help_shows_the_choices_of_an_option():
     assert "--method [coher|her|hgg|cher]" in invoke("train", "--help").output
     assert "--device [cpu|cuda]" in invoke("train", "--help").output
-    assert "--policy [final|best]" in invoke("evaluate", "--help").output
+    assert "--policy [final|best|latest]" in invoke("evaluate", "--help").output
     assert "--format [text|json]" in invoke("validate", "--help").output
     assert "--stage N|NAME" in invoke("compile", "--help").output
 

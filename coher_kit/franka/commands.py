@@ -95,8 +95,9 @@ def register(app: typer.Typer) -> None:
         layout: Annotated[Path, typer.Argument(help="layout.json of the cell (from export-franka, or measured)",
                                                show_default=False, metavar="LAYOUT")],
         episodes: Annotated[int, typer.Option("--episodes", min=1, metavar="K", help="tasks per condition")] = 50,
-        policy: Annotated[Literal["final", "best"], typer.Option(
-            "--policy", metavar=choices(("final", "best")), help="the last policy saved or the best-scoring one")] = "final",
+        policy: Annotated[Literal["final", "best", "latest"], typer.Option(
+            "--policy", metavar=choices(("final", "best", "latest")),
+            help="the last policy saved, the best-scoring one, or the latest checkpoint's (a run still going)")] = "final",
         seed: Annotated[int, typer.Option("--seed", min=0, metavar="N", help="seed of the tasks and the perturbations")] = 0,
         obstacle_error_mm: Annotated[float, typer.Option(
             "--obstacle-error-mm", min=0.0, metavar="MM", help="measurement error of each obstacle's place (std, x and y)")] = 10.0,

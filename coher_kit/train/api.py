@@ -208,6 +208,14 @@ class StartError(ValueError):
         self.option = option
 
 
+def _relative(path: Path, root: Path) -> str:
+    """A file of a run directory as the run names it (policy_best.pt, checkpoints/ckpt_.../state.pt)."""
+    try:
+        return Path(path).resolve().relative_to(Path(root).resolve()).as_posix()
+    except ValueError:
+        return Path(path).name
+
+
 AIR_GOAL_M = 0.01  # a goal this far above the cube's start is "in the air"
 LIFTED_M = 0.05  # a cube that rose this much was lifted, not pushed
 
@@ -275,7 +283,7 @@ def evaluate_run(root: Path, stage: int | str | None = None, episodes: int = 100
                 progress(k + 1, episodes)
     finally:
         env.close()
-    out = {"run": str(root), "policy": policy.source.name, "stage": stage, "stage_name": cur.stages[stage].name,
+    out = {"run": str(root), "policy": _relative(policy.source, root), "stage": stage, "stage_name": cur.stages[stage].name,
            "episodes": episodes, "success": float(np.mean(successes))}
     if start != "normal":
         out["start"] = start

@@ -173,8 +173,9 @@ def evaluate(
     video: Annotated[Optional[Path], typer.Option("--video", metavar="OUT.mp4", help="also write an mp4 of the first rollouts")] = None,
     video_episodes: Annotated[int, typer.Option(
         "--video-episodes", min=1, metavar="K", help="rollouts the video shows (the first K of --episodes)")] = 3,
-    policy: Annotated[Literal["final", "best"], typer.Option(
-        "--policy", metavar=choices(("final", "best")), help="the last policy saved or the best-scoring one")] = "final",
+    policy: Annotated[Literal["final", "best", "latest"], typer.Option(
+        "--policy", metavar=choices(("final", "best", "latest")),
+        help="the last policy saved, the best-scoring one, or the latest checkpoint's (a run still going)")] = "final",
     start: Annotated[Literal["normal", "grasped"], typer.Option(
         "--start", metavar=choices(("normal", "grasped")),
         help="how episodes start: as in training's tests, or with the cube already grasped (pick-and-place)")] = "normal",

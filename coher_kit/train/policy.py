@@ -13,6 +13,7 @@ from pathlib import Path
 import numpy as np
 
 POLICY_FILES = {"final": ("policy_final.pt", "policy_best.pt"), "best": ("policy_best.pt", "policy_final.pt")}
+POLICY_CHOICES = ("final", "best", "latest")  # latest: the actor of the run's latest checkpoint
 ERR_DIMS = (
     "{run}: the policy was trained on observations of size {o} and goals of size {g}; "
     "this curriculum's env gives {eo} and {eg} (a run of another task?)"
@@ -23,21 +24,57 @@ class PolicyError(RuntimeError):
     """A run directory without a readable policy, or a policy that does not fit the env."""
 
 
-def read_policy_state(run_dir: str | Path, which: str = "final") -> tuple[dict, Path]:
-    """The state dict the trainer saved (obs_dims [o, g, a], hidden_sizes, actor, normalizer,
-    stage) and its file: policy_final.pt first for `final`, policy_best.pt first for `best`."""
+def _torch_load(path: Path, what: str) -> dict:
     import torch
 
-    if which not in POLICY_FILES:
-        raise PolicyError(f"unknown policy '{which}' (final or best)")
+    try:
+        return torch.load(path, map_location="cpu", weights_only=False)
+    except Exception as e:  # noqa: BLE001 - any unpickling failure means a corrupt file
+        raise PolicyError(f"{path}: unreadable {what} ({type(e).__name__}: {e})") from None
+
+
+def read_policy_state(run_dir: str | Path, which: str = "final") -> tuple[dict, Path]:
+    """The state dict the trainer saved (obs_dims [o, g, a], hidden_sizes, actor, normalizer,
+    stage) and its file: policy_final.pt first for `final`, policy_best.pt first for `best`;
+    `latest`: the actor and normaliser of the latest checkpoint (a run still going or stopped
+    unfinished), with the sizes of the run's policy file (the same networks)."""
+    if which not in POLICY_CHOICES:
+        raise PolicyError(f"unknown policy '{which}' (final, best or latest)")
+    if which == "latest":
+        return _latest_checkpoint_policy(Path(run_dir))
     for name in POLICY_FILES[which]:
         path = Path(run_dir) / name
         if path.exists():
-            try:
-                return torch.load(path, map_location="cpu", weights_only=False), path
-            except Exception as e:  # noqa: BLE001 - any unpickling failure means a corrupt file
-                raise PolicyError(f"{path}: unreadable policy ({type(e).__name__}: {e})") from None
+            return _torch_load(path, "policy"), path
     raise PolicyError(f"{run_dir}: no policy_final.pt or policy_best.pt (is this a coher-kit run directory?)")
+
+
+def _latest_checkpoint_policy(run_dir: Path) -> tuple[dict, Path]:
+    import hashlib
+    import json
+
+    from coher_kit.train.rundir import latest_checkpoint_in
+
+    ckpt = latest_checkpoint_in(run_dir / "checkpoints")
+    if ckpt is None:
+        raise PolicyError(f"{run_dir}: no checkpoint yet (checkpoints/latest is missing); try --policy final")
+    path = ckpt / "state.pt"
+    try:
+        digest = json.loads((ckpt / "manifest.json").read_text())["sha256"]["state.pt"]
+        data = path.read_bytes()
+    except (OSError, ValueError, KeyError, TypeError) as e:
+        raise PolicyError(f"{ckpt}: unreadable checkpoint ({type(e).__name__}: {e})") from None
+    if hashlib.sha256(data).hexdigest() != digest:
+        raise PolicyError(f"{path}: does not match its manifest (a corrupt or half-written checkpoint)")
+    state = _torch_load(path, "checkpoint")
+    sizes, _ = read_policy_state(run_dir, "final")  # obs_dims and hidden_sizes: the same networks
+    try:
+        agent, scheduler = state["agent"], state["scheduler"]
+        return {"obs_dims": sizes["obs_dims"], "hidden_sizes": sizes["hidden_sizes"], "actor": agent["actor"],
+                "normalizer": agent["normalizer"], "stage": scheduler["stage"],
+                "episodes": scheduler.get("episodes")}, path
+    except (KeyError, TypeError) as e:
+        raise PolicyError(f"{path}: not a coher-kit checkpoint ({type(e).__name__}: {e})") from None
 
 
 class TrainedPolicy:

@@ -166,6 +166,22 @@ class RunIdentity:
         return f"task '{self.task}', method {self.method}, seed {self.seed}"
 
 
+def latest_checkpoint_in(ckpt_root: Path) -> Path | None:
+    """The checkpoint `latest` names in a run's checkpoints/ folder; where that directory is gone,
+    the copy a same-count save moved aside, else the newest one left (after a corrupt one was
+    deleted, as advised). None without a `latest` pointer."""
+    pointer = ckpt_root / "latest"
+    if not pointer.exists():
+        return None
+    name = pointer.read_text().strip()
+    if (ckpt_root / name).is_dir():
+        return ckpt_root / name
+    if (ckpt_root / f".{name}.old").is_dir():
+        return ckpt_root / f".{name}.old"
+    left = sorted(p for p in ckpt_root.glob("ckpt_*") if p.is_dir())
+    return left[-1] if left else None
+
+
 class RunDir:
     """A run directory opened for a new run (`create`) or for resuming (`open_for_resume`)."""
 
@@ -391,18 +407,8 @@ class RunDir:
         return final
 
     def latest_checkpoint(self) -> Path | None:
-        """The checkpoint `latest` names; where that directory is gone, the copy a same-count save
-        moved aside, else the newest one left (after a corrupt one was deleted, as advised)."""
-        pointer = self.ckpt_root / "latest"
-        if not pointer.exists():
-            return None
-        name = pointer.read_text().strip()
-        if (self.ckpt_root / name).is_dir():
-            return self.ckpt_root / name
-        if (self.ckpt_root / f".{name}.old").is_dir():
-            return self.ckpt_root / f".{name}.old"
-        left = sorted(p for p in self.ckpt_root.glob("ckpt_*") if p.is_dir())
-        return left[-1] if left else None
+        """The checkpoint `latest` names (see `latest_checkpoint_in`)."""
+        return latest_checkpoint_in(self.ckpt_root)
 
     def load_checkpoint(self, path: Path | None = None) -> tuple[dict, dict[str, np.ndarray], Path]:
         """Read and verify a checkpoint (the latest by default). Raises RunDirError when corrupt."""

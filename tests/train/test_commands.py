@@ -3,6 +3,7 @@
 import json
 import os
 import platform
+import shutil
 import signal
 import subprocess
 import sys
@@ -78,13 +79,41 @@ def test_train_writes_a_complete_run_directory(tmp_path):
     assert reader.count_frames() == 50 and reader.get_data(0).shape == (480, 480, 3)
 
 
+def test_evaluate_latest_plays_the_latest_checkpoints_actor(tmp_path):
+    from coher_kit.train.policy import PolicyError, load_policy
+
+    run = tmp_path / "run"
+    assert train("--run-dir", run, "--max-episodes", 6, "--seed", 2).exit_code == 0
+    assert sorted(p.name for p in (run / "checkpoints").glob("ckpt_*")) == ["ckpt_000000004", "ckpt_000000006"]
+    final, latest = load_policy(run, "final"), load_policy(run, "latest")
+    assert latest.source == run / "checkpoints" / "ckpt_000000006" / "state.pt"
+    for k, v in final.actor.state_dict().items():  # the run ended at its last checkpoint
+        assert torch.equal(v, latest.actor.state_dict()[k]), k
+    # `latest` follows the pointer: at 4 episodes the actor had had fewer updates
+    (run / "checkpoints" / "latest").write_text("ckpt_000000004\n")
+    early = load_policy(run, "latest")
+    assert early.source.parent.name == "ckpt_000000004"
+    assert any(not torch.equal(v, early.actor.state_dict()[k]) for k, v in final.actor.state_dict().items())
+    r = CliRunner().invoke(app, ["evaluate", str(run), "--policy", "latest", "--episodes", "2", "--no-progress"])
+    assert r.exit_code == 0, r.output
+    assert json.loads(r.stdout)["policy"] == "checkpoints/ckpt_000000004/state.pt"
+    # a checkpoint that does not match its manifest, and a run without checkpoints, are refused
+    blob = run / "checkpoints" / "ckpt_000000004" / "state.pt"
+    blob.write_bytes(blob.read_bytes()[:-1] + b"x")
+    one_line_error(CliRunner().invoke(app, ["evaluate", str(run), "--policy", "latest"]),
+                   "state.pt: does not match its manifest")
+    shutil.rmtree(run / "checkpoints")
+    with pytest.raises(PolicyError, match=r"no checkpoint yet .*try --policy final"):
+        load_policy(run, "latest")
+
+
 def evaluate_bad_input(run: Path):
     def ev(*args):
         return CliRunner().invoke(app, ["evaluate", *map(str, args)])
 
     one_line_error(ev(run, "--stage", 2), "'--stage': no stage '2' in curriculum 'reach_wall' (stages: 0 open, 1 wall)", 2)
     one_line_error(ev(run.parent / "nope"), "nope: no such run directory")
-    one_line_error(ev(run, "--policy", "worst"), "'--policy': 'worst' is not one of 'final', 'best'", 2)
+    one_line_error(ev(run, "--policy", "worst"), "'--policy': 'worst' is not one of 'final', 'best', 'latest'", 2)
     bad = run.parent / "bad"
     bad.mkdir()
     (bad / "curriculum.yaml").write_text(CURRICULUM.read_text())
