@@ -67,13 +67,19 @@ def _latest_checkpoint_policy(run_dir: Path) -> tuple[dict, Path]:
     if hashlib.sha256(data).hexdigest() != digest:
         raise PolicyError(f"{path}: does not match its manifest (a corrupt or half-written checkpoint)")
     state = _torch_load(path, "checkpoint")
-    sizes, _ = read_policy_state(run_dir, "final")  # obs_dims and hidden_sizes: the same networks
     try:
         agent, scheduler = state["agent"], state["scheduler"]
-        return {"obs_dims": sizes["obs_dims"], "hidden_sizes": sizes["hidden_sizes"], "actor": agent["actor"],
+        dims = state.get("obs_dims")  # older checkpoints lack it: the sizes of a policy file of the run
+        if dims is None:
+            try:
+                dims = read_policy_state(run_dir, "final")[0]["obs_dims"]
+            except PolicyError:  # none yet (a fork before its first evaluation): checked against the env's sum
+                weights = [v for k, v in agent["actor"].items() if k.endswith("weight")]
+                dims = [None, None, int(weights[-1].shape[0])]
+        return {"obs_dims": dims, "hidden_sizes": state["config"]["hidden_sizes"], "actor": agent["actor"],
                 "normalizer": agent["normalizer"], "stage": scheduler["stage"],
                 "episodes": scheduler.get("episodes")}, path
-    except (KeyError, TypeError) as e:
+    except (KeyError, TypeError, AttributeError, IndexError) as e:
         raise PolicyError(f"{path}: not a coher-kit checkpoint ({type(e).__name__}: {e})") from None
 
 
@@ -87,14 +93,15 @@ class TrainedPolicy:
         from coher_kit.train.networks import Actor
         from coher_kit.train.normalizer import RunningNormalizer
 
-        o, g, a = (int(v) for v in state["obs_dims"])
-        self.obs_dims = (o, g, a)
+        o, g, a = (None if v is None else int(v) for v in state["obs_dims"])
+        self.obs_dims = (o, g, a)  # o and g None: only their sum is known (the actor's input)
         self.stage = state.get("stage")
         self.source = Path(source)
-        self.actor = Actor(o + g, a, tuple(state["hidden_sizes"]))
+        self.in_dim = o + g if o is not None else int(np.asarray(state["normalizer"]["sum"]).size)
+        self.actor = Actor(self.in_dim, a, tuple(state["hidden_sizes"]))
         self.actor.load_state_dict(state["actor"])
         self.actor.eval()
-        self.normalizer = RunningNormalizer(o + g)
+        self.normalizer = RunningNormalizer(self.in_dim)
         self.normalizer.load_state_dict(state["normalizer"])
         self._torch = torch
 
@@ -109,7 +116,10 @@ class TrainedPolicy:
         eo = env.observation_space["observation"].shape[0]
         eg = env.observation_space["desired_goal"].shape[0]
         o, g, _ = self.obs_dims
-        if (o, g) != (eo, eg):
+        if o is None and self.in_dim != eo + eg:
+            raise PolicyError(f"{run}: the policy takes observation and goal of {self.in_dim} values together; "
+                              f"this curriculum's env gives {eo} + {eg} (a run of another task?)")
+        if o is not None and (o, g) != (eo, eg):
             raise PolicyError(ERR_DIMS.format(run=run, o=o, g=g, eo=eo, eg=eg))
 
 

@@ -605,7 +605,7 @@ class Trainer:
                 "envs": {"train": self.rollouts.state_dict(), "test": None if self._test is None else self._test.state_dict()},
                 "losses": {"sums": dict(self._acc.sums), "n": self._acc.n}, "pending": list(self._pending),
                 "goal_moves": dataclasses.asdict(self._moves), "timing": self.clock.state_dict(),
-                "config": self.cfg.model_dump(mode="json"),
+                "config": self.cfg.model_dump(mode="json"), "obs_dims": self._dims(),
                 "plugins": {name: p.state_dict() for name, p in (("goals", self.goals), ("batches", self.batches))
                             if p is not None}}
 

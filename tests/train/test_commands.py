@@ -1,5 +1,6 @@
 """`coher-kit train` / `coher-kit evaluate` on the shipped demo curriculum, with a tiny learner."""
 
+import hashlib
 import json
 import os
 import platform
@@ -94,9 +95,33 @@ def test_evaluate_latest_plays_the_latest_checkpoints_actor(tmp_path):
     early = load_policy(run, "latest")
     assert early.source.parent.name == "ckpt_000000004"
     assert any(not torch.equal(v, early.actor.state_dict()[k]) for k, v in final.actor.state_dict().items())
+    again = CliRunner().invoke(app, ["evaluate", str(run), "--policy", "latest", "--episodes", "2", "--no-progress"])
+    assert again.exit_code == 0, again.output
+    assert json.loads(again.stdout)["policy"] == "checkpoints/ckpt_000000004/state.pt"
+    # the sizes come from the checkpoint (a fork has no policy file before its first evaluation);
+    # an older checkpoint without them takes the input size from the weights, checked against the env
+    for f in ("policy_final.pt", "policy_best.pt"):
+        (run / f).unlink()
+    assert load_policy(run, "latest").obs_dims == final.obs_dims
+    ckpt = run / "checkpoints" / "ckpt_000000004"
+    state = torch.load(ckpt / "state.pt", weights_only=False)
+    del state["obs_dims"]
+    torch.save(state, ckpt / "state.pt")
+    manifest = json.loads((ckpt / "manifest.json").read_text())
+    manifest["sha256"]["state.pt"] = hashlib.sha256((ckpt / "state.pt").read_bytes()).hexdigest()
+    (ckpt / "manifest.json").write_text(json.dumps(manifest))
+    old = load_policy(run, "latest")
+    assert old.obs_dims == (None, None, 4) and old.in_dim == sum(final.obs_dims[:2])
     r = CliRunner().invoke(app, ["evaluate", str(run), "--policy", "latest", "--episodes", "2", "--no-progress"])
-    assert r.exit_code == 0, r.output
-    assert json.loads(r.stdout)["policy"] == "checkpoints/ckpt_000000004/state.pt"
+    assert r.exit_code == 0 and json.loads(r.stdout)["success"] == json.loads(again.stdout)["success"], r.output
+    from coher_kit.sim.env import StageEnv
+
+    push = StageEnv(ROOT / "curricula" / "push.yaml", stage=0)
+    try:
+        with pytest.raises(PolicyError, match=r"observation and goal of 13 values together; .* gives 25 \+ 3"):
+            old.check_fits(push, run)
+    finally:
+        push.close()
     # a checkpoint that does not match its manifest, and a run without checkpoints, are refused
     blob = run / "checkpoints" / "ckpt_000000004" / "state.pt"
     blob.write_bytes(blob.read_bytes()[:-1] + b"x")
