@@ -131,6 +131,28 @@ EQUIVALENT: dict[tuple[str, str], str] = {
         "with size 0 the callable is asked for no episodes and nothing is assigned",
     ("train/scheduler.py", "return state.episodes // self.eval_every > state.evaluated_at / self.eval_every"):
         "an integer floor(e / k) exceeds a / k exactly when it exceeds floor(a / k)",
+    ("franka/mounting.py", "return np.asarray(p_table_m, dtype=None) @ m[:3, :3].T + m[:3, 3]"):
+        "integer coordinates become floats in the product with the float rotation matrix; floats stay floats",
+    ("franka/mounting.py", "return np.asarray(p_base_m, dtype=None) @ m[:3, :3].T + m[:3, 3]"):
+        "integer coordinates become floats in the product with the float rotation matrix; floats stay floats",
+    ("franka/mounting.py", "return np.asarray(v_table, dtype=None) @ _rot_z(self.yaw_deg)"):
+        "integer coordinates become floats in the product with the float rotation matrix; floats stay floats",
+    ("franka/mounting.py", "return np.asarray(v_base, dtype=None) @ _rot_z(self.yaw_deg).T"):
+        "integer coordinates become floats in the product with the float rotation matrix; floats stay floats",
+    ("franka/mounting.py", "p = -(_rot_z(yaw) @ np.asarray(top_centre_base_m, dtype=None))"):
+        "integer coordinates become floats in the product with the float rotation matrix; floats stay floats",
+    ("franka/mounting.py", "return np.asarray(p_table_m, ) @ m[:3, :3].T + m[:3, 3]"):
+        "integer coordinates become floats in the product with the float rotation matrix; floats stay floats",
+    ("franka/mounting.py", "return np.asarray(p_base_m, ) @ m[:3, :3].T + m[:3, 3]"):
+        "integer coordinates become floats in the product with the float rotation matrix; floats stay floats",
+    ("franka/mounting.py", "return np.asarray(v_table, ) @ _rot_z(self.yaw_deg)"):
+        "integer coordinates become floats in the product with the float rotation matrix; floats stay floats",
+    ("franka/mounting.py", "return np.asarray(v_base, ) @ _rot_z(self.yaw_deg).T"):
+        "integer coordinates become floats in the product with the float rotation matrix; floats stay floats",
+    ("franka/mounting.py", "p = -(_rot_z(yaw) @ np.asarray(top_centre_base_m, ))"):
+        "integer coordinates become floats in the product with the float rotation matrix; floats stay floats",
+    ("franka/mounting.py", "return Mounting(-x + 0.0, -y + 0.0, -z + 0.0, )"):
+        "Mounting's yaw_deg defaults to 0.0, the value written",
     ("sweep/stats.py", "done = np.array([r.episodes_to_solve for r in mine if r.solved], dtype=None)"):
         "the episode counts are integers: numpy's mean, median and std give the same floats from an integer array, and min and max pass through int()",
     ("sweep/stats.py", "done = np.array([r.episodes_to_solve for r in mine if r.solved], )"):

@@ -15,6 +15,7 @@ from coher_kit.franka.mounting import (
     ERR_MOUNT_KEY,
     MountError,
     Mounting,
+    curriculum_mounting,
     parse_mount,
     wrap_deg,
 )
@@ -59,6 +60,43 @@ def test_parse_mount_keeps_defaults_for_missing_keys():
     assert parse_mount("yaw=30, y=0.1") == Mounting(-0.40, 0.1, 0.0, 30.0)
     assert parse_mount("x=-0.5,y=0,z=-0.02,yaw=370") == Mounting(-0.5, 0.0, -0.02, 10.0)
     assert parse_mount(DEFAULT_MOUNTING.as_mount_string()) == DEFAULT_MOUNTING
+    assert parse_mount("x=-0.5") == Mounting(-0.5, 0.0, 0.0, 0.0)  # y and yaw at their defaults
+    assert parse_mount(" z=0.1 ,, x=-0.3 ,") == Mounting(-0.3, 0.0, 0.1, 0.0)  # an empty item is skipped
+
+
+def test_wrap_deg_at_its_edges():
+    # (-180, 180]: -180 is 180, 180 stays, just past either edge goes to the other side
+    cases = {-180.0: 180.0, 180.0: 180.0, 540.0: 180.0, -540.0: 180.0, 181.0: -179.0, 180.5: -179.5,
+             -180.5: 179.5, -181.0: 179.0, 270.0: -90.0, -270.0: 90.0, 1.0: 1.0, -1.0: -1.0, 359.0: -1.0}
+    assert {a: wrap_deg(a) for a in cases} == cases
+    for zero in (0.0, -0.0, 360.0, -360.0, 720.0):
+        assert wrap_deg(zero) == 0.0 and math.copysign(1.0, wrap_deg(zero)) == 1.0  # never -0.0 in files
+
+
+def test_the_mount_string_has_no_negative_zero_and_six_decimals():
+    assert Mounting(-0.0, -0.0, -0.0, -0.0).as_mount_string() == "x=0,y=0,z=0,yaw=0"
+    # rounded to 6 decimals first: 1e-7 is 0 (not 1e-07), -2.5e-7 is 0 (not -0)
+    assert Mounting(-0.4, 1e-7, -2.5e-7, 12.3456789).as_mount_string() == "x=-0.4,y=0,z=0,yaw=12.3457"
+
+
+def test_a_panda_curriculum_mounts_its_base_where_the_scene_has_it():
+    m = curriculum_mounting("panda")
+    assert m == Mounting(-0.40, 0.0, 0.0, 0.0)
+    assert all(math.copysign(1.0, v) == 1.0 for v in (m.y_m, m.z_m, m.yaw_deg))  # +0.0, as the files write it
+    np.testing.assert_allclose(m.point_to_base((0.0, 0.25, 0.16)), (0.40, 0.25, 0.16))  # the authors' start
+    assert curriculum_mounting("fetch") is None
+
+
+@pytest.mark.parametrize("offset", [(0.5, 0.1, 0.02), (0.0, -0.2, -0.05)])
+def test_the_curriculum_mounting_inverts_the_scene_offset(monkeypatch, offset):
+    # the Panda's scene offset is (0.40, 0, 0) today; the mounting is its inverse for any offset
+    import coher_kit.frames as frames
+
+    monkeypatch.setitem(frames.WORLD_FROM_TABLE_M, "panda", offset)
+    m = curriculum_mounting("panda")
+    assert (m.x_m, m.y_m, m.z_m, m.yaw_deg) == tuple(-v + 0.0 for v in offset) + (0.0,)
+    assert all(math.copysign(1.0, v) == 1.0 for v in (m.x_m, m.y_m, m.z_m, m.yaw_deg) if v == 0.0)
+    np.testing.assert_allclose(m.point_to_base((0.0, 0.0, 0.0)), offset)
 
 
 @pytest.mark.parametrize(
@@ -69,6 +107,7 @@ def test_parse_mount_keeps_defaults_for_missing_keys():
         ("x=abc", "--mount: x='abc' is not a finite number"),
         ("yaw=inf", "--mount: yaw='inf' is not a finite number"),
         ("x=1,x=2", "--mount: key 'x' given twice"),
+        ("x==1", "--mount: x='=1' is not a finite number"),  # the key ends at the first '='
     ],
 )
 def test_parse_mount_errors(text, message):
