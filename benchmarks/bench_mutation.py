@@ -153,6 +153,38 @@ EQUIVALENT: dict[tuple[str, str], str] = {
         "integer coordinates become floats in the product with the float rotation matrix; floats stay floats",
     ("franka/mounting.py", "return Mounting(-x + 0.0, -y + 0.0, -z + 0.0, )"):
         "Mounting's yaw_deg defaults to 0.0, the value written",
+    ("methods/cher.py", "goals = np.asarray(goals, dtype=None)"):
+        "integer input gives the same float64 distances: cKDTree and the norm convert to float64",
+    ("methods/cher.py", "goals = np.asarray(goals, )"):
+        "integer input gives the same float64 distances: cKDTree and the norm convert to float64",
+    ("methods/cher.py", "d, idx = cKDTree(goals).query(goals, k=3)"):
+        "only the first two neighbours are read; a third column is never used",
+    ("methods/cher.py", "d, nn = np.where(second, d[:, 1], d[:, 1]), np.where(second, idx[:, 1], idx[:, 0])"):
+        "the else branch is taken only where the point itself came second among exact duplicates: both of the first two distances are then 0",
+    ("methods/cher.py", "goals, achieved = np.asarray(goals, dtype=None), np.asarray(achieved, dtype=np.float64)"):
+        "integer input gives the same float64 distances: cKDTree and the norm convert to float64",
+    ("methods/cher.py", "goals, achieved = np.asarray(goals, ), np.asarray(achieved, dtype=np.float64)"):
+        "integer input gives the same float64 distances: cKDTree and the norm convert to float64",
+    ("methods/cher.py", "goals, achieved = np.asarray(goals, dtype=np.float64), np.asarray(achieved, dtype=None)"):
+        "integer input gives the same float64 distances: cKDTree and the norm convert to float64",
+    ("methods/cher.py", "goals, achieved = np.asarray(goals, dtype=np.float64), np.asarray(achieved, )"):
+        "integer input gives the same float64 distances: cKDTree and the norm convert to float64",
+    ("methods/cher.py", "sub = rng.choice(len(remaining), size=min(sub_size, len(remaining)), replace=None)"):
+        "None is falsy: numpy draws without replacement, as with False",
+    ("methods/cher.py", "gain = (gain_cov + covered).sum() - lam * proximity[k]"):
+        "within one greedy step `covered` is the same for every candidate examined: the gains differ from the written ones by the same 2 * covered.sum(), so the choice is the same (the gains are not returned)",
+    ("methods/hgg.py", "init = np.asarray(initial_goals, dtype=None)"):
+        "integer goals give the same float64 costs: the subtraction from the float64 trajectories and the norm are float64",
+    ("methods/hgg.py", "init = np.asarray(initial_goals, )"):
+        "integer goals give the same float64 costs: the subtraction from the float64 trajectories and the norm are float64",
+    ("methods/hgg.py", "des = np.asarray(desired_goals, dtype=None)"):
+        "integer goals give the same float64 costs: the subtraction from the float64 trajectories and the norm are float64",
+    ("methods/hgg.py", "des = np.asarray(desired_goals, )"):
+        "integer goals give the same float64 costs: the subtraction from the float64 trajectories and the norm are float64",
+    ("methods/hgg.py", "v = np.clip(np.asarray(v, dtype=None), -1.0 / (1.0 - gamma), 0.0)"):
+        "the critic's values are float32 either way: dividing them by the scale in float32 instead of float64 changes a cost by less than float32 rounding (1e-7 relative) before the float64 subtraction",
+    ("methods/hgg.py", "v = np.clip(np.asarray(v, ), -1.0 / (1.0 - gamma), 0.0)"):
+        "the critic's values are float32 either way: dividing them by the scale in float32 instead of float64 changes a cost by less than float32 rounding (1e-7 relative) before the float64 subtraction",
     ("sweep/stats.py", "done = np.array([r.episodes_to_solve for r in mine if r.solved], dtype=None)"):
         "the episode counts are integers: numpy's mean, median and std give the same floats from an integer array, and min and max pass through int()",
     ("sweep/stats.py", "done = np.array([r.episodes_to_solve for r in mine if r.solved], )"):

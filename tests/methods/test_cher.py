@@ -100,3 +100,31 @@ def test_the_cher_method_follows_the_original_where_nothing_is_given():
     assert (old.gamma, old.prioritization) == (0.98, "energy")
     # a cher run's settings compare with cher's own defaults
     assert comparable_settings({"method": "cher"})["gamma"] == 0.99
+
+
+def test_all_duplicate_candidates_are_fully_similar():
+    # every distance is 0: exp(-0 / 0) is undefined, the similarity is 1 for all (nothing to tell apart)
+    nn, sim = nn_similarity(np.zeros((4, 3)))
+    assert sim.shape == (4,) and np.array_equal(sim, np.ones(4))
+    assert all(nn[i] != i for i in range(4))
+
+
+def test_all_candidates_can_be_selected_and_the_default_examines_three():
+    goals = np.random.default_rng(5).normal(size=(10, 3))
+    every = select(goals, goals, 10, 1.0, np.random.default_rng(2))
+    assert sorted(every.tolist()) == list(range(10))
+    with pytest.raises(ValueError, match="cannot select 11 of 10 candidates"):
+        select(goals, goals, 11, 1.0, np.random.default_rng(2))
+    assert np.array_equal(select(goals, goals, 6, 1.0, np.random.default_rng(4)),
+                          select(goals, goals, 6, 1.0, np.random.default_rng(4), sub_size=CHERConfig().sub_size))
+    assert CHERConfig().sub_size == 3  # the original's stochastic greedy subset
+
+
+def test_a_tie_goes_to_the_first_candidate_examined():
+    # two far-apart pairs at distance 1: every candidate covers its partner by the same similarity,
+    # and with no proximity term all four gains tie; the first of the drawn subset is taken
+    goals = np.array([[0.0, 0, 0], [1.0, 0, 0], [10.0, 0, 0], [11.0, 0, 0]])
+    for seed in range(6):
+        sub = np.random.default_rng(seed).choice(4, size=4, replace=False)
+        first = select(goals, goals, 1, 0.0, np.random.default_rng(seed), sub_size=4)
+        assert first.tolist() == [int(sub[0])]
