@@ -185,6 +185,38 @@ EQUIVALENT: dict[tuple[str, str], str] = {
         "the critic's values are float32 either way: dividing them by the scale in float32 instead of float64 changes a cost by less than float32 rounding (1e-7 relative) before the float64 subtraction",
     ("methods/hgg.py", "v = np.clip(np.asarray(v, ), -1.0 / (1.0 - gamma), 0.0)"):
         "the critic's values are float32 either way: dividing them by the scale in float32 instead of float64 changes a cost by less than float32 rounding (1e-7 relative) before the float64 subtraction",
+    ("curriculum/sampling.py", "yaw = np.radians([o.yaw_deg for o in obs]) if (obs) or True else np.zeros(0)"):
+        "np.radians of an empty list is the same empty float array as np.zeros(0)",
+    ("curriculum/sampling.py", "centre=np.array([o.center_m for o in obs], dtype=None).reshape(-1, 3) + np.asarray(origin),"):
+        "an obstacle's centre and size always hold floats (the z centre is a half height), so the array is float either way",
+    ("curriculum/sampling.py", "centre=np.array([o.center_m for o in obs], ).reshape(-1, 3) + np.asarray(origin),"):
+        "an obstacle's centre and size always hold floats (the z centre is a half height), so the array is float either way",
+    ("curriculum/sampling.py", "centre=np.array([o.center_m for o in obs], dtype=float).reshape(-2, 3) + np.asarray(origin),"):
+        "numpy reads any negative size as the unknown one, as -1",
+    ("curriculum/sampling.py", "half=np.array([o.size_m for o in obs], dtype=None).reshape(-1, 3) / 2.0,"):
+        "an obstacle's centre and size always hold floats (the z centre is a half height), so the array is float either way",
+    ("curriculum/sampling.py", "half=np.array([o.size_m for o in obs], ).reshape(-1, 3) / 2.0,"):
+        "an obstacle's centre and size always hold floats (the z centre is a half height), so the array is float either way",
+    ("curriculum/sampling.py", "half=np.array([o.size_m for o in obs], dtype=float).reshape(-2, 3) / 2.0,"):
+        "numpy reads any negative size as the unknown one, as -1",
+    ("curriculum/sampling.py", "sep_x = np.abs(t[..., 0]) > a * c + b * s + r"):
+        "differs only where a distance equals its bound to the last bit; for a box on the world axes the u/v tests repeat the x/y tests with the same floats, and for a yawed one the bound is a sum of products that a sampled float hits with probability 0",
+    ("curriculum/sampling.py", "sep_y = np.abs(t[..., 1]) > a * s + b * c + r"):
+        "differs only where a distance equals its bound to the last bit; for a box on the world axes the u/v tests repeat the x/y tests with the same floats, and for a yawed one the bound is a sum of products that a sampled float hits with probability 0",
+    ("curriculum/sampling.py", "sep_u = np.abs(tu) > a + square"):
+        "differs only where a distance equals its bound to the last bit; for a box on the world axes the u/v tests repeat the x/y tests with the same floats, and for a yawed one the bound is a sum of products that a sampled float hits with probability 0",
+    ("curriculum/sampling.py", "sep_v = np.abs(tv) > b + square"):
+        "differs only where a distance equals its bound to the last bit; for a box on the world axes the u/v tests repeat the x/y tests with the same floats, and for a yawed one the bound is a sum of products that a sampled float hits with probability 0",
+    ("curriculum/sampling.py", "sep_z = np.abs(t[..., 2]) > hz + r"):
+        "differs only where a distance equals its bound to the last bit; for a box on the world axes the u/v tests repeat the x/y tests with the same floats, and for a yawed one the bound is a sum of products that a sampled float hits with probability 0",
+    ("curriculum/sampling.py", "lifted = rng.uniform(size=n) <= self.air_probability"):
+        "a uniform draw equals the probability with probability 0 (and 1.0 is never drawn)",
+    ("curriculum/sampling.py", "free = cand[~self.boxes.overlaps(cand, self.clearance_m)] if (self.boxes.names) or True else cand"):
+        "without boxes overlaps() is all False, so the filter keeps every candidate, as the else branch",
+    ("curriculum/sampling.py", "return bool(self.boxes.overlaps(np.asarray(point, dtype=None)[None], self.clearance_m)[0])"):
+        "the point is moved into the float box frame by the subtraction that follows: integer input gives the same floats",
+    ("curriculum/sampling.py", "return bool(self.boxes.overlaps(np.asarray(point, )[None], self.clearance_m)[0])"):
+        "the point is moved into the float box frame by the subtraction that follows: integer input gives the same floats",
     ("sweep/stats.py", "done = np.array([r.episodes_to_solve for r in mine if r.solved], dtype=None)"):
         "the episode counts are integers: numpy's mean, median and std give the same floats from an integer array, and min and max pass through int()",
     ("sweep/stats.py", "done = np.array([r.episodes_to_solve for r in mine if r.solved], )"):
