@@ -72,3 +72,56 @@ def test_free_fraction_turns_with_the_box():
     near = Region(x_m=(-0.01, 0.01), y_m=(-0.01, 0.01))
     assert free_fraction([high], near, margin_m=0.0, height_m=0.05) == 1.0
     assert free_fraction([high], near, margin_m=0.0, height_m=0.06) == 0.0
+
+
+# --- the keep-out geometry on hand-made inputs -----------------------------------------------------
+
+import numpy as np  # noqa: E402
+
+from coher_kit.curriculum.checks import _footprint_in_keep_out, _in_keep_out, _segment_distance  # noqa: E402
+from coher_kit.robots import Workspace  # noqa: E402
+
+KEEP_OUT = Workspace("test", (0.0, 0.0, 0.0), 1.0, (0.5, -0.2), 0.1)
+NO_KEEP_OUT = Workspace("test", (0.0, 0.0, 0.0), 1.0)
+
+
+@pytest.mark.parametrize("p, a, b, want", [
+    ((0.0, 1.0), (-1.0, 0.0), (1.0, 0.0), 1.0),  # foot of the perpendicular inside the segment
+    ((0.5, -2.0), (-1.0, 0.0), (1.0, 0.0), 2.0),
+    ((3.0, 4.0), (-1.0, 0.0), (0.0, 0.0), 5.0),  # beyond b: the distance to b
+    ((-4.0, 3.0), (0.0, 0.0), (2.0, 0.0), 5.0),  # before a: the distance to a
+    ((1.0, 2.0), (1.0, 0.0), (1.0, 0.0), 2.0),  # a degenerate segment is its point
+    ((2.0, 2.0), (0.0, 0.0), (4.0, 4.0), 0.0),  # on it
+    ((0.0, 2.0), (0.0, 0.0), (2.0, 2.0), math.sqrt(2.0)),  # a diagonal one
+])
+def test_segment_distance_by_hand(p, a, b, want):
+    assert _segment_distance(np.array(p), np.array(a), np.array(b)) == pytest.approx(want, abs=1e-12)
+
+
+def _rect(x0, x1, y0, y1):
+    return np.array([[x0, y0], [x1, y0], [x1, y1], [x0, y1]])  # counter-clockwise
+
+
+def test_a_footprint_is_in_the_keep_out_when_it_covers_the_axis_or_an_edge_comes_near():
+    assert _footprint_in_keep_out(KEEP_OUT, _rect(0.0, 1.0, -1.0, 1.0))  # covers the axis, every edge far from it
+    assert _footprint_in_keep_out(KEEP_OUT, _rect(0.55, 0.8, -0.5, 0.5))  # an edge 5 cm from the axis
+    assert not _footprint_in_keep_out(KEEP_OUT, _rect(0.65, 0.8, -0.5, 0.5))  # 15 cm
+    assert _footprint_in_keep_out(KEEP_OUT, _rect(0.3, 0.45, -0.25, -0.15))  # its right edge 5 cm beside the axis
+    assert not _footprint_in_keep_out(KEEP_OUT, _rect(0.0, 0.2, 0.0, 0.1) + [0.4, 0.0])  # 20 cm to the side of it
+    # a corner 8 cm away diagonally (each axis 5.66 cm), and one 12 cm away
+    d = 0.08 / math.sqrt(2)
+    assert _footprint_in_keep_out(KEEP_OUT, _rect(0.5 + d, 0.9, -0.2 + d, 0.2))
+    d = 0.12 / math.sqrt(2)
+    assert not _footprint_in_keep_out(KEEP_OUT, _rect(0.5 + d, 0.9, -0.2 + d, 0.2))
+    # a yawed square around the axis, counter-clockwise: inside by the edge test alone
+    yaw = math.radians(30)
+    rot = np.array([[math.cos(yaw), -math.sin(yaw)], [math.sin(yaw), math.cos(yaw)]])
+    assert _footprint_in_keep_out(KEEP_OUT, _rect(-0.3, 0.3, -0.3, 0.3) @ rot.T + [0.5, -0.2])
+    assert not _footprint_in_keep_out(NO_KEEP_OUT, _rect(0.0, 1.0, -1.0, 1.0))
+
+
+def test_points_in_the_keep_out_cylinder():
+    assert _in_keep_out(KEEP_OUT, np.array([[0.0, 0.0, 0.0], [0.55, -0.2, 0.3]]))  # the second: 5 cm from the axis
+    assert not _in_keep_out(KEEP_OUT, np.array([[0.65, -0.2, 0.0], [0.5, -0.05, 0.0]]))  # 15 cm each
+    assert not _in_keep_out(KEEP_OUT, np.array([[0.6, -0.2, 0.0]]))  # on the radius: not inside
+    assert not _in_keep_out(NO_KEEP_OUT, np.array([[0.5, -0.2, 0.0]]))

@@ -84,3 +84,66 @@ def test_free_fraction_ignores_obstacles_above_the_cube():
     assert free_fraction([lid], region, margin_m=0.025, height_m=0.05) == 1.0
     floor = Obstacle(name="floor", size_m=(1.0, 1.0, 0.01), pos_m=(0.0, 0.0))
     assert free_fraction([floor], region, margin_m=0.025, height_m=0.05) == 0.0
+
+
+def test_an_interval_may_be_a_point_but_not_reversed():
+    assert Region(x_m=(0.1, 0.1), y_m=(0.0, 0.2)).x_m == (0.1, 0.1)
+    with pytest.raises(pydantic.ValidationError, match=r"low 0\.2 is above high 0\.1"):
+        Region(x_m=(0.2, 0.1), y_m=(0.0, 0.2))
+
+
+def test_every_resolution_problem_is_reported_with_its_path():
+    with pytest.raises(pydantic.ValidationError) as e:
+        _cur([{"name": "s0", "delta": 0.5, "add": [_box("a")]},
+              {"name": "s1", "delta": 0.5, "remove": ["zz"]},
+              {"name": "s2", "delta": 0.5, "obstacles": [_box("c"), _box("c", 0.1)]}])
+    text = str(e.value)
+    assert ("stages[1].remove[0]: unknown obstacle 'zz' (present: a); "
+            "stages[2].obstacles[1].name: duplicate obstacle name 'c'") in text
+    with pytest.raises(pydantic.ValidationError, match=r"stages\[0\]\.remove\[0\]: unknown obstacle 'x' \(present: none\)"):
+        _cur([{"name": "s0", "delta": 0.5, "remove": ["x"]}])
+    with pytest.raises(pydantic.ValidationError, match=r"unknown obstacle 'x' \(present: a, b\)"):
+        _cur([{"name": "s0", "delta": 0.5, "add": [_box("b"), _box("a", 0.1)]}, {"name": "s1", "delta": 0.5, "remove": ["x"]}])
+
+
+def test_the_stages_start_from_the_cubes_own_contacts():
+    from coher_kit.curriculum.models import ObjectSpec, Stage, resolve_stage_problems
+
+    obj = ObjectSpec.model_validate({"region": {"x_m": [-0.1, 0.1], "y_m": [0.1, 0.2]}, "condim": 4,
+                                     "friction": [0.9, 0.01, 0.001]})
+    stages = (Stage.model_validate({"name": "s0", "delta": 0.5}),
+              Stage.model_validate({"name": "s1", "delta": 0.5, "object": {"condim": 6}}))
+    resolved, problems = resolve_stage_problems(stages, obj)
+    assert problems == []
+    assert [(s.object_condim, s.object_friction) for s in resolved] == [(4, (0.9, 0.01, 0.001)), (6, (0.9, 0.01, 0.001))]
+    none, _ = resolve_stage_problems(stages[:1], None)
+    assert (none[0].object_condim, none[0].object_friction) == (None, None)
+
+
+def test_a_stage_sets_the_cubes_contacts_and_later_stages_keep_them():
+    cur = _cur([{"name": "s0", "delta": 0.5},
+                {"name": "s1", "delta": 0.5, "object": {"friction": [0.5, 0.005, 0.0001]}},
+                {"name": "s2", "delta": 0.5, "object": {"condim": 6}},
+                {"name": "s3", "delta": 0.5}])
+    got = [(s.object_condim, s.object_friction) for s in cur.resolved_stages()]
+    base = (cur.object.condim, cur.object.friction)
+    assert got == [base, (base[0], (0.5, 0.005, 0.0001)), (6, (0.5, 0.005, 0.0001)), (6, (0.5, 0.005, 0.0001))]
+
+
+def test_stage_index_takes_numbers_names_and_numeric_text():
+    from coher_kit.curriculum.models import StageLookupError
+
+    cur = _cur([{"name": "open", "delta": 0.5}, {"name": "wall", "delta": 0.5}, {"name": "s7", "delta": 0.5}])
+    assert [cur.stage_index(x) for x in (0, 1, 2, "open", " wall ", "1", "+1", "s7")] == [0, 1, 2, 0, 1, 1, 1, 2]
+    for bad, shown in ((3, "3"), (-1, "-1"), ("9", "9"), ("nope", "nope"), (True, "True")):
+        with pytest.raises(StageLookupError) as e:
+            cur.stage_index(bad)
+        assert str(e.value) == f"no stage '{shown}' in curriculum 't' (stages: 0 open, 1 wall, 2 s7)"
+
+
+def test_slug_keeps_file_name_characters_and_joins_the_rest():
+    from coher_kit.curriculum.models import slug
+
+    assert slug("Push-v1.2_a") == "Push-v1.2_a"
+    assert slug("my stage / 2") == "my_stage_2"
+    assert slug("é") == "_"
