@@ -125,3 +125,42 @@ def test_points_in_the_keep_out_cylinder():
     assert not _in_keep_out(KEEP_OUT, np.array([[0.65, -0.2, 0.0], [0.5, -0.05, 0.0]]))  # 15 cm each
     assert not _in_keep_out(KEEP_OUT, np.array([[0.6, -0.2, 0.0]]))  # on the radius: not inside
     assert not _in_keep_out(NO_KEEP_OUT, np.array([[0.5, -0.2, 0.0]]))
+
+
+def test_a_gripper_start_below_the_table_is_a_note_to_fetchs_depth_then_a_warning():
+    from coher_kit.curriculum.checks import (FETCH_START_DEPTH_M, START_DEPTH_TOL_M, gripper_start_below_table)
+
+    assert gripper_start_below_table(0.01) is None and gripper_start_below_table(-0.0005) is None
+    assert gripper_start_below_table(-START_DEPTH_TOL_M) is None  # within the tolerance
+    assert gripper_start_below_table(-0.02) == ("note", "the gripper start is 20.0 mm below the table top, as in "
+                                                "Fetch's push set-up: a mocap target that the table stops (the simulated "
+                                                "gripper settles on the table top); start the real gripper above the table")
+    assert gripper_start_below_table(-0.0455)[0] == "note"
+    assert gripper_start_below_table(-(FETCH_START_DEPTH_M + START_DEPTH_TOL_M))[0] == "note"  # the edge is a note
+    assert gripper_start_below_table(-0.0625) == ("warning", "the gripper start is 62.5 mm below the table top, deeper "
+                                                  "than Fetch's push set-up (45 mm): the table stops the gripper short of it")
+
+
+def _push_regions(obj_x, goal_x, task="push"):
+    return Curriculum.model_validate({
+        "name": "t", "task": task, "episode_steps": 10,
+        "object": {"region": {"x_m": list(obj_x), "y_m": [0.2, 0.3]}},
+        "goal": {"region": {"x_m": list(goal_x), "y_m": [-0.3, -0.2]}},
+        "gripper": {"start_m": list(GRIP)},
+        "stages": [{"name": "s0", "delta": 0.5}],
+    })
+
+
+def _edge(cur):
+    return [(p, m, sev) for p, m, sev in check_curriculum(cur) if "table edge" in m]
+
+
+def test_regions_beyond_the_table_edge():
+    # the default table is 0.5 x 0.7 m: x within +-0.25; the cube's half edge is 0.025
+    assert _edge(_push_regions((-0.2, 0.2), (-0.2, 0.2))) == []
+    assert _edge(_push_regions((-0.2, 0.3), (-0.2, 0.2))) == [
+        ("object.region", "extends 0.050 m beyond the table edge", "error")]
+    assert _edge(_push_regions((-0.2, 0.24), (-0.2, 0.2))) == [
+        ("object.region", "a cube sampled at its edge hangs over the table edge", "warning")]
+    assert _edge(_push_regions((-0.2, 0.2), (-0.27, 0.2))) == [
+        ("goal.region", "extends 0.020 m beyond the table edge", "error")]
