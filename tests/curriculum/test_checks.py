@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from pathlib import Path
 
 import pytest
 
@@ -164,3 +165,91 @@ def test_regions_beyond_the_table_edge():
         ("object.region", "a cube sampled at its edge hangs over the table edge", "warning")]
     assert _edge(_push_regions((-0.2, 0.2), (-0.27, 0.2))) == [
         ("goal.region", "extends 0.020 m beyond the table edge", "error")]
+
+
+def _panda_open_table(**changes):
+    import yaml
+
+    d = yaml.safe_load((Path(__file__).resolve().parents[2] / "curricula" / "panda_pick_and_place.yaml").read_text())
+    d["stages"] = d["stages"][:1]
+    for key, value in changes.items():
+        node = d
+        *path, last = key.split(".")
+        for k in path:
+            node = node[k]
+        node[last] = value
+    return Curriculum.model_validate(d)
+
+
+def test_lifted_goals_beyond_the_panda_reach_are_measured_from_its_shoulder():
+    assert [c for c in check_curriculum(_panda_open_table()) if "reach" in c[1]] == []
+    far = [c for c in check_curriculum(_panda_open_table(**{"goal.air_height_m": [0.0, 0.9]})) if "reach" in c[1]]
+    # the farthest corner: x 0.2, y -0.35, lifted 0.9 above the resting 0.025; the shoulder at
+    # (-0.40, 0, 0.333) in the table frame
+    d = math.dist((0.2, -0.35, 0.025 + 0.9), (-0.40, 0.0, 0.333))
+    assert far == [("goal.region", f"parts are {d:.3f} m from the Panda shoulder, beyond its 0.855 m reach", "warning")]
+    assert f"{d:.3f}" == "0.913"
+    # without air goals the same height law lifts nothing
+    assert [c for c in check_curriculum(_panda_open_table(**{"goal.air_height_m": [0.0, 0.9],
+                                                             "goal.air_probability": 0.0})) if "reach" in c[1]] == []
+
+
+def test_a_region_near_the_panda_base_axis_is_a_warning():
+    # the base axis is at (-0.40, 0) in the table frame: the region's corner (-0.3, 0) is 0.1 m from it
+    cur = _panda_open_table(**{"table.size_m": [1.0, 0.7, 0.4], "object.region.x_m": [-0.3, 0.0],
+                               "object.region.y_m": [0.0, 0.1]})
+    assert ("object.region", "reaches within 0.15 m of the Panda base axis, where the arm itself stands",
+            "warning") in check_curriculum(cur)
+    clear = _panda_open_table(**{"table.size_m": [1.0, 0.7, 0.4], "object.region.x_m": [-0.2, 0.0],
+                                 "object.region.y_m": [0.0, 0.1]})  # 0.2 m
+    assert not [c for c in check_curriculum(clear) if "base axis" in c[1]]
+
+
+def test_a_deep_gripper_start_is_a_warning_and_a_shallow_one_is_not():
+    deep = [c for c in check_curriculum(_push_start(-0.0625)) if c[0] == "gripper.start_m"]
+    assert deep == [("gripper.start_m", "the gripper start is 62.5 mm below the table top, deeper than Fetch's push "
+                     "set-up (45 mm): the table stops the gripper short of it", "warning")]
+    assert not [c for c in check_curriculum(_push_start(-0.02)) if c[0] == "gripper.start_m" and c[2] == "warning"]
+
+
+def _push_start(z):
+    cur = _push([])
+    return cur.model_copy(update={"gripper": cur.gripper.model_copy(update={"start_m": (0.0, 0.0, z)})})
+
+
+def test_task_settings_that_do_not_fit():
+    reach = Curriculum.model_validate({
+        "name": "t", "task": "reach", "episode_steps": 10,
+        "goal": {"region": {"x_m": [-0.1, 0.1], "y_m": [-0.1, 0.1]}},
+        "gripper": {"start_m": [0.0, 0.0, 0.1]}, "stages": [{"name": "s0", "delta": 0.5}]})
+    assert ("goal.region", "a reach task needs z_m (goal height above the table)", "error") in check_curriculum(reach)
+    with_z = reach.model_copy(update={"goal": reach.goal.model_copy(update={"region": Region(
+        x_m=(-0.1, 0.1), y_m=(-0.1, 0.1), z_m=(0.1, 0.2))})})
+    assert not [c for c in check_curriculum(with_z) if "needs z_m" in c[1]]
+    air = ("goal.air_probability", "push keeps the gripper closed; goals in the air cannot be reached", "warning")
+    push = _push([])
+    assert air not in check_curriculum(push)
+    lifted = push.model_copy(update={"goal": push.goal.model_copy(update={"air_probability": 0.3})})
+    assert air in check_curriculum(lifted)
+    assert not [c for c in check_curriculum(_panda_open_table()) if c[0] == "goal.air_probability"]
+
+
+def _box_at(name, size, pos):
+    return {"name": name, "size_m": list(size), "pos_m": list(pos)}
+
+
+def test_obstacle_placement_errors_by_message():
+    sunk = check_curriculum(_push([_box_at("b", (0.1, 0.1, 0.1), (0.0, -0.1, 0.02))]))
+    assert sunk == [("stages[0].obstacles[0].pos_m", "bottom of 'b' is 0.030 m below the table top", "error")]
+    whole = check_curriculum(_push([_box_at("big", (0.46, 0.14, 0.1), (0.0, 0.25))]))
+    assert whole == [("stages[0].obstacles[0]", "'big' covers the whole object region", "error"),
+                     ("stages[0]", "obstacles leave no free place in the object region", "error")]
+    halves = check_curriculum(_push([_box_at("l", (0.24, 0.14, 0.1), (-0.11, 0.25)),
+                                     _box_at("r", (0.24, 0.14, 0.1), (0.11, 0.25))]))
+    assert halves == [("stages[0].obstacles[0]", "'l' covers 52% of the object region", "warning"),
+                      ("stages[0].obstacles[1]", "'r' covers 52% of the object region", "warning"),
+                      ("stages[0]", "obstacles leave no free place in the object region", "error")]
+    at_base = _panda_open_table(**{"table.size_m": [1.0, 0.7, 0.4], "stages": [
+        {"name": "s0", "delta": 0.7, "obstacles": [_box_at("b", (0.1, 0.1, 0.1), (-0.35, 0.0))]}]})
+    assert ("stages[0].obstacles[0]", "'b' stands within 0.15 m of the Panda base axis, where the arm itself stands",
+            "error") in check_curriculum(at_base)
