@@ -233,8 +233,8 @@ class EpisodePolicy:
     def __init__(self, agent, rng: np.random.Generator, explore: bool, random_only: bool,
                  episode_steps: int, hold: np.ndarray | None = None) -> None:
         self.agent, self.rng, self.explore, self.random_only = agent, rng, explore, random_only
-        self.hold = None if hold is None else np.asarray(hold, dtype=bool)
-        self._acting = EpisodeActing(agent, rng, explore, random_only, episode_steps, self.hold)
+        self.hold = hold  # sent as given to the worker process, whose EpisodeActing reads it as this one does
+        self._acting = EpisodeActing(agent, rng, explore, random_only, episode_steps, hold)
 
     def spec(self) -> dict:
         agent = self.agent

@@ -24,11 +24,14 @@ class PolicyError(RuntimeError):
     """A run directory without a readable policy, or a policy that does not fit the env."""
 
 
-def _torch_load(path: Path, what: str) -> dict:
+def _torch_load(path: Path, what: str, data: bytes | None = None) -> dict:
+    """torch.load of a file (or of its bytes, already read); PolicyError naming it when unreadable."""
+    import io
+
     import torch
 
     try:
-        return torch.load(path, map_location="cpu", weights_only=False)
+        return torch.load(path if data is None else io.BytesIO(data), map_location="cpu", weights_only=False)
     except Exception as e:  # noqa: BLE001 - any unpickling failure means a corrupt file
         raise PolicyError(f"{path}: unreadable {what} ({type(e).__name__}: {e})") from None
 
@@ -50,23 +53,19 @@ def read_policy_state(run_dir: str | Path, which: str = "final") -> tuple[dict, 
 
 
 def _latest_checkpoint_policy(run_dir: Path) -> tuple[dict, Path]:
-    import hashlib
-    import json
-
-    from coher_kit.train.rundir import latest_checkpoint_in
+    from coher_kit.train.rundir import ChecksumError, latest_checkpoint_in, read_checkpoint_files
 
     ckpt = latest_checkpoint_in(run_dir / "checkpoints")
     if ckpt is None:
         raise PolicyError(f"{run_dir}: no checkpoint yet (checkpoints/latest is missing); try --policy final")
     path = ckpt / "state.pt"
     try:
-        digest = json.loads((ckpt / "manifest.json").read_text())["sha256"]["state.pt"]
-        data = path.read_bytes()
+        data = read_checkpoint_files(ckpt, ("state.pt",))["state.pt"]
+    except ChecksumError:
+        raise PolicyError(f"{path}: does not match its manifest (a corrupt or half-written checkpoint)") from None
     except (OSError, ValueError, KeyError, TypeError) as e:
         raise PolicyError(f"{ckpt}: unreadable checkpoint ({type(e).__name__}: {e})") from None
-    if hashlib.sha256(data).hexdigest() != digest:
-        raise PolicyError(f"{path}: does not match its manifest (a corrupt or half-written checkpoint)")
-    state = _torch_load(path, "checkpoint")
+    state = _torch_load(path, "checkpoint", data)
     try:
         agent, scheduler = state["agent"], state["scheduler"]
         dims = state.get("obs_dims")  # older checkpoints lack it: the sizes of a policy file of the run

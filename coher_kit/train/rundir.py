@@ -166,6 +166,26 @@ class RunIdentity:
         return f"task '{self.task}', method {self.method}, seed {self.seed}"
 
 
+class ChecksumError(ValueError):
+    """A checkpoint file that does not match its manifest; `name` is the file's."""
+
+    def __init__(self, name: str):
+        super().__init__(f"{name} does not match its checksum")
+        self.name = name
+
+
+def read_checkpoint_files(ckpt: Path, names: tuple[str, ...] | None = None) -> dict[str, bytes]:
+    """The files of a checkpoint directory (all its manifest lists, or `names`), each checked
+    against the manifest's sha256: ChecksumError on a mismatch; OSError, ValueError or KeyError for
+    a missing or unreadable manifest or file."""
+    digests = json.loads((ckpt / "manifest.json").read_text())["sha256"]
+    blobs = {k: (ckpt / k).read_bytes() for k in (digests if names is None else names)}
+    for k, data in blobs.items():
+        if sha256_bytes(data) != digests[k]:
+            raise ChecksumError(k)
+    return blobs
+
+
 def latest_checkpoint_in(ckpt_root: Path) -> Path | None:
     """The checkpoint `latest` names in a run's checkpoints/ folder; where that directory is gone,
     the copy a same-count save moved aside, else the newest one left (after a corrupt one was
@@ -420,11 +440,7 @@ class RunDir:
         others = sorted(p.name for p in self.ckpt_root.glob("ckpt_*") if p.is_dir() and p != path)
         hint = f"; delete it to resume from {others[-1]}" if others else ""
         try:
-            manifest = json.loads((path / "manifest.json").read_text())
-            blobs = {k: (path / k).read_bytes() for k in manifest["sha256"]}
-            for k, digest in manifest["sha256"].items():
-                if sha256_bytes(blobs[k]) != digest:
-                    raise ValueError(f"{k} does not match its checksum")
+            blobs = read_checkpoint_files(path)
             state = torch.load(io.BytesIO(blobs["state.pt"]), map_location="cpu", weights_only=False)
             with np.load(io.BytesIO(blobs["replay.npz"])) as z:
                 replay = {k: z[k] for k in z.files}
