@@ -35,6 +35,8 @@ SAME_NUMBERS_FIELDS = ("parallel_grads", "grads_yield", "collector", "keep_check
 CHER_GAMMA = 0.99  # the authors' CHER code: gamma = 1 - 1/T, for the 100-step episodes of push and pick and place
 POOL_TOO_SMALL = ("hgg_pool_size ({pool}) is smaller than hgg_goals_per_cycle ({k}): HGG matches each goal of a "
                   "cycle to a distinct trajectory of the pool")
+DEMO_BATCH_TOO_LARGE = ("demo_batch_size ({d}) must be smaller than batch_size ({b}): the demonstrations' "
+                        "transitions are part of each gradient batch")
 HOLD_WITHOUT_GRASPS = ("grasp_hold_steps ({k}) holds the fingers of grasped starts closed, but grasp_start_share is 0: "
                        "no training episode starts grasped")
 
@@ -112,6 +114,21 @@ class TrainConfig(BaseModel):
         "replay", 1.0, "the training reward (HER's recomputed one) counts a goal as reached within this fraction of "
         "the env's distance threshold; test success and promotion keep the env's (the paper and the code: 1). Needs a "
         "reward of |achieved - desired| only (Fetch-style)", gt=0, le=1)
+
+    demo_episodes: int = _f(
+        "replay", 0, "scripted pick-and-place demonstrations (coher_kit/train/demos.py) played on the first stage "
+        "before training and kept in a buffer of their own for the whole run, relabelled by HER like the rest "
+        "(Nair et al. 2018; the OpenAI baselines HER code: 100; the paper and the authors' code: 0)", ge=0)
+    demo_batch_size: int = _f(
+        "replay", 32, "with demo_episodes: transitions of each gradient batch drawn from the demonstrations, out of "
+        "batch_size (the baselines HER code: 128 of 1,024)", gt=0)
+    bc_weight: float = _f(
+        "agent", 7.8, "with demo_episodes: weight of the behaviour-cloning loss, the squared difference of the "
+        "actor's and the demonstrated actions summed over the batch's demonstration transitions, beside "
+        "-mean(Q) (the baselines HER code: 0.0078 / 0.001)", ge=0)
+    q_filter: bool = _f(
+        "agent", True, "with demo_episodes: clone a demonstrated action only where the critic rates it above the "
+        "actor's (Nair et al. 2018's Q-filter)")
 
     # --- exploration (the authors' code: eps_act, std_act, warmup) ---
     random_eps: float = _f("exploration", 0.3, "probability of a uniform random action (the authors' code)", ge=0, le=1)
@@ -254,6 +271,11 @@ class TrainConfig(BaseModel):
             raise ValueError(POOL_TOO_SMALL.format(pool=self.hgg_pool_size, k=self.hgg_goals_per_cycle))
         if self.grasp_hold_steps > 0 and self.grasp_start_share == 0:
             raise ValueError(HOLD_WITHOUT_GRASPS.format(k=self.grasp_hold_steps))
+        if self.demo_episodes > 0 and self.demo_batch_size >= self.batch_size:
+            raise ValueError(DEMO_BATCH_TOO_LARGE.format(d=self.demo_batch_size, b=self.batch_size))
+        if self.demo_episodes > 0 and self.method == "cher":
+            raise ValueError("demo_episodes: method cher selects its own batches; use coher, her or hgg with "
+                             "demonstrations")
         return self
 
 

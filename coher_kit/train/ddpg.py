@@ -140,13 +140,18 @@ class DDPGAgent(_Acting):
         self.normalizer.update(np.concatenate([batch.o, batch.g], -1))
         self.normalizer.update(np.concatenate([batch.o_next, batch.g], -1))
 
-    def update(self, batch: ReplaySamples, parallel: bool | None = None) -> dict[str, float]:
+    def update(self, batch: ReplaySamples, parallel: bool | None = None, demo_n: int = 0) -> dict[str, float]:
         """One gradient step of critic and actor on a replay batch. Raises DivergedError on NaN.
 
         Both gradients come from the pre-update networks, so they are independent: with
         `parallel_grads` the actor's is computed on a second thread while this one computes the
         critic's (same numbers either way), then both optimisers step. `parallel` overrides
         `parallel_grads` for this update.
+
+        demo_n: the batch's last demo_n transitions are demonstrations (coher_kit/train/demos.py):
+        the critic learns from them like from the rest, and the actor's loss gets bc_weight times
+        the squared difference of its actions and theirs, summed over those whose demonstrated
+        action the critic rates above the actor's (all of them without q_filter).
         """
         x = self._input(batch.o, batch.g)
         x2 = self._input(batch.o2, batch.g)
@@ -159,14 +164,15 @@ class DDPGAgent(_Acting):
         if self.cfg.parallel_grads if parallel is None else parallel:
             if self._grad_pool is None:
                 self._grad_pool = ThreadPoolExecutor(1, thread_name_prefix="coher-actor-grads")
-            actor_job = self._grad_pool.submit(self._actor_grads, x)
+            actor_job = self._grad_pool.submit(self._actor_grads, x, a, demo_n)
             critic_loss, critic_grads = self._critic_grads(x, x2, a, r, disc, one)
-            actor_loss, q_pi_mean, actor_grads = actor_job.result()
+            actor_loss, q_pi_mean, actor_grads, demo = actor_job.result()
         else:
             critic_loss, critic_grads = self._critic_grads(x, x2, a, r, disc, one)
-            actor_loss, q_pi_mean, actor_grads = self._actor_grads(x)
+            actor_loss, q_pi_mean, actor_grads, demo = self._actor_grads(x, a, demo_n)
         self.updates += 1
-        stats = {"critic_loss": critic_loss.item(), "actor_loss": actor_loss.item(), "q_mean": q_pi_mean.item()}
+        stats = {"critic_loss": critic_loss.item(), "actor_loss": actor_loss.item(), "q_mean": q_pi_mean.item(),
+                 **demo}
         for k, v in stats.items():
             if not math.isfinite(v):
                 raise DivergedError(NAN_MESSAGE.format(what=k, step=self.updates))
@@ -202,14 +208,26 @@ class DDPGAgent(_Acting):
         q_n, q_1 = q_both.split(x2.shape[0])
         return torch.maximum(r + disc * q_n, r1 + self.cfg.gamma * q_1)
 
-    def _actor_grads(self, x) -> tuple[torch.Tensor, torch.Tensor, tuple[torch.Tensor, ...]]:
+    def _actor_grads(self, x, a=None, demo_n: int = 0):
+        """(actor loss, mean Q(x, pi(x)), the actor's gradients, demonstration stats: bc_loss and
+        q_filter_pass, the share of demonstrated actions cloned; empty without demo_n)."""
         with torch.autocast(self.device.type, dtype=torch.bfloat16, enabled=self._autocast):
             pi = self.actor(x).float()
             q_pi = self.critic(x, pi, frozen=True).float()
+            if demo_n and self.cfg.q_filter:
+                with torch.no_grad():
+                    q_demo = self.critic(x[-demo_n:], a[-demo_n:]).float()
         actor_loss = -q_pi.mean() + self.cfg.action_l2 * torch.mean(pi**2)
+        demo = {}
+        if demo_n:
+            # Nair et al. 2018 / the baselines HER code: summed over the cloned transitions
+            cloned = (q_demo > q_pi[-demo_n:].detach()).float() if self.cfg.q_filter else torch.ones_like(q_pi[-demo_n:])
+            bc = torch.sum(cloned * (pi[-demo_n:] - a[-demo_n:]) ** 2)
+            actor_loss = actor_loss + self.cfg.bc_weight * bc
+            demo = {"bc_loss": bc.item(), "q_filter_pass": cloned.mean().item()}
         # the critic's weights enter as constants and only the actor's parameters are asked for:
         # nothing is computed for or written into the critic's
-        return actor_loss, q_pi.mean(), torch.autograd.grad(actor_loss, list(self.actor.parameters()))
+        return actor_loss, q_pi.mean(), torch.autograd.grad(actor_loss, list(self.actor.parameters())), demo
 
     def close(self) -> None:
         """Stop the gradient thread (if one was started) and restore the CPU matmul precision."""

@@ -42,7 +42,7 @@ from coher_kit._lock import LOCK_NAME, DirLock, LockHeld
 FORMAT = 1
 METRIC_FIELDS = ("episodes", "env_steps", "stage", "stage_name", "success", "critic_loss", "actor_loss",
                  "q_mean", "goal_moved_share", "goal_shift", "updates", "wall_s", "episodes_per_s",
-                 "test_played", "success_lo", "success_hi", "difficulty")
+                 "test_played", "success_lo", "success_hi", "difficulty", "bc_loss", "q_filter_pass")
 # TensorBoard groups: the deterministic test rollouts' success rate (the one COHER promotes on),
 # its interval and the rollouts played are test statistics; everything else is the training's.
 TEST_METRICS = ("success", "test_played", "success_lo", "success_hi")

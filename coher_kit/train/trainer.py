@@ -238,10 +238,16 @@ class Trainer:
                 energy_clip=cfg.energy_clip, energy_dt_s=task.energy_dt_s, n_step=cfg.n_step, gamma=cfg.gamma,
                 current_share=cfg.current_stage_share)
             self.goals, self.batches = self._plugins()
-            if cfg.grasp_start_share > 0 and (not vec.call("accepts_task_options")[0]
-                                              or getattr(self._reward_env.unwrapped, "block_gripper", True)):
+            free_fingers = not getattr(self._reward_env.unwrapped, "block_gripper", True)
+            if cfg.grasp_start_share > 0 and (not vec.call("accepts_task_options")[0] or not free_fingers):
                 raise ValueError(f"grasp_start_share: {task.name} has no cube to grasp with free fingers "
                                  "(a pick_and_place curriculum has)")
+            self.demos, self._demo_tries = None, 0
+            if cfg.demo_episodes > 0:
+                if not free_fingers or not getattr(self._reward_env.unwrapped, "has_object", False):
+                    raise ValueError(f"demo_episodes: the scripted demonstrations pick and place a cube with free "
+                                     f"fingers, and {task.name} has none (a pick_and_place curriculum has)")
+                self.demos, self._demo_tries = self._record_demos(o, g, a)
             self._auto = isinstance(self.scheduler, DifficultyScheduler)
             if self._auto and not callable(getattr(self._reward_env, "set_difficulty", None)):
                 raise ValueError(f"difficulty auto: the env of {task.name} cannot scale its obstacles "
@@ -274,6 +280,21 @@ class Trainer:
         self._last_ckpt_episodes = -1
         self._ckpt_good: str | None = None
         self._env_state: dict | None = None  # the reset streams of a checkpoint, continued by run()
+
+    def _record_demos(self, o: int, g: int, a: int) -> tuple[EpisodeReplay, int]:
+        """The demonstrations' own buffer (coher_kit/train/demos.py), the normaliser updated with a
+        batch of them (as the baselines HER code does when it loads its demonstrations)."""
+        from coher_kit.train.demos import record_demonstrations
+
+        cfg = self.cfg
+        eps = record_demonstrations(self.task, cfg.demo_episodes, cfg.seed)
+        demos = EpisodeReplay(
+            cfg.demo_episodes, self.task.episode_steps, o, g, a, self.replay.reward_fn, her_ratio=cfg.her_ratio,
+            prioritization=cfg.prioritization, energy_clip=cfg.energy_clip, energy_dt_s=self.task.energy_dt_s,
+            n_step=cfg.n_step, gamma=cfg.gamma)
+        demos.add(eps["obs"], eps["ag"], eps["g"], eps["actions"], stage=0)
+        self.agent.update_normalizer(demos.sample(cfg.batch_size, self.rng))
+        return demos, int(eps["tries"])
 
     def _apply_difficulty(self) -> None:
         """Scale the obstacles of every env copy (training and test) to the scheduler's s."""
@@ -316,6 +337,10 @@ class Trainer:
     def _batch(self) -> ReplaySamples:
         if self.batches is not None:
             return self.batches.sample(self.replay, self.rng)
+        if self.demos is not None:  # the demonstrations' transitions last (DDPGAgent.update's demo_n)
+            k = self.cfg.demo_batch_size
+            main, demo = self.replay.sample(self.cfg.batch_size - k, self.rng), self.demos.sample(k, self.rng)
+            return ReplaySamples(*(np.concatenate(pair) for pair in zip(main, demo)))
         return self.replay.sample(self.cfg.batch_size, self.rng)
 
     # --- acting -------------------------------------------------------------------------------
@@ -433,7 +458,8 @@ class Trainer:
     def _run_batches(self, busy: Callable[[], bool] | None) -> None:
         for batches in self._pending:
             for _ in range(batches):
-                self._acc.add(self.agent.update(self._batch(), parallel=False if busy is not None and busy() else None))
+                self._acc.add(self.agent.update(self._batch(), parallel=False if busy is not None and busy() else None,
+                                                demo_n=self.cfg.demo_batch_size if self.demos is not None else 0))
                 if self.cfg.target_update == "batch":
                     self.agent.update_targets()
             if self.cfg.target_update == "episode":
@@ -485,6 +511,9 @@ class Trainer:
                "test_played": test.played, "success_lo": test.lower(), "success_hi": test.upper(),
                "wall_s": round(wall, 3),
                "episodes_per_s": round(self.state.episodes / wall, 3) if wall > 0 else 0.0}
+        if self.demos is not None:
+            row["bc_loss"] = losses.get("bc_loss", math.nan)
+            row["q_filter_pass"] = losses.get("q_filter_pass", math.nan)
         if self._auto:
             row["difficulty"] = before.s  # the s this evaluation measured
         self.metrics.append(row)
@@ -530,6 +559,9 @@ class Trainer:
                 if saved is not None and (saved["np_random"] is None or len(saved["np_random"]) == roll.num_envs):
                     roll.load_state_dict(saved)
         if self.run_dir is not None and self.state.episodes == 0:
+            if self.demos is not None:
+                self.run_dir.append_event({"event": "demonstrations", "episodes": 0, "env_steps": 0,
+                                           "demonstrations": self.cfg.demo_episodes, "tries": self._demo_tries})
             self.checkpoint()  # a resume point from the very start
         with _StopFlag() as stop:
             try:

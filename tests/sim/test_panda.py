@@ -16,6 +16,7 @@ from coher_kit.sim import panda_assets
 from coher_kit.sim.compiler import compile_stage
 from coher_kit.sim.env import StageEnv
 from coher_kit.sim.export import model_from_root, scene_xml
+from coher_kit.train.demos import ScriptedPickAndPlace
 
 REPO = Path(__file__).resolve().parents[2]
 PICK = REPO / "curricula" / "panda_pick_and_place.yaml"
@@ -111,35 +112,6 @@ def test_long_random_rollouts_are_clean_and_keep_the_joint_limits(path):
     # limits are constraints (soft, as in every MuJoCo model): measured 0.0033 rad and 0.9 mm at most
     assert worst_arm < 0.01, f"an arm joint went {worst_arm:.4f} rad past its limit"
     assert worst_finger < 0.002, f"a finger went {worst_finger * 1000:.2f} mm past its limit"
-
-
-class ScriptedPickAndPlace:
-    """Above the cube, down, close, then carry to the goal (lifting it on the way), in Fetch actions."""
-
-    HOVER_M = 0.08
-
-    def __init__(self):
-        self.phase, self.closed_for = "above", 0
-
-    def act(self, obs) -> np.ndarray:
-        o = obs["observation"]
-        grip, cube, goal = o[:3], o[3:6], obs["desired_goal"]
-        if self.phase == "above":
-            target, g = cube + (0.0, 0.0, self.HOVER_M), 1.0
-            if np.linalg.norm(grip[:2] - cube[:2]) < 0.01 and abs(grip[2] - target[2]) < 0.02:
-                self.phase = "down"
-        elif self.phase == "down":
-            target, g = cube, 1.0
-            if np.linalg.norm(grip - cube) < 0.01:
-                self.phase = "close"
-        elif self.phase == "close":
-            target, g = cube, -1.0
-            self.closed_for += 1
-            if self.closed_for > 5:
-                self.phase = "carry"
-        else:
-            target, g = goal, -1.0
-        return np.array([*np.clip((target - grip) / 0.05, -1.0, 1.0), g], dtype=np.float32)
 
 
 def test_scripted_grasp_solves_the_open_table_and_holds_the_2kg_cube(pick_env):

@@ -1,0 +1,213 @@
+"""Learning from demonstrations (Nair et al. 2018): the scripted demonstrations, the Q-filtered
+behaviour-cloning loss, and the trainer's demonstration buffer."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import gymnasium
+import numpy as np
+import pytest
+import torch
+
+from coher_kit.train.config import TrainConfig
+from coher_kit.train.ddpg import DDPGAgent
+from coher_kit.train.demos import record_demonstrations
+from coher_kit.train.envs import curriculum_task
+from coher_kit.train.replay import ReplaySamples
+from coher_kit.train.rundir import RunDir
+from coher_kit.train.trainer import Trainer
+
+from tests.train.test_trainer import _stop_at, identity, numbers
+
+REPO = Path(__file__).resolve().parents[2]
+PICK = REPO / "curricula" / "pick_and_place.yaml"
+PUSH = REPO / "curricula" / "push.yaml"
+THRESHOLD_M = 0.05
+
+
+@pytest.fixture(scope="module")
+def pick():
+    return curriculum_task(PICK)
+
+
+def test_the_demonstrations_reach_their_goals_in_the_air_too(pick):
+    demos = record_demonstrations(pick, 12, seed=3)
+    assert demos["obs"].shape == (12, 101, 25) and demos["actions"].shape == (12, 100, 4)
+    assert demos["tries"] >= 12
+    final = np.linalg.norm(demos["ag"][:, -1] - demos["g"][:, -1], axis=1)
+    assert np.all(final < THRESHOLD_M)
+    assert np.all(np.abs(demos["actions"]) <= 1.0)
+    start_z = demos["ag"][:, 0, 2]
+    in_air = demos["g"][:, 0, 2] > start_z + 0.05
+    assert in_air.any() and (~in_air).any()
+    # the cube was carried up to the air goals, and the fingers closed on it
+    assert np.all(demos["ag"][in_air, :, 2].max(1) > start_z[in_air] + 0.05)
+    assert np.all((demos["actions"][:, :, 3] < 0).any(1))
+
+
+def test_the_demonstrations_depend_on_the_seed_alone(pick):
+    a, b, c = (record_demonstrations(pick, 3, seed=s) for s in (5, 5, 6))
+    for k in ("obs", "actions", "g"):
+        np.testing.assert_array_equal(a[k], b[k])
+    assert not np.array_equal(a["g"], c["g"])
+
+
+def test_a_task_the_script_cannot_solve_is_refused_with_the_stage(pick):
+    with pytest.raises(ValueError, match=r"reached its goal in 0 of 3 episodes on stage 'open_table'"):
+        record_demonstrations(_task_with(pick, _never_succeeds(pick.make_env)), 1, seed=0)
+
+
+class _FarGoal(gymnasium.Wrapper):
+    """The env with every goal 3 m beyond the table: out of the arm's reach."""
+
+    def set_stage(self, index):
+        self.env.unwrapped.set_stage(index)
+
+    def reset(self, **kw):
+        obs, info = self.env.reset(**kw)
+        self.env.unwrapped.goal = obs["desired_goal"] + (3.0, 0.0, 0.0)
+        return self.env.unwrapped._get_obs(), info
+
+
+def _never_succeeds(make_env):
+    return lambda: _FarGoal(make_env())
+
+
+def _task_with(task, make_env):
+    import dataclasses
+
+    return dataclasses.replace(task, make_env=make_env)
+
+
+# --- the behaviour-cloning loss -------------------------------------------------------------
+
+
+@pytest.fixture(autouse=True)
+def one_thread():
+    """Small networks: one torch thread (two threads lose to the spin-waits on a busy machine)."""
+    before = torch.get_num_threads()
+    torch.set_num_threads(1)
+    yield
+    torch.set_num_threads(before)
+
+
+def _agent(**kw) -> DDPGAgent:
+    torch.manual_seed(0)
+    cfg = TrainConfig(hidden_sizes=(32, 32), torch_threads=1, parallel_grads=False, demo_episodes=1,
+                      demo_batch_size=8, batch_size=32, **kw)
+    return DDPGAgent(5, 2, 3, cfg, torch.device("cpu"))
+
+
+def _batch(n: int, rng: np.random.Generator, a: np.ndarray | None = None) -> ReplaySamples:
+    o, g = rng.normal(size=(n, 5)).astype(np.float32), rng.normal(size=(n, 2)).astype(np.float32)
+    a = rng.uniform(-1, 1, size=(n, 3)).astype(np.float32) if a is None else a
+    zeros = np.zeros(n, np.float32)
+    return ReplaySamples(o, g, a, -np.ones(n, np.float32), o, np.full(n, 0.98, np.float32), np.ones(n, np.int64),
+                         -np.ones(n, np.float32), o, g, np.zeros(n, np.int64), np.zeros(n, np.int64),
+                         np.zeros(n, np.int64), zeros.astype(bool))
+
+
+def test_the_q_filter_clones_only_the_actions_the_critic_prefers():
+    agent = _agent()
+    batch = _batch(32, np.random.default_rng(1))
+    x, a = agent._input(batch.o, batch.g), torch.as_tensor(batch.a)
+    _, _, _, stats = agent._actor_grads(x, a, 8)
+    with torch.no_grad():
+        pi = agent.actor(x[-8:])
+        better = (agent.critic(x[-8:], a[-8:]) > agent.critic(x[-8:], pi)).float()
+        want = torch.sum(better * (pi - a[-8:]) ** 2).item()
+    assert 0.0 < better.mean().item() < 1.0  # the filter passes some and stops others here
+    assert stats["q_filter_pass"] == pytest.approx(better.mean().item())
+    assert stats["bc_loss"] == pytest.approx(want, rel=1e-5)
+    unfiltered = _agent(q_filter=False)
+    _, _, _, all_stats = unfiltered._actor_grads(x, a, 8)
+    assert all_stats["q_filter_pass"] == 1.0
+    assert all_stats["bc_loss"] == pytest.approx(torch.sum((pi - a[-8:]) ** 2).item(), rel=1e-5)
+
+
+def test_the_cloning_loss_changes_the_actor_gradients_only_through_the_demonstrations():
+    agent = _agent(q_filter=False)
+    batch = _batch(32, np.random.default_rng(2))
+    x, a = agent._input(batch.o, batch.g), torch.as_tensor(batch.a)
+    plain = agent._actor_grads(x, a, 0)[2]
+    with torch.no_grad():  # demonstrated actions equal to the actor's: no cloning gradient
+        a_own = a.clone()
+        a_own[-8:] = agent.actor(x[-8:])
+    same = agent._actor_grads(x, a_own, 8)[2]
+    other = agent._actor_grads(x, a, 8)[2]
+    for p, s, o in zip(plain, same, other):
+        torch.testing.assert_close(s, p)
+    assert any(not torch.allclose(p, o) for p, o in zip(plain, other))
+
+
+def test_the_actor_learns_the_demonstrated_actions():
+    agent = _agent(q_filter=False, bc_weight=10.0, actor_lr=3e-3)
+    rng = np.random.default_rng(3)
+    batch = _batch(32, rng)
+    # the demonstrations act as a fixed function of the observation
+    target = np.tanh(batch.o[:, :3] - batch.g[:, :1]).astype(np.float32)
+    batch = batch._replace(a=np.concatenate([batch.a[:-8], target[-8:]]))
+    x = agent._input(batch.o[-8:], batch.g[-8:])
+    with torch.no_grad():
+        before = float(torch.mean((agent.actor(x) - torch.as_tensor(target[-8:])) ** 2))
+    for _ in range(300):
+        agent.update(batch, demo_n=8)
+    with torch.no_grad():
+        after = float(torch.mean((agent.actor(x) - torch.as_tensor(target[-8:])) ** 2))
+    assert after < 0.05 * before, (before, after)
+
+
+# --- in the trainer ---------------------------------------------------------------------------
+
+
+def _cfg(**kw) -> TrainConfig:
+    return TrainConfig(hidden_sizes=(16, 16), batch_size=32, warmup_steps=200, batches_per_episode=2,
+                       buffer_episodes=20, torch_threads=1, num_envs=1, seed=4, demo_episodes=3, demo_batch_size=8,
+                       eval_every_episodes=3, test_rollouts=2, checkpoint_every_episodes=100, **kw)
+
+
+def test_the_trainer_learns_from_its_demonstrations_and_logs_the_cloning(pick, tmp_path):
+    tr = Trainer(pick, _cfg(max_episodes=6), RunDir.open(tmp_path / "run", identity(), resume=False))
+    try:
+        result = tr.run()
+        demo_goals = tr.demos.g[:, 0].copy()
+    finally:
+        tr.close()
+    assert tr.demos.size == 3
+    np.testing.assert_array_equal(demo_goals, record_demonstrations(pick, 3, seed=4)["g"][:, 0])
+    rows = result.metrics
+    assert len(rows) == 2 and all(np.isfinite(r["bc_loss"]) and 0.0 <= r["q_filter_pass"] <= 1.0 for r in rows)
+    events = RunDir.open(tmp_path / "run", identity(), resume=True).read_events()
+    assert {"event": "demonstrations", "episodes": 0, "env_steps": 0, "demonstrations": 3, "tries": 3} in events
+
+
+def test_a_run_with_demonstrations_resumes_to_the_numbers_of_one_that_never_stopped(pick, tmp_path):
+    cfg = _cfg(max_episodes=8)
+    whole = Trainer(pick, cfg, RunDir.open(tmp_path / "whole", identity(), resume=False))
+    try:
+        want = whole.run()
+    finally:
+        whole.close()
+    tr = Trainer(pick, cfg, RunDir.open(tmp_path / "cut", identity(), resume=False), _stop_at(4))
+    try:
+        assert tr.run().interrupted
+    finally:
+        tr.close()
+    tr = Trainer(pick, cfg, RunDir.open(tmp_path / "cut", identity(), resume=True))
+    try:
+        tr.resume()
+        rest = tr.run()
+    finally:
+        tr.close()
+    assert numbers(rest.metrics) == numbers(want.metrics)
+
+
+def test_demonstrations_need_a_cube_and_free_fingers_and_a_smaller_share_of_the_batch():
+    with pytest.raises(ValueError, match=r"demo_episodes: .* push .*has none"):
+        Trainer(curriculum_task(PUSH), _cfg(max_episodes=1))
+    with pytest.raises(ValueError, match=r"demo_batch_size \(32\) must be smaller than batch_size \(32\)"):
+        TrainConfig(demo_episodes=10, demo_batch_size=32, batch_size=32)
+    with pytest.raises(ValueError, match="method cher selects its own batches"):
+        TrainConfig(demo_episodes=10, method="cher")
+    TrainConfig(demo_batch_size=512)  # without demonstrations the share is not used
