@@ -271,6 +271,10 @@ def recipes() -> None:
         typer.echo(f"{name}{' (default)' if name == DEFAULT_RECIPE else ''}: {r.summary}")
         typer.echo(f"  measured: {r.result}")
         typer.echo(f"  sets: {', '.join(f'{k}={v}' for k, v in r.values.items()) or 'nothing (every default)'}")
+        for task, part in r.tasks.items():
+            typer.echo(f"  on {task} also sets: {', '.join(f'{k}={v}' for k, v in part['config'].items())}")
+            if part["result"]:
+                typer.echo(f"    measured: {part['result']}")
 
 
 def config_show(
@@ -279,19 +283,25 @@ def config_show(
     method: Annotated[Optional[Method], typer.Option("--method", metavar=choices(METHODS), help="coher (default), her, hgg or cher")] = None,
     runtime: Annotated[Optional[str], typer.Option("--runtime", metavar="NAME", help="auto (default), standard or one-core")] = None,
     sets: Annotated[Optional[list[str]], typer.Option("--set", metavar="KEY=VALUE", help="config value over --config (repeatable)")] = None,
+    curriculum: Annotated[Optional[Path], typer.Option("--curriculum", metavar="FILE", help="the curriculum the run would train on: the recipe's values for its task apply")] = None,
 ) -> None:
     """Print the config a new run would use, by section (defaults < recipe < runtime profile < --config < --set)."""
+    from coher_kit.curriculum.loader import load_curriculum
+    from coher_kit.curriculum.problems import CurriculumError
     from coher_kit.train.api import compose_config
     from coher_kit.train.config import SECTIONS, ConfigError, by_section, load_overrides
 
     _check_recipe_and_runtime(recipe, runtime)
     cli = {**_parse_sets(sets), **({"method": method} if method else {})}
     try:
+        task = load_curriculum(curriculum).task if curriculum is not None else None
         overrides = load_overrides(config) if config is not None else {}
-        cfg, name, profile, chosen = compose_config(recipe, runtime, overrides, str(config or "command line"), **cli)
-    except ConfigError as e:
+        cfg, name, profile, chosen = compose_config(recipe, runtime, overrides, str(config or "command line"),
+                                                    task=task, **cli)
+    except (ConfigError, CurriculumError) as e:
         fail(str(e))
-    typer.echo(f"# recipe {name}, runtime profile {profile} ({chosen})" + (f", overrides from {config}" if config else ""))
+    typer.echo(f"# recipe {name}" + (f" for task {task}" if task else "") + f", runtime profile {profile} ({chosen})"
+               + (f", overrides from {config}" if config else ""))
     for section, values in by_section(cfg.model_dump(mode="json")).items():
         typer.echo(f"{section}:  # {SECTIONS[section]}")
         for key, value in values.items():

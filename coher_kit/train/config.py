@@ -119,9 +119,9 @@ class TrainConfig(BaseModel):
         "replay", 0, "scripted pick-and-place demonstrations (coher_kit/train/demos.py) played on the first stage "
         "before training and kept in a buffer of their own for the whole run, relabelled by HER like the rest "
         "(Nair et al. 2018; the OpenAI baselines HER code: 100; the paper and the authors' code: 0)", ge=0)
-    demo_batch_size: int = _f(
-        "replay", 32, "with demo_episodes: transitions of each gradient batch drawn from the demonstrations, out of "
-        "batch_size (the baselines HER code: 128 of 1,024)", gt=0)
+    demo_batch_size: int | None = _f(
+        "replay", None, "with demo_episodes: transitions of each gradient batch drawn from the demonstrations, out of "
+        "batch_size; None = batch_size // 8, the baselines HER code's share (128 of 1,024)", gt=0)
     bc_weight: float = _f(
         "agent", 7.8, "with demo_episodes: weight of the behaviour-cloning loss, the squared difference of the "
         "actor's and the demonstrated actions summed over the batch's demonstration transitions, beside "
@@ -271,8 +271,8 @@ class TrainConfig(BaseModel):
             raise ValueError(POOL_TOO_SMALL.format(pool=self.hgg_pool_size, k=self.hgg_goals_per_cycle))
         if self.grasp_hold_steps > 0 and self.grasp_start_share == 0:
             raise ValueError(HOLD_WITHOUT_GRASPS.format(k=self.grasp_hold_steps))
-        if self.demo_episodes > 0 and self.demo_batch_size >= self.batch_size:
-            raise ValueError(DEMO_BATCH_TOO_LARGE.format(d=self.demo_batch_size, b=self.batch_size))
+        if self.demo_episodes > 0 and demo_batch(self) >= self.batch_size:
+            raise ValueError(DEMO_BATCH_TOO_LARGE.format(d=demo_batch(self), b=self.batch_size))
         if self.demo_episodes > 0 and self.method == "cher":
             raise ValueError("demo_episodes: method cher selects its own batches; use coher, her or hgg with "
                              "demonstrations")
@@ -291,6 +291,11 @@ def by_section(values: dict) -> dict[str, dict]:
         if key in values:
             out[section_of(key)][key] = values[key]
     return {k: v for k, v in out.items() if v}
+
+
+def demo_batch(cfg: TrainConfig) -> int:
+    """Transitions of each gradient batch from the demonstrations (demo_batch_size; None: batch_size // 8)."""
+    return cfg.demo_batch_size if cfg.demo_batch_size is not None else max(1, cfg.batch_size // 8)
 
 
 def hgg_goal_stages(cfg: TrainConfig) -> tuple[int, ...] | None:

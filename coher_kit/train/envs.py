@@ -43,6 +43,7 @@ class TrainTask:
     episode_steps: T, steps per episode. stage_deltas: promotion threshold per stage.
     eval_every_episodes / test_rollouts: the curriculum's evaluation settings.
     energy_dt_s: control period used by energy-based prioritisation, seconds (Fetch: 0.04).
+    kind: the curriculum's task, which picks a recipe's task values.
     """
 
     name: str
@@ -53,6 +54,7 @@ class TrainTask:
     eval_every_episodes: int = 50
     test_rollouts: int = 100
     energy_dt_s: float = 0.04
+    kind: str | None = None  # the curriculum's task (push, pick_and_place, reach); None: not from a curriculum
 
     @property
     def num_stages(self) -> int:
@@ -342,4 +344,5 @@ def curriculum_task(path: str | os.PathLike) -> TrainTask:
         eval_every_episodes=cur.evaluation.every_episodes,
         test_rollouts=cur.evaluation.test_rollouts,
         energy_dt_s=0.04,  # Fetch control period: 20 substeps of 0.002 s
+        kind=cur.task,
     )

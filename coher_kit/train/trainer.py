@@ -29,7 +29,7 @@ from typing import Callable
 import numpy as np
 import torch
 
-from coher_kit.train.config import TrainConfig, hgg_goal_stages, shifts_stages
+from coher_kit.train.config import TrainConfig, demo_batch, hgg_goal_stages, shifts_stages
 from coher_kit.train.collector import EpisodePolicy, ProcessRollouts
 from coher_kit.train.ddpg import DDPGAgent, DivergedError, PolicySnapshot
 from coher_kit.train.envs import STOP_SIGNALS, Rollouts, TrainTask
@@ -338,7 +338,7 @@ class Trainer:
         if self.batches is not None:
             return self.batches.sample(self.replay, self.rng)
         if self.demos is not None:  # the demonstrations' transitions last (DDPGAgent.update's demo_n)
-            k = self.cfg.demo_batch_size
+            k = demo_batch(self.cfg)
             main, demo = self.replay.sample(self.cfg.batch_size - k, self.rng), self.demos.sample(k, self.rng)
             return ReplaySamples(*(np.concatenate(pair) for pair in zip(main, demo)))
         return self.replay.sample(self.cfg.batch_size, self.rng)
@@ -459,7 +459,7 @@ class Trainer:
         for batches in self._pending:
             for _ in range(batches):
                 self._acc.add(self.agent.update(self._batch(), parallel=False if busy is not None and busy() else None,
-                                                demo_n=self.cfg.demo_batch_size if self.demos is not None else 0))
+                                                demo_n=demo_batch(self.cfg) if self.demos is not None else 0))
                 if self.cfg.target_update == "batch":
                     self.agent.update_targets()
             if self.cfg.target_update == "episode":

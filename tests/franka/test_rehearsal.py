@@ -144,7 +144,7 @@ def test_bad_settings_are_refused():
 def pick_run(tmp_path_factory):
     d = tmp_path_factory.mktemp("rehearse")
     r = CliRunner().invoke(app, ["train", str(PICK_AND_PLACE), "--config", str(TINY), "--no-progress",
-                                 "--max-episodes", "2", "--run-dir", str(d / "run")])
+                                 "--max-episodes", "2", "--set", "demo_episodes=2", "--run-dir", str(d / "run")])
     assert r.exit_code == 0, r.output
     export_franka(PICK_AND_PLACE, 0, d / "cell", DEFAULT_MOUNTING)
     export_franka(ROOT / "curricula" / "panda_pick_and_place.yaml", 0, d / "panda_cell", None)

@@ -114,7 +114,7 @@ class _Scripted:
 def pick_run(tmp_path_factory):
     d = tmp_path_factory.mktemp("pick") / "run"
     r = CliRunner().invoke(app, ["train", str(ROOT / "curricula" / "pick_and_place.yaml"), "--config", str(TINY),
-                                 "--no-progress", "--max-episodes", "2", "--run-dir", str(d)])
+                                 "--no-progress", "--max-episodes", "2", "--set", "demo_episodes=2", "--run-dir", str(d)])
     assert r.exit_code == 0, r.output
     return d
 

@@ -211,3 +211,9 @@ def test_demonstrations_need_a_cube_and_free_fingers_and_a_smaller_share_of_the_
     with pytest.raises(ValueError, match="method cher selects its own batches"):
         TrainConfig(demo_episodes=10, method="cher")
     TrainConfig(demo_batch_size=512)  # without demonstrations the share is not used
+    from coher_kit.train.config import demo_batch
+
+    assert demo_batch(TrainConfig(demo_episodes=10)) == 32  # the baselines' 1/8 of the batch
+    assert demo_batch(TrainConfig(demo_episodes=10, batch_size=4)) == 1
+    with pytest.raises(ValueError, match=r"demo_batch_size \(1\) must be smaller than batch_size \(1\)"):
+        TrainConfig(demo_episodes=10, batch_size=1)

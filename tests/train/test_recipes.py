@@ -30,6 +30,36 @@ def test_the_shipped_recipes_are_paper_and_fast_valid_and_free_of_runtime_fields
         assert r.summary and r.result and not set(r.values) & set(RUNTIME_FIELDS)
     with pytest.raises(ConfigError, match=r"--recipe: unknown recipe 'nope' \(choose fast or paper\)"):
         load_recipe("nope")
+    assert set(fast.tasks) == {"pick_and_place"} and load_recipe("paper").tasks == {}
+    assert fast.tasks["pick_and_place"]["config"] == {"demo_episodes": 100, "coher_hgg_stages": []}
+    assert "pick_and_place_demos.md" in fast.tasks["pick_and_place"]["result"]
+
+
+def test_a_recipe_has_values_of_its_own_for_a_task():
+    pick, _, _, _ = compose_config("fast", "standard", task="pick_and_place")
+    push, _, _, _ = compose_config("fast", "standard", task="push")
+    assert pick.demo_episodes == 100 and pick.coher_hgg_stages == () and pick.n_step == 3
+    assert push.demo_episodes == 0 and push.coher_hgg_stages == (0,)
+    assert push == compose_config("fast", "standard")[0]  # no task: the recipe's own values
+    # the file and the command line still win over the task's values
+    over, _, _, _ = compose_config("fast", "standard", {"demo_episodes": 7}, task="pick_and_place")
+    assert over.demo_episodes == 7
+    assert compose_config("fast", "standard", task="pick_and_place", demo_episodes=0)[0].demo_episodes == 0
+    assert compose_config("paper", "standard", task="pick_and_place")[0].demo_episodes == 0
+
+
+@pytest.mark.parametrize("tasks, message", [
+    ({"stack": {"config": {"n_step": 2}}}, r"recipe odd: tasks: unknown task 'stack' \(known: push, pick_and_place, reach\)"),
+    ({"push": {"config": {"num_envs": 2}}}, r"recipe odd \(task push\): sets runtime fields \(num_envs\)"),
+    ({"push": {"config": {"n_step": 0}}}, r"recipe odd \(task push\).*n_step"),
+])
+def test_a_recipe_with_bad_task_values_is_refused(tmp_path, monkeypatch, tasks, message):
+    import coher_kit.train.recipes as recipes
+
+    (tmp_path / "odd.yaml").write_text(yaml.safe_dump({"summary": "s", "result": "r", "config": {}, "tasks": tasks}))
+    monkeypatch.setattr(recipes.resources, "files", lambda _: tmp_path)
+    with pytest.raises(ConfigError, match=message):
+        load_recipe("odd")
 
 
 def test_precedence_defaults_recipe_profile_file_command_line():

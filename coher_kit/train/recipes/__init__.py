@@ -2,14 +2,16 @@
 
 A recipe file holds a one-line `summary`, the `result` it measured (text, with where it comes
 from) and `config`, a mapping of TrainConfig fields that applies to every method (a per-method
-field such as coher_hgg_stages is ignored by the other methods). A recipe never sets runtime
-fields: those come from the runtime profile. Precedence, lowest first: TrainConfig's defaults,
-the recipe, the runtime profile, a --config file, explicit command-line values.
+field such as coher_hgg_stages is ignored by the other methods). `tasks` (optional) maps a
+curriculum's task (push, pick_and_place, reach) to its own `config` and `result`: values for that
+task only, over the recipe's `config`. A recipe never sets runtime fields: those come from the
+runtime profile. Precedence, lowest first: TrainConfig's defaults, the recipe (its task's values
+over its own), the runtime profile, a --config file, explicit command-line values.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from importlib import resources
 
 import yaml
@@ -17,6 +19,7 @@ import yaml
 from coher_kit.train.config import ConfigError, build_config
 
 DEFAULT_RECIPE = "fast"
+TASKS = ("push", "pick_and_place", "reach")  # a curriculum's `task`
 UNKNOWN_RECIPE = "--recipe: unknown recipe '{name}' (choose {known})"
 
 
@@ -26,6 +29,11 @@ class Recipe:
     summary: str
     result: str
     values: dict
+    tasks: dict = field(default_factory=dict)  # task -> {"config": {...}, "result": "..."}
+
+    def values_for(self, task: str | None) -> dict:
+        """The recipe's values for a curriculum of `task` (None: the recipe's own only)."""
+        return {**self.values, **(self.tasks.get(task, {}).get("config") or {})}
 
 
 def recipe_names() -> tuple[str, ...]:
@@ -45,8 +53,15 @@ def load_recipe(name: str) -> Recipe:
     source = f"recipe {name}"
     data = yaml.safe_load(resources.files(__name__).joinpath(f"{name}.yaml").read_text())
     values = dict(data.get("config") or {})
-    runtime = sorted(set(values) & set(RUNTIME_FIELDS))
-    if runtime:
-        raise ConfigError(f"{source}: sets runtime fields ({', '.join(runtime)}); those belong to a runtime profile")
-    build_config(values, source)  # keys and values are checked here
-    return Recipe(name, str(data["summary"]), str(data["result"]), values)
+    tasks = {str(t): {"config": dict(v.get("config") or {}), "result": str(v.get("result", ""))}
+             for t, v in (data.get("tasks") or {}).items()}
+    unknown = sorted(set(tasks) - set(TASKS))
+    if unknown:
+        raise ConfigError(f"{source}: tasks: unknown task '{unknown[0]}' (known: {', '.join(TASKS)})")
+    for where, part in [("", values)] + [(f" (task {t})", v["config"]) for t, v in tasks.items()]:
+        runtime = sorted(set(part) & set(RUNTIME_FIELDS))
+        if runtime:
+            raise ConfigError(f"{source}{where}: sets runtime fields ({', '.join(runtime)}); those belong to a "
+                              "runtime profile")
+        build_config({**values, **part}, source + where)  # keys and values are checked here
+    return Recipe(name, str(data["summary"]), str(data["result"]), values, tasks)

@@ -15,3 +15,16 @@ config:
   current_stage_share: 0.5
   reward_threshold_scale: 0.6
   coher_hgg_stages: [0]
+tasks:
+  # Pick-and-place: without demonstrations no run of these settings (nor of the paper's) learnt to
+  # grasp; with them the learner picks the cube up. HGG's goals are left out: on a table where the
+  # cube is never lifted they are table goals (docs/experiments/pick_and_place_grasp.md).
+  pick_and_place:
+    result: >-
+      pick_and_place (Fetch), coher, seed 10: passed the open table at 800 training episodes (the
+      paper's mean 6,411; without demonstrations still on it at 10,950); its checkpoint there
+      reached 24 of 36 air goals and lifted the cube in 58% of 60 episodes
+      (docs/experiments/pick_and_place_demos.md)
+    config:
+      demo_episodes: 100
+      coher_hgg_stages: []
