@@ -6,7 +6,9 @@ Run: python scripts/results_table.py            (prints the Markdown table)
 Each row is one recipe's measurement: the results files of `benchmarks/bench_sample_efficiency.py`
 it comes from, read for the method's runs (seeds, how many passed, the median of the training
 episodes to pass every stage, an unfinished run counted as above every finished one) beside the
-paper's median for that task and method. The README holds the table between the two marker lines
+paper's median for that task and method. Below them, one row per (task, recipe, method) cell of the
+per-seed records in docs/results/ (`coher-kit results collect`; Table 1 and the Panda runs) that
+the benchmark rows do not already show. The README holds the table between the two marker lines
 below; a test checks that it equals this script's output.
 """
 
@@ -25,18 +27,25 @@ END = "<!-- end of results table -->"
 
 # (task, recipe, method as the table names it, method in the files, results files, note)
 ROWS = (
-    ("push", "fast", "coher", "hgg", ("bench_sample_efficiency_n3s50r60hgg1.json",), "a"),
     ("push", "fast", "coher", "hgg", ("bench_sample_efficiency_n3s50r60hgg1_heldout.json",), "a, b"),
     ("push", "fast", "coher", "hgg", ("bench_sample_efficiency_n3s50r60hgg1.json",
                                       "bench_sample_efficiency_n3s50r60hgg1_heldout.json"), "a"),
     ("push", "paper", "coher", "coher", ("bench_sample_efficiency.json",), ""),
     ("push", "paper", "her", "her", ("bench_sample_efficiency_her.json",), "c"),
 )
+# per-seed records files (docs/results/), and the cells already shown by the rows above
+RECORDS = ("table1_runs.json", "panda_pick_and_place_runs.json")
+SHOWN = {("push", "fast", "coher")}
+PAPER_MEDIANS = {("push", "coher"): (20450, 40), ("push", "her"): (27050, 40),
+                 ("pick_and_place", "coher"): (18800, 20), ("pick_and_place", "her"): (31850, 20),
+                 ("panda_pick_and_place", "coher"): (18800, 20), ("panda_pick_and_place", "her"): (31850, 20)}
 NOTES = {
     "a": "run as `--method hgg` with `stage_shifts: true` and `hgg_stages: [0]`, the settings the `fast` "
          "recipe gives COHER (`coher_hgg_stages: [0]`), before the n-step normaliser fix of 2026-12-24",
     "b": "held out: declared before any of their episodes, after seeds 0-9 had chosen the settings",
     "c": "stopped unfinished; the paper's HER needs about 27,000 episodes, hours per seed on this machine",
+    "d": "from the per-seed records in docs/results/; unfinished runs are stopped by a work session's end "
+         "and censored there (docs/experiments/table1.md)",
 }
 
 
@@ -77,9 +86,32 @@ def table() -> str:
         mark = f" ({note})" if note else ""
         lines.append(f"| {task} | `{recipe}` | {shown}{mark} | {_seeds([r['seed'] for r in runs])} | "
                      f"{passed} of {len(runs)} | {_median(runs)} | {paper_text} |")
+    for (task, recipe, method), runs in _record_cells():
+        median, seeds = PAPER_MEDIANS.get((task, method), (None, None))
+        paper_text = f"{median:,} ({seeds} seeds)" if median else "-"
+        passed = [r for r in runs if r["status"] == "passed"]
+        if passed:
+            values = sorted(r["episodes_to_solve"] for r in passed) + [float("inf")] * (len(runs) - len(passed))
+            mid = statistics.median(values)
+            text = f"{mid:,.0f}" if mid != float("inf") else f"> {max(r['episodes_to_solve'] for r in passed):,}"
+        else:
+            text = "unfinished past " + ", ".join(f"{r['episodes']:,}" for r in runs)
+        lines.append(f"| {task} | `{recipe}` | {method} (d) | {_seeds([r['seed'] for r in runs])} | "
+                     f"{len(passed)} of {len(runs)} | {text} | {paper_text} |")
     lines.append("")
     lines += [f"({k}) {text}." for k, text in NOTES.items()]
     return "\n".join(lines)
+
+
+def _record_cells() -> list[tuple[tuple[str, str, str], list[dict]]]:
+    """The records' (task, recipe, method) cells not in SHOWN, in a fixed order, runs by seed."""
+    cells: dict[tuple[str, str, str], list[dict]] = {}
+    for name in RECORDS:
+        for r in json.loads((REPO / "docs" / "results" / name).read_text())["runs"]:
+            key = (r["task"], r["recipe"], r["method"])
+            if key not in SHOWN:
+                cells.setdefault(key, []).append(r)
+    return [(k, sorted(v, key=lambda r: r["seed"])) for k, v in sorted(cells.items())]
 
 
 def readme_copy(text: str) -> str:

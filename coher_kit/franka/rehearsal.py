@@ -18,8 +18,13 @@ scene that `import-franka` would write for the layout. The perturbations (all op
   the offset seen at that moment, as the paper did, until the latch releases. The cube's relative
   position and velocity in the observation follow the estimate; its orientation stays the
   simulator's.
-* **latency**: the command computed from the observation of step t is executed at step t + k
-  (k = latency_steps; the robot holds still for the first k steps).
+* **latency**: the policy's action for the observation of step t is executed at step t + k
+  (k = latency_steps; the robot holds still for the first k steps). The adapter turns it into a
+  command when it is sent, from the gripper position measured then: a real loop reads the
+  robot's own pose (1 kHz) as it sends, so only the observation (camera, inference) is late, and
+  the displacement the policy asked for starts where the gripper is, as the paper's relative
+  motions did. Built from the stale position instead, an absolute target drags the gripper back
+  by the motion made meanwhile.
 
 Every condition plays the same tasks (the same reset seeds), so the success rates are paired.
 Success is the simulator's: the true cube within the distance threshold at the last step.
@@ -174,18 +179,18 @@ def play_episode(policy, backend: EnvBackend, adapter: CommandAdapter, p: Pertur
     if hasattr(policy, "reset"):  # a stateful controller (scripted, recurrent) starts afresh
         policy.reset()
     camera = CubeCamera(p, backend.env.dt, rng)
-    pending: collections.deque[Command] = collections.deque()
+    pending: collections.deque[np.ndarray] = collections.deque()  # actions on their way to the robot
     prev_cube, start_gripper = None, adapter.latch.state
-    executed = start_gripper  # what the fingers were last told (the latch runs ahead by the latency)
+    executed = start_gripper  # what the fingers were last told
     while not (backend.terminated or backend.truncated):
         true = backend.obs["observation"]
         cube = camera.estimate(true[3:6].copy(), true[0:3].copy(), executed == "clamp")
         obs = _observed(backend.obs, cube, prev_cube) if p.camera else backend.obs
         prev_cube = cube
-        cmd = adapter.command(policy.act(obs), backend.gripper_position_m())
-        pending.append(cmd)
+        pending.append(policy.act(obs))
         if len(pending) > p.latency_steps:
-            sent = pending.popleft()
+            # the command is made as it is sent, from the gripper position measured then
+            sent = adapter.command(pending.popleft(), backend.gripper_position_m())
             backend.apply(sent)
             executed = sent.gripper
         else:  # the first commands are still on their way: hold where the gripper is
@@ -260,7 +265,8 @@ def rehearse_run(run, layout_path, episodes: int = 50, which: str = "final", see
                              f"{trained.task} on '{trained.robot}' (export the layout from the run's curriculum)")
     policy = load_policy(run, which)
     out = rehearse(policy, doc, episodes, seed, perturbations, progress=progress)
-    return {"run": str(run), "policy": policy.source.name, "layout": str(layout_path),
+    source = policy.source.relative_to(run) if policy.source.is_relative_to(run) else policy.source
+    return {"run": str(run), "policy": source.as_posix(), "layout": str(layout_path),
             "stage_name": doc.source.stage_name, **out}
 
 

@@ -90,9 +90,12 @@ def test_latency_holds_the_gripper_for_its_steps(open_table):
             pol, adapter = Right(), CommandAdapter.from_layout(open_table)
             p = Perturbations(latency_steps=k).only("latency")  # latency alone
             play_episode(pol, EnvBackend(env, adapter), adapter, p, seed=0, rng=np.random.default_rng(0))
-            moved[k] = np.diff(pol.xs[:6])
+            moved[k] = np.diff(pol.xs[:9])
         assert np.all(moved[0][:5] > 0.01)  # moving from the first step
         assert np.all(np.abs(moved[2][:2]) < 0.002) and moved[2][2] > 0.01  # two steps late
+        # then as fast as without latency: each late displacement starts where the gripper is when it
+        # is sent (an absolute target made from the position seen k steps before would drag it back)
+        np.testing.assert_allclose(moved[2][2:8], moved[0][:6], atol=0.002)
     finally:
         env.close()
 
