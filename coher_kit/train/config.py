@@ -121,7 +121,8 @@ class TrainConfig(BaseModel):
         "(Nair et al. 2018; the OpenAI baselines HER code: 100; the paper and the authors' code: 0)", ge=0)
     demo_batch_size: int | None = _f(
         "replay", None, "with demo_episodes: transitions of each gradient batch drawn from the demonstrations, out of "
-        "batch_size; None = batch_size // 8, the baselines HER code's share (128 of 1,024)", gt=0)
+        "batch_size (method cher: added to its selected transitions); None = batch_size // 8, the baselines HER "
+        "code's share (128 of 1,024)", gt=0)
     bc_weight: float = _f(
         "agent", 7.8, "with demo_episodes: weight of the behaviour-cloning loss, the squared difference of the "
         "actor's and the demonstrated actions summed over the batch's demonstration transitions, beside "
@@ -273,9 +274,6 @@ class TrainConfig(BaseModel):
             raise ValueError(HOLD_WITHOUT_GRASPS.format(k=self.grasp_hold_steps))
         if self.demo_episodes > 0 and demo_batch(self) >= self.batch_size:
             raise ValueError(DEMO_BATCH_TOO_LARGE.format(d=demo_batch(self), b=self.batch_size))
-        if self.demo_episodes > 0 and self.method == "cher":
-            raise ValueError("demo_episodes: method cher selects its own batches; use coher, her or hgg with "
-                             "demonstrations")
         return self
 
 

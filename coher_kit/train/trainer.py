@@ -335,13 +335,15 @@ class Trainer:
         return self.goals is not None and (stages is None or self.state.stage in stages)
 
     def _batch(self) -> ReplaySamples:
-        if self.batches is not None:
-            return self.batches.sample(self.replay, self.rng)
-        if self.demos is not None:  # the demonstrations' transitions last (DDPGAgent.update's demo_n)
-            k = demo_batch(self.cfg)
-            main, demo = self.replay.sample(self.cfg.batch_size - k, self.rng), self.demos.sample(k, self.rng)
-            return ReplaySamples(*(np.concatenate(pair) for pair in zip(main, demo)))
-        return self.replay.sample(self.cfg.batch_size, self.rng)
+        k = demo_batch(self.cfg) if self.demos is not None else 0
+        if self.batches is not None:  # CHER's selection, the demonstrations' transitions added to it
+            main = self.batches.sample(self.replay, self.rng)
+        else:
+            main = self.replay.sample(self.cfg.batch_size - k, self.rng)
+        if not k:
+            return main
+        demo = self.demos.sample(k, self.rng)  # last in the batch: DDPGAgent.update's demo_n
+        return ReplaySamples(*(np.concatenate(pair) for pair in zip(main, demo)))
 
     # --- acting -------------------------------------------------------------------------------
 

@@ -161,6 +161,19 @@ def test_the_actor_learns_the_demonstrated_actions():
 # --- in the trainer ---------------------------------------------------------------------------
 
 
+def test_cher_gets_the_demonstrations_added_to_its_selection(pick):
+    tr = Trainer(pick, _cfg(method="cher", cher_candidates=16, cher_selected=8, max_episodes=3))
+    try:
+        tr.run()  # warm-up, then one episode's batches
+        batch = tr._batch()
+    finally:
+        tr.close()
+    assert batch.o.shape[0] == 8 + 8  # CHER's 8 and the 8 of demo_batch_size
+    demo_obs = tr.demos.obs.reshape(-1, tr.demos.obs.shape[-1])
+    assert all((demo_obs == o).all(1).any() for o in batch.o[8:])  # the last ones are the demonstrations'
+    assert np.isfinite(tr.metrics[-1]["bc_loss"])
+
+
 def _cfg(**kw) -> TrainConfig:
     return TrainConfig(hidden_sizes=(16, 16), batch_size=32, warmup_steps=200, batches_per_episode=2,
                        buffer_episodes=20, torch_threads=1, num_envs=1, seed=4, demo_episodes=3, demo_batch_size=8,
@@ -208,8 +221,6 @@ def test_demonstrations_need_a_cube_and_free_fingers_and_a_smaller_share_of_the_
         Trainer(curriculum_task(PUSH), _cfg(max_episodes=1))
     with pytest.raises(ValueError, match=r"demo_batch_size \(32\) must be smaller than batch_size \(32\)"):
         TrainConfig(demo_episodes=10, demo_batch_size=32, batch_size=32)
-    with pytest.raises(ValueError, match="method cher selects its own batches"):
-        TrainConfig(demo_episodes=10, method="cher")
     TrainConfig(demo_batch_size=512)  # without demonstrations the share is not used
     from coher_kit.train.config import demo_batch
 
