@@ -116,6 +116,7 @@ def pick_run(tmp_path_factory):
     r = CliRunner().invoke(app, ["train", str(ROOT / "curricula" / "pick_and_place.yaml"), "--config", str(TINY),
                                  "--no-progress", "--max-episodes", "2", "--set", "demo_episodes=2", "--run-dir", str(d)])
     assert r.exit_code == 0, r.output
+    assert "(recipe fast, seed 0, 2 demonstrations, device cpu)" in r.output  # the recipe's pick-and-place values
     return d
 
 
