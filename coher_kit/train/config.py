@@ -35,8 +35,8 @@ SAME_NUMBERS_FIELDS = ("parallel_grads", "grads_yield", "collector", "keep_check
 CHER_GAMMA = 0.99  # the authors' CHER code: gamma = 1 - 1/T, for the 100-step episodes of push and pick and place
 POOL_TOO_SMALL = ("hgg_pool_size ({pool}) is smaller than hgg_goals_per_cycle ({k}): HGG matches each goal of a "
                   "cycle to a distinct trajectory of the pool")
-DEMO_BATCH_TOO_LARGE = ("demo_batch_size ({d}) must be smaller than batch_size ({b}): the demonstrations' "
-                        "transitions are part of each gradient batch")
+DEMO_BATCH_TOO_LARGE = ("demo_batch_size ({d}; None is an eighth of batch_size) must be smaller than batch_size "
+                        "({b}): the demonstrations' transitions are part of each gradient batch")
 HOLD_WITHOUT_GRASPS = ("grasp_hold_steps ({k}) holds the fingers of grasped starts closed, but grasp_start_share is 0: "
                        "no training episode starts grasped")
 
@@ -121,8 +121,8 @@ class TrainConfig(BaseModel):
         "(Nair et al. 2018; the OpenAI baselines HER code: 100; the paper and the authors' code: 0)", ge=0)
     demo_batch_size: int | None = _f(
         "replay", None, "with demo_episodes: transitions of each gradient batch drawn from the demonstrations, out of "
-        "batch_size (method cher: added to its selected transitions); None = batch_size // 8, the baselines HER "
-        "code's share (128 of 1,024)", gt=0)
+        "batch_size (method cher: added to the cher_selected it selects); None = an eighth of batch_size "
+        "(cher_selected), the baselines HER code's share (128 of 1,024)", gt=0)
     bc_weight: float = _f(
         "agent", 7.8, "with demo_episodes: weight of the behaviour-cloning loss, the squared difference of the "
         "actor's and the demonstrated actions summed over the batch's demonstration transitions, beside "
@@ -272,7 +272,7 @@ class TrainConfig(BaseModel):
             raise ValueError(POOL_TOO_SMALL.format(pool=self.hgg_pool_size, k=self.hgg_goals_per_cycle))
         if self.grasp_hold_steps > 0 and self.grasp_start_share == 0:
             raise ValueError(HOLD_WITHOUT_GRASPS.format(k=self.grasp_hold_steps))
-        if self.demo_episodes > 0 and demo_batch(self) >= self.batch_size:
+        if self.demo_episodes > 0 and self.method != "cher" and demo_batch(self) >= self.batch_size:
             raise ValueError(DEMO_BATCH_TOO_LARGE.format(d=demo_batch(self), b=self.batch_size))
         return self
 
@@ -292,8 +292,11 @@ def by_section(values: dict) -> dict[str, dict]:
 
 
 def demo_batch(cfg: TrainConfig) -> int:
-    """Transitions of each gradient batch from the demonstrations (demo_batch_size; None: batch_size // 8)."""
-    return cfg.demo_batch_size if cfg.demo_batch_size is not None else max(1, cfg.batch_size // 8)
+    """Transitions of each gradient batch from the demonstrations (demo_batch_size; None: an eighth of
+    batch_size, of cher_selected for method cher, whose selection they are added to)."""
+    if cfg.demo_batch_size is not None:
+        return cfg.demo_batch_size
+    return max(1, (cfg.cher_selected if cfg.method == "cher" else cfg.batch_size) // 8)
 
 
 def hgg_goal_stages(cfg: TrainConfig) -> tuple[int, ...] | None:

@@ -10,8 +10,9 @@ weights 0.001 (-Q) and 0.0078 (summed squared action error); the trainer's `demo
 `bc_weight` settings follow it (coher_kit/train/ddpg.py).
 
 The demonstrations here are played by `ScriptedPickAndPlace` (above the cube with open fingers,
-down, close, carry to the goal) on the curriculum's first stage, with the env's own tasks drawn
-from (seed, 7), before training starts. They are a function of (curriculum, seed, number) alone,
+down, close, carry to the goal) on the curriculum's first stage with its obstacles removed (the
+env's difficulty 0: the script carries in a straight line), with the env's own tasks drawn from
+(seed, 7), before training starts. They are a function of (curriculum, seed, number) alone,
 so a resumed run plays them again instead of storing them. Only the episodes that end at their
 goal are kept, as recorded demonstrations would be.
 """
@@ -23,8 +24,10 @@ import numpy as np
 from coher_kit.train.envs import Rollouts, TrainTask
 
 TOO_FEW = ("demo_episodes: the scripted pick-and-place reached its goal in {ok} of {tries} episodes on stage "
-           "'{stage}' of {task}, fewer than the {n} asked for")
+           "'{stage}' of {task} (its obstacles removed), fewer than the {n} asked for; --set demo_episodes=0 trains "
+           "without demonstrations")
 TRIES_PER_DEMO = 3  # at most this many scripted episodes per demonstration asked for
+GIVE_UP_AFTER = 20  # ... and none at all once this many in a row failed at the start
 
 
 class ScriptedPickAndPlace:
@@ -70,7 +73,8 @@ class _Batched:
 
 
 def record_demonstrations(task: TrainTask, n: int, seed: int, stage: int = 0) -> dict[str, np.ndarray]:
-    """n successful scripted episodes on `stage` of the task, tasks drawn from (seed, 7).
+    """n successful scripted episodes on `stage` of the task without its obstacles (where the env can
+    remove them: `set_difficulty(0)`), tasks drawn from (seed, 7).
 
     Returns obs [n, T+1, o], ag [n, T+1, g], g [n, T, g], actions [n, T, a] (float32, as
     `Rollouts.run`) and tries (the episodes played). Raises ValueError when fewer than n of
@@ -79,10 +83,12 @@ def record_demonstrations(task: TrainTask, n: int, seed: int, stage: int = 0) ->
     roll = Rollouts(task.make_env, 1, task.episode_steps, processes=False)
     try:
         roll.set_stage(stage)
+        if callable(getattr(roll.vec.envs[0].unwrapped, "set_difficulty", None)):
+            roll.vec.call("set_difficulty", 0.0)
         roll.seed(int(np.random.SeedSequence([seed, 7]).generate_state(1)[0]))
         kept: list[dict[str, np.ndarray]] = []
         tries = 0
-        while len(kept) < n and tries < TRIES_PER_DEMO * n:
+        while len(kept) < n and tries < TRIES_PER_DEMO * n and (kept or tries < GIVE_UP_AFTER):
             ep = roll.run(_Batched(1))
             tries += 1
             if ep["success"][0] > 0:

@@ -561,7 +561,7 @@ class Trainer:
                 if saved is not None and (saved["np_random"] is None or len(saved["np_random"]) == roll.num_envs):
                     roll.load_state_dict(saved)
         if self.run_dir is not None and self.state.episodes == 0:
-            if self.demos is not None:
+            if self.demos is not None and not any(e.get("event") == "demonstrations" for e in self.run_dir.read_events()):
                 self.run_dir.append_event({"event": "demonstrations", "episodes": 0, "env_steps": 0,
                                            "demonstrations": self.cfg.demo_episodes, "tries": self._demo_tries})
             self.checkpoint()  # a resume point from the very start

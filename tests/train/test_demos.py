@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 import torch
 
-from coher_kit.train.config import TrainConfig
+from coher_kit.train.config import TrainConfig, demo_batch
 from coher_kit.train.ddpg import DDPGAgent
 from coher_kit.train.demos import record_demonstrations
 from coher_kit.train.envs import curriculum_task
@@ -54,8 +54,23 @@ def test_the_demonstrations_depend_on_the_seed_alone(pick):
 
 
 def test_a_task_the_script_cannot_solve_is_refused_with_the_stage(pick):
-    with pytest.raises(ValueError, match=r"reached its goal in 0 of 3 episodes on stage 'open_table'"):
+    with pytest.raises(ValueError, match=r"reached its goal in 0 of 3 episodes on stage 'open_table' .* "
+                                         r"--set demo_episodes=0 trains without"):
         record_demonstrations(_task_with(pick, _never_succeeds(pick.make_env)), 1, seed=0)
+    # the script gives up once its first 20 all failed, not after 3 x 100
+    with pytest.raises(ValueError, match=r"in 0 of 20 episodes"):
+        record_demonstrations(_task_with(pick, _never_succeeds(pick.make_env)), 100, seed=0)
+
+
+def test_a_first_stage_with_walls_is_demonstrated_without_them():
+    walled = curriculum_task(REPO / "curricula" / "final" / "pick_and_place.yaml")
+    demos = record_demonstrations(walled, 3, seed=0)  # the straight carry would hit the tall wall
+    assert demos["tries"] <= 4
+    env = walled.make_env()
+    try:
+        assert env.unwrapped.difficulty == 1.0  # the training envs keep their walls
+    finally:
+        env.close()
 
 
 class _FarGoal(gymnasium.Wrapper):
@@ -169,6 +184,7 @@ def test_cher_gets_the_demonstrations_added_to_its_selection(pick):
     finally:
         tr.close()
     assert batch.o.shape[0] == 8 + 8  # CHER's 8 and the 8 of demo_batch_size
+    assert demo_batch(tr.cfg) == 8
     demo_obs = tr.demos.obs.reshape(-1, tr.demos.obs.shape[-1])
     assert all((demo_obs == o).all(1).any() for o in batch.o[8:])  # the last ones are the demonstrations'
     assert np.isfinite(tr.metrics[-1]["bc_loss"])
@@ -219,12 +235,12 @@ def test_a_run_with_demonstrations_resumes_to_the_numbers_of_one_that_never_stop
 def test_demonstrations_need_a_cube_and_free_fingers_and_a_smaller_share_of_the_batch():
     with pytest.raises(ValueError, match=r"demo_episodes: .* push .*has none"):
         Trainer(curriculum_task(PUSH), _cfg(max_episodes=1))
-    with pytest.raises(ValueError, match=r"demo_batch_size \(32\) must be smaller than batch_size \(32\)"):
+    with pytest.raises(ValueError, match=r"demo_batch_size \(32; .*\) must be smaller than batch_size \(32\)"):
         TrainConfig(demo_episodes=10, demo_batch_size=32, batch_size=32)
     TrainConfig(demo_batch_size=512)  # without demonstrations the share is not used
-    from coher_kit.train.config import demo_batch
 
     assert demo_batch(TrainConfig(demo_episodes=10)) == 32  # the baselines' 1/8 of the batch
     assert demo_batch(TrainConfig(demo_episodes=10, batch_size=4)) == 1
-    with pytest.raises(ValueError, match=r"demo_batch_size \(1\) must be smaller than batch_size \(1\)"):
+    with pytest.raises(ValueError, match=r"demo_batch_size \(1; None is an eighth of batch_size\) must be smaller"):
         TrainConfig(demo_episodes=10, batch_size=1)
+    assert demo_batch(TrainConfig(demo_episodes=10, method="cher")) == 8  # an eighth of cher_selected (64)

@@ -161,6 +161,14 @@ def test_recipes_and_config_show_commands():
     lines = r.stdout.splitlines()
     assert lines[0].startswith("fast (default): ") and any(line.startswith("paper: ") for line in lines)
     assert sum("measured: push" in line for line in lines) == 2
+    assert "  on pick_and_place also sets: demo_episodes=100, coher_hgg_stages=[]" in lines
+    pick = ROOT / "curricula" / "pick_and_place.yaml"
+    r = CliRunner().invoke(app, ["config", "show", "--runtime", "one-core", "--curriculum", str(pick)])
+    assert r.exit_code == 0, r.output
+    assert r.stdout.splitlines()[0] == "# recipe fast for task pick_and_place, runtime profile one-core (--runtime)"
+    assert "  demo_episodes: 100" in r.stdout.splitlines() and "  coher_hgg_stages: []" in r.stdout.splitlines()
+    r = CliRunner().invoke(app, ["config", "show", "--curriculum", str(ROOT / "nope.yaml")])
+    assert r.exit_code == 1 and "nope.yaml" in r.stderr and r.stderr.count("\n") == 1
     r = CliRunner().invoke(app, ["config", "show", "--recipe", "paper", "--runtime", "one-core", "--set", "n_step=2"])
     assert r.exit_code == 0, r.output
     out = r.stdout.splitlines()
