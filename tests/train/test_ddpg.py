@@ -494,3 +494,84 @@ def test_with_n_step_targets_the_normaliser_sees_the_next_observation_not_the_on
     want.update(np.concatenate([b.o, b.g], -1))
     want.update(np.concatenate([b.o_next, b.g], -1))
     assert np.array_equal(agent.normalizer.mean, want.mean) and np.array_equal(agent.normalizer.std, want.std)
+
+
+# --- the behaviour-cloning loss -------------------------------------------------------------
+
+
+@pytest.fixture
+def one_thread():
+    """Small networks: one torch thread (two threads lose to the spin-waits on a busy machine)."""
+    before = torch.get_num_threads()
+    torch.set_num_threads(1)
+    yield
+    torch.set_num_threads(before)
+
+
+def _bc_agent(**kw) -> DDPGAgent:
+    torch.manual_seed(0)
+    cfg = TrainConfig(hidden_sizes=(32, 32), torch_threads=1, parallel_grads=False, demo_episodes=1,
+                      demo_batch_size=8, batch_size=32, **kw)
+    return DDPGAgent(5, 2, 3, cfg, torch.device("cpu"))
+
+
+def _bc_batch(n: int, rng: np.random.Generator, a: np.ndarray | None = None) -> ReplaySamples:
+    o, g = rng.normal(size=(n, 5)).astype(np.float32), rng.normal(size=(n, 2)).astype(np.float32)
+    a = rng.uniform(-1, 1, size=(n, 3)).astype(np.float32) if a is None else a
+    zeros = np.zeros(n, np.float32)
+    return ReplaySamples(o, g, a, -np.ones(n, np.float32), o, np.full(n, 0.98, np.float32), np.ones(n, np.int64),
+                         -np.ones(n, np.float32), o, g, np.zeros(n, np.int64), np.zeros(n, np.int64),
+                         np.zeros(n, np.int64), zeros.astype(bool))
+
+
+@pytest.mark.usefixtures("one_thread")
+def test_the_q_filter_clones_only_the_actions_the_critic_prefers():
+    agent = _bc_agent()
+    batch = _bc_batch(32, np.random.default_rng(1))
+    x, a = agent._input(batch.o, batch.g), torch.as_tensor(batch.a)
+    _, _, _, stats = agent._actor_grads(x, a, 8)
+    with torch.no_grad():
+        pi = agent.actor(x[-8:])
+        better = (agent.critic(x[-8:], a[-8:]) > agent.critic(x[-8:], pi)).float()
+        want = torch.sum(better * (pi - a[-8:]) ** 2).item()
+    assert 0.0 < better.mean().item() < 1.0  # the filter passes some and stops others here
+    assert stats["q_filter_pass"] == pytest.approx(better.mean().item())
+    assert stats["bc_loss"] == pytest.approx(want, rel=1e-5)
+    unfiltered = _bc_agent(q_filter=False)
+    _, _, _, all_stats = unfiltered._actor_grads(x, a, 8)
+    assert all_stats["q_filter_pass"] == 1.0
+    assert all_stats["bc_loss"] == pytest.approx(torch.sum((pi - a[-8:]) ** 2).item(), rel=1e-5)
+
+
+@pytest.mark.usefixtures("one_thread")
+def test_the_cloning_loss_changes_the_actor_gradients_only_through_the_demonstrations():
+    agent = _bc_agent(q_filter=False)
+    batch = _bc_batch(32, np.random.default_rng(2))
+    x, a = agent._input(batch.o, batch.g), torch.as_tensor(batch.a)
+    plain = agent._actor_grads(x, a, 0)[2]
+    with torch.no_grad():  # demonstrated actions equal to the actor's: no cloning gradient
+        a_own = a.clone()
+        a_own[-8:] = agent.actor(x[-8:])
+    same = agent._actor_grads(x, a_own, 8)[2]
+    other = agent._actor_grads(x, a, 8)[2]
+    for p, s, o in zip(plain, same, other):
+        torch.testing.assert_close(s, p)
+    assert any(not torch.allclose(p, o) for p, o in zip(plain, other))
+
+
+@pytest.mark.usefixtures("one_thread")
+def test_the_actor_learns_the_demonstrated_actions():
+    agent = _bc_agent(q_filter=False, bc_weight=10.0, actor_lr=3e-3)
+    rng = np.random.default_rng(3)
+    batch = _bc_batch(32, rng)
+    # the demonstrations act as a fixed function of the observation
+    target = np.tanh(batch.o[:, :3] - batch.g[:, :1]).astype(np.float32)
+    batch = batch._replace(a=np.concatenate([batch.a[:-8], target[-8:]]))
+    x = agent._input(batch.o[-8:], batch.g[-8:])
+    with torch.no_grad():
+        before = float(torch.mean((agent.actor(x) - torch.as_tensor(target[-8:])) ** 2))
+    for _ in range(300):
+        agent.update(batch, demo_n=8)
+    with torch.no_grad():
+        after = float(torch.mean((agent.actor(x) - torch.as_tensor(target[-8:])) ** 2))
+    assert after < 0.05 * before, (before, after)
