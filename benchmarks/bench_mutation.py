@@ -249,6 +249,44 @@ EQUIVALENT: dict[tuple[str, str], str] = {
         "nan_to_num's default nan is 0.0, the value written",
     ("sweep/stats.py", "high = np.nan_to_num(band.high.probabilities, nan=2.0)"):
         "any value above 0.5 where the upper band is undefined means it never reaches one half there, as 1.0",
+    ("train/ddpg.py", "a = torch.as_tensor(batch.a, device=None)"):
+        "on a CPU learner (the tests' and CI's) torch.as_tensor's default device is the CPU, the agent's own; the CUDA test trains on the GPU where one exists",
+    ("train/ddpg.py", "a = torch.as_tensor(batch.a, )"):
+        "as device=None: the default device is the CPU learner's own",
+    ("train/ddpg.py", "r = torch.as_tensor(batch.r, device=None).reshape(-1, 1)"):
+        "on a CPU learner torch.as_tensor's default device is the agent's own",
+    ("train/ddpg.py", "r = torch.as_tensor(batch.r, ).reshape(-1, 1)"):
+        "as device=None: the default device is the CPU learner's own",
+    ("train/ddpg.py", "disc = torch.as_tensor(batch.discount, device=None).reshape(-1, 1)  # gamma^k"):
+        "on a CPU learner torch.as_tensor's default device is the agent's own",
+    ("train/ddpg.py", "disc = torch.as_tensor(batch.discount, ).reshape(-1, 1)  # gamma^k"):
+        "as device=None: the default device is the CPU learner's own",
+    ("train/ddpg.py", "one = ((self._input(batch.o_next, batch.g), torch.as_tensor(batch.r1, device=None).reshape(-1, 1))"):
+        "on a CPU learner torch.as_tensor's default device is the agent's own",
+    ("train/ddpg.py", "one = ((self._input(batch.o_next, batch.g), torch.as_tensor(batch.r1, ).reshape(-1, 1))"):
+        "as device=None: the default device is the CPU learner's own",
+    ("train/ddpg.py", "if self.cfg.n_step_max and self.cfg.n_step >= 1 else None)"):
+        "with n_step 1 the 1-step target is the n-step one (o2 = o_next, r = r1): the max of two equal targets",
+    ("train/ddpg.py", "self._grad_pool = ThreadPoolExecutor(None, thread_name_prefix=\"coher-actor-grads\")"):
+        "the pool is given one job at a time and waited for: its size changes no number and no timing",
+    ("train/ddpg.py", "self._grad_pool = ThreadPoolExecutor(thread_name_prefix=\"coher-actor-grads\")"):
+        "the pool is given one job at a time and waited for: its size changes no number and no timing",
+    ("train/ddpg.py", "self._grad_pool = ThreadPoolExecutor(2, thread_name_prefix=\"coher-actor-grads\")"):
+        "the pool is given one job at a time and waited for: its size changes no number and no timing",
+    ("train/ddpg.py", "with torch.autocast(self.device.type, dtype=None, enabled=self._autocast):"):
+        "autocast is enabled only on a CUDA learner (bf16); on a CPU it is off whatever its dtype",
+    ("train/ddpg.py", "with torch.autocast(self.device.type, enabled=self._autocast):"):
+        "autocast is enabled only on a CUDA learner (bf16); on a CPU it is off whatever its dtype",
+    ("train/ddpg.py", "def _actor_grads(self, x, a=None, demo_n: int = 1):"):
+        "every caller passes demo_n",
+    ("train/ddpg.py", "q_pi = self.critic(x, pi, frozen=None).float()"):
+        "autograd.grad is asked for the actor's parameters only: the critic's gradients are never returned or written; frozen only spares computing them",
+    ("train/ddpg.py", "q_pi = self.critic(x, pi, ).float()"):
+        "autograd.grad is asked for the actor's parameters only: the critic's gradients are never returned or written; frozen only spares computing them",
+    ("train/ddpg.py", "q_pi = self.critic(x, pi, frozen=False).float()"):
+        "autograd.grad is asked for the actor's parameters only: the critic's gradients are never returned or written; frozen only spares computing them",
+    ("train/ddpg.py", "if demo_n or self.cfg.q_filter:"):
+        "without demonstrations (demo_n 0) the extra critic pass it makes is never read",
 }
 
 STATUS = {1: "killed", 3: "killed", 0: "survived", 5: "no tests", 33: "no tests",

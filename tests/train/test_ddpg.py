@@ -575,3 +575,85 @@ def test_the_actor_learns_the_demonstrated_actions():
     with torch.no_grad():
         after = float(torch.mean((agent.actor(x) - torch.as_tensor(target[-8:])) ** 2))
     assert after < 0.05 * before, (before, after)
+
+
+# --- the update's plumbing: per-sample targets, the update count, the threads ----------------
+
+
+def test_the_critic_loss_is_the_mean_squared_error_of_each_samples_own_target():
+    """Rewards and discounts differ per sample: each target pairs its own r and gamma^k (a [n] vector
+    against the [n, 1] Q values would broadcast into every pair)."""
+    torch.manual_seed(0)
+    agent = DDPGAgent(3, 2, 2, small_cfg(gamma=0.9, n_step=3), torch.device("cpu"))
+    rng = np.random.default_rng(4)
+    b = batch(rng)._replace(r=rng.uniform(-2.7, 0, 8).astype(np.float32),
+                            discount=np.array([0.9, 0.81, 0.729] * 2 + [0.9, 0.81], np.float32))
+    x, x2 = agent._input(b.o, b.g), agent._input(b.o2, b.g)
+    with torch.no_grad():
+        q = agent.critic(x, torch.as_tensor(b.a))
+        q2 = agent.critic_target(x2, agent.actor_target(x2)).clamp(-10.0, 0.0)
+        y = torch.as_tensor(b.r)[:, None] + torch.as_tensor(b.discount)[:, None] * q2
+    stats = agent.update(b)
+    assert stats["critic_loss"] == pytest.approx(torch.mean((q - y) ** 2).item(), rel=1e-5)
+    assert "bc_loss" not in stats  # no demonstrations unless asked for
+    agent.update(b)
+    agent.update(b)
+    assert agent.updates == 3
+
+
+def test_n_step_max_with_two_steps_takes_the_larger_target():
+    torch.manual_seed(0)
+    agent = DDPGAgent(3, 2, 2, small_cfg(gamma=0.9, n_step=2, n_step_max=True), torch.device("cpu"))
+    b = batch(np.random.default_rng(5))._replace(discount=np.full(8, 0.81, np.float32), r1=np.zeros(8, np.float32))
+    seen = []
+    agent._target = lambda *args: seen.append(args[3]) or DDPGAgent._target(agent, *args)
+    agent.update(b)
+    assert seen[0] is not None  # the 1-step pair is built for n_step 2 as well
+
+
+def _pool_threads() -> set[str]:
+    import threading
+
+    return {t.name for t in threading.enumerate() if t.name.startswith("coher-actor-grads")}
+
+
+def test_parallel_follows_the_argument_over_the_config():
+    rng = np.random.default_rng(6)
+    off = DDPGAgent(3, 2, 2, small_cfg(parallel_grads=False), torch.device("cpu"))
+    on = DDPGAgent(3, 2, 2, small_cfg(parallel_grads=True), torch.device("cpu"))
+    try:
+        off.update(batch(rng))
+        on.update(batch(rng), parallel=False)
+        assert off._grad_pool is None and on._grad_pool is None
+        on.update(batch(rng))  # the config's choice when the argument is not given
+        assert on._grad_pool is not None and _pool_threads()  # the actor's gradients on a named thread
+        off.update(batch(rng), parallel=True)
+        assert off._grad_pool is not None
+    finally:
+        off.close()
+        on.close()
+
+
+@pytest.mark.usefixtures("one_thread")
+def test_parallel_gradients_keep_the_demonstrations_and_the_one_step_targets():
+    rng = np.random.default_rng(7)
+    b = _bc_batch(32, rng)._replace(r1=np.zeros(32, np.float32), discount=np.full(32, 0.9**3, np.float32))
+    runs = {}
+    for parallel in (False, True):
+        agent = _bc_agent(n_step=3, n_step_max=True)
+        try:
+            runs[parallel] = [agent.update(b, parallel=parallel, demo_n=8) for _ in range(3)]
+        finally:
+            agent.close()
+    assert runs[True] == runs[False] and "bc_loss" in runs[True][0]
+
+
+@pytest.mark.usefixtures("one_thread")
+def test_a_demonstrated_action_equal_to_the_actors_is_not_cloned():
+    agent = _bc_agent()
+    b = _bc_batch(32, np.random.default_rng(8))
+    x = agent._input(b.o, b.g)
+    with torch.no_grad():
+        a = torch.as_tensor(b.a).clone()
+        a[-8:] = agent.actor(x[-8:])  # the critic rates both the same: not better, so not cloned
+    assert agent._actor_grads(x, a, 8)[3]["q_filter_pass"] == 0.0
