@@ -95,7 +95,9 @@ def table() -> str:
             mid = statistics.median(values)
             text = f"{mid:,.0f}" if mid != float("inf") else f"> {max(r['episodes_to_solve'] for r in passed):,}"
         else:
-            text = "unfinished past " + ", ".join(f"{r['episodes']:,}" for r in runs)
+            text = "unfinished past " + ", ".join(
+                f"{r['episodes']:,}" + (f" ({len(r['shift_episodes'])} stages passed)" if r["shift_episodes"] else "")
+                for r in runs)
         lines.append(f"| {task} | `{recipe}` | {method} (d) | {_seeds([r['seed'] for r in runs])} | "
                      f"{len(passed)} of {len(runs)} | {text} | {paper_text} |")
     lines.append("")

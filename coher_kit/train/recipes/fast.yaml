@@ -21,10 +21,10 @@ tasks:
   # cube is never lifted they are table goals (docs/experiments/pick_and_place_grasp.md).
   pick_and_place:
     result: >-
-      pick_and_place (Fetch), coher, seed 10: passed the open table at 800 training episodes (the
-      paper's mean 6,411; without demonstrations still on it at 10,950); its checkpoint there
-      reached 24 of 36 air goals and lifted the cube in 58% of 60 episodes
-      (docs/experiments/pick_and_place_demos.md)
+      pick_and_place, coher, seed 10: the open table passed at 800 training episodes and the high
+      wall at 2,600 (the paper's means 6,411 and 2,576; without demonstrations no run left the open
+      table in 9,000-13,900), then unfinished on the low wall at 7,000; the Panda's: 800 and 1,800,
+      stopped at 2,250 (docs/experiments/pick_and_place_demos.md, panda_pick_and_place.md)
     config:
       demo_episodes: 100
       coher_hgg_stages: []
