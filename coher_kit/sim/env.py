@@ -62,6 +62,8 @@ ERR_OPTION_VALUE = "reset option '{key}' must be {want} finite numbers (Fetch wo
 ERR_REACH_OBJECT = "reset option 'object_pos' is not available: task 'reach' has no cube"
 ERR_GRASPED = "reset option 'grasped' needs task 'pick_and_place' (the fingers of '{task}' are blocked); got {got!r}"
 ERR_FORCED_BLOCKED = "reset option '{key}' = {pos} touches an obstacle of stage {index} '{stage}'"
+ERR_START_BLOCKED = ("stage {index} '{stage}': at the gripper's start {start} (gripper.start_m) the robot's "
+                     "'{body}' is inside obstacle '{ob}'")
 ERR_NEEDS_RESET = "call reset() before step(): the stage was switched or no episode was started"
 
 
@@ -80,6 +82,7 @@ class _Sim:
     height_offset: float = 0.0
     # obstacle name -> (geom id, body id, contype, conaffinity, rgba, half size, body pos) as compiled
     obstacles: dict = field(default_factory=dict)
+    hand_geoms: list | None = None  # the hand's collision geoms (hand_extents), found on first use
 
 
 def _id(m, kind, name):
@@ -212,8 +215,16 @@ class StageEnv(gymnasium.Env):
         mujoco.mj_forward(model, data)
         data.mocap_pos[sim.mocap] = table_to_world(cur.gripper.start_m, cur.robot)
         data.mocap_quat[sim.mocap] = GRIPPER_QUAT
+        # The arm moves to the start with the obstacles out of its way (a wall between Fetch's own
+        # start and the curriculum's would catch the gripper and leave it elsewhere), then they are
+        # back, and the start must be clear of them.
+        ob_geoms = [v[0] for v in sim.obstacles.values()]
+        model.geom_contype[ob_geoms] = model.geom_conaffinity[ob_geoms] = 0
         for _ in range(PANDA_SETTLE_STEPS if cur.robot == "panda" else SETTLE_STEPS):
             mujoco.mj_step(model, data, nstep=SUBSTEPS)
+        for gid, _, contype, conaffinity, *_ in sim.obstacles.values():
+            model.geom_contype[gid], model.geom_conaffinity[gid] = contype, conaffinity
+        self._check_start_clear(sim, ctx)
         sim.initial_gripper_xpos = data.site_xpos[sim.grip_site].copy()
         sim.init_time = data.time
         sim.init_qpos = data.qpos.copy()
@@ -229,6 +240,20 @@ class StageEnv(gymnasium.Env):
             if sampler is not None:
                 sampler.sample(probe)
         return sim
+
+    def _check_start_clear(self, sim: _Sim, ctx: dict) -> None:
+        """Raise ValueError where the robot at its start pose touches an obstacle."""
+        m, d = sim.model, sim.data
+        mujoco.mj_forward(m, d)
+        names = {v[0]: k for k, v in sim.obstacles.items()}
+        for c in d.contact[: d.ncon]:
+            for ob, other in ((c.geom1, c.geom2), (c.geom2, c.geom1)):
+                body = int(m.geom_bodyid[other])
+                if ob in names and mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_BODY, body).startswith("robot") \
+                        and c.dist < -1e-4:
+                    raise ValueError(ERR_START_BLOCKED.format(
+                        ob=names[ob], body=mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_BODY, body),
+                        start=list(self.curriculum.gripper.start_m), **ctx))
 
     def _settle_spot(self, cur: Curriculum, boxes: Boxes, half: float, ctx: dict) -> tuple[float, float, float]:
         # Fetch's own spot unless an obstacle is there; else a free spot of the object region.
@@ -346,6 +371,53 @@ class StageEnv(gymnasium.Env):
         rest = sim.height_offset if self.has_object else None
         sim.object_sampler, sim.goal_sampler = stage_samplers(
             self.curriculum, boxes, dict(index=index, stage=stage.name), rest)
+
+    def obstacle_boxes(self) -> list[tuple[np.ndarray, np.ndarray, np.ndarray]]:
+        """The current stage's obstacles as they are now (scaled by the difficulty; those at size 0
+        left out): (centre, half extents, rotation matrix whose columns are the box axes) each, in
+        the observation frame, metres."""
+        s, out = self._sim, []
+        for gid, *_ in s.obstacles.values():
+            if s.model.geom_contype[gid] == 0 and s.model.geom_conaffinity[gid] == 0:
+                continue
+            bid = int(s.model.geom_bodyid[gid])
+            body_r = np.empty(9)
+            mujoco.mju_quat2Mat(body_r, s.model.body_quat[bid])
+            geom_r = np.empty(9)
+            mujoco.mju_quat2Mat(geom_r, s.model.geom_quat[gid])
+            r = body_r.reshape(3, 3) @ geom_r.reshape(3, 3)
+            # static boxes on the world body: their pose is the model's, valid before any mj_forward
+            centre = s.model.body_pos[bid] + body_r.reshape(3, 3) @ s.model.geom_pos[gid]
+            out.append((centre.copy(), s.model.geom_size[gid].copy(), r))
+        return out
+
+    def hand_extents(self, with_object: bool = False) -> tuple[np.ndarray, np.ndarray]:
+        """The hand's bounding box now, relative to the grip site (lo, hi; observation frame axes,
+        metres): the collision geoms of the bodies from the fingers' common parent down, and with
+        `with_object` the cube too (held in the hand)."""
+        s = self._sim
+        m, d = s.model, s.data
+        if s.hand_geoms is None:
+            fingers = [int(m.jnt_bodyid[j]) for j in range(m.njnt)
+                       if s.finger_qadr.start <= m.jnt_qposadr[j] < s.finger_qadr.stop]
+
+            def chain(b: int) -> list[int]:
+                out = [b]
+                while b:
+                    b = int(m.body_parentid[b])
+                    out.append(b)
+                return out
+
+            hand = next(b for b in chain(fingers[0]) if b in chain(fingers[-1]))
+            s.hand_geoms = [g for g in range(m.ngeom) if hand in chain(int(m.geom_bodyid[g]))
+                            and (m.geom_contype[g] or m.geom_conaffinity[g])]
+        geoms = list(s.hand_geoms)
+        if with_object:
+            geoms += [g for g in range(m.ngeom) if m.geom_bodyid[g] == m.site_bodyid[s.obj_site]]
+        signs = np.array([[x, y, z] for x in (-1, 1) for y in (-1, 1) for z in (-1, 1)], float)
+        pts = np.concatenate([d.geom_xpos[g] + (m.geom_aabb[g, :3] + signs * m.geom_aabb[g, 3:])
+                              @ d.geom_xmat[g].reshape(3, 3).T for g in geoms])
+        return pts.min(0) - s.v_grip_xpos, pts.max(0) - s.v_grip_xpos
 
     # ---------------------------------------------------------------- goal env API
     def compute_reward(self, achieved_goal, desired_goal, info=None):

@@ -247,7 +247,7 @@ class Trainer:
                 if not free_fingers or not getattr(self._reward_env.unwrapped, "has_object", False):
                     raise ValueError(f"demo_episodes: the scripted demonstrations pick and place a cube with free "
                                      f"fingers, and {task.name} has none (a pick_and_place curriculum has)")
-                self.demos, self._demo_tries = self._record_demos(o, g, a)
+                self.demos, self._demo_tries = self._record_demos(o, g, a, self.scheduler.start().stage)
             self._auto = isinstance(self.scheduler, DifficultyScheduler)
             if self._auto and not callable(getattr(self._reward_env, "set_difficulty", None)):
                 raise ValueError(f"difficulty auto: the env of {task.name} cannot scale its obstacles "
@@ -281,20 +281,34 @@ class Trainer:
         self._ckpt_good: str | None = None
         self._env_state: dict | None = None  # the reset streams of a checkpoint, continued by run()
 
-    def _record_demos(self, o: int, g: int, a: int) -> tuple[EpisodeReplay, int]:
-        """The demonstrations' own buffer (coher_kit/train/demos.py), the normaliser updated with a
-        batch of them (as the baselines HER code does when it loads its demonstrations)."""
+    def _record_demos(self, o: int, g: int, a: int, start: int) -> tuple[EpisodeReplay, int]:
+        """The demonstrations' own buffers (coher_kit/train/demos.py), one for the run or, with
+        demo_stages each, one per stage from `start` on (all recorded now: a stage the script
+        cannot solve fails the run at its start, not hours in); the normaliser updated with a batch
+        of the first (as the baselines HER code does when it loads its demonstrations). Returns the
+        buffer of `start` and the scripted episodes played."""
         from coher_kit.train.demos import record_demonstrations
 
-        cfg = self.cfg
-        eps = record_demonstrations(self.task, cfg.demo_episodes, cfg.seed)
-        demos = EpisodeReplay(
-            cfg.demo_episodes, self.task.episode_steps, o, g, a, self.replay.reward_fn, her_ratio=cfg.her_ratio,
-            prioritization=cfg.prioritization, energy_clip=cfg.energy_clip, energy_dt_s=self.task.energy_dt_s,
-            n_step=cfg.n_step, gamma=cfg.gamma)
-        demos.add(eps["obs"], eps["ag"], eps["g"], eps["actions"], stage=0)
-        self.agent.update_normalizer(demos.sample(cfg.batch_size, self.rng))
-        return demos, int(eps["tries"])
+        cfg, tries = self.cfg, 0
+        each = cfg.demo_stages == "each"
+        self._demo_sets: dict[int, EpisodeReplay] = {}
+        for stage in range(start, self.task.num_stages) if each else [0]:
+            eps = record_demonstrations(self.task, cfg.demo_episodes, cfg.seed, stage, obstacles=each)
+            demos = EpisodeReplay(
+                cfg.demo_episodes, self.task.episode_steps, o, g, a, self.replay.reward_fn, her_ratio=cfg.her_ratio,
+                prioritization=cfg.prioritization, energy_clip=cfg.energy_clip, energy_dt_s=self.task.energy_dt_s,
+                n_step=cfg.n_step, gamma=cfg.gamma)
+            demos.add(eps["obs"], eps["ag"], eps["g"], eps["actions"], stage=0)
+            self._demo_sets[stage] = demos
+            tries += int(eps["tries"])
+        first = self._demo_sets[start if each else 0]
+        self.agent.update_normalizer(first.sample(cfg.batch_size, self.rng))
+        return first, tries
+
+    def _demos_for(self, stage: int) -> None:
+        """With demo_stages each: the batches take the demonstrations of `stage` from now on."""
+        if self.demos is not None and self.cfg.demo_stages == "each":
+            self.demos = self._demo_sets[stage]
 
     def _apply_difficulty(self) -> None:
         """Scale the obstacles of every env copy (training and test) to the scheduler's s."""
@@ -537,6 +551,7 @@ class Trainer:
                                            **dataclasses.asdict(shift), "env_steps": self.env_steps})
             if shift.to_stage is not None:
                 self.rollouts.set_stage(shift.to_stage)
+                self._demos_for(shift.to_stage)
                 if self.goals is not None:
                     self.goals.new_stage()
         if self.reporter is not None:
@@ -649,6 +664,7 @@ class Trainer:
         # checkpoints of older versions lack it: the last evaluation's episodes, kept beside
         sched.setdefault("evaluated_at", max(0, int(state["last_eval_episodes"])))
         self.state = self.scheduler.restore(sched)
+        self._demos_for(self.state.stage)
         self.replay.load_state_dict(replay, stages=self._stages_of(state["shifts"]))
         self.env_steps, self.wall_offset_s = int(state["env_steps"]), float(state["wall_s"])
         self._t0 = time.perf_counter()
