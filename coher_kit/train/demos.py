@@ -89,6 +89,8 @@ class CarryPlanner:
             src = idx[tuple(slice(max(0, -k), shape[i] - max(0, k)) for i, k in enumerate(d))].ravel()
             dst = idx[tuple(slice(max(0, k), shape[i] - max(0, -k)) for i, k in enumerate(d))].ravel()
             ok = free[src] & free[dst]
+            for t in (0.25, 0.5, 0.75):  # and no corner of a box between them
+                ok[ok] &= ~self.blocked(nodes[src[ok]] + t * self.STEP_M * d)
             rows.append(src[ok]), cols.append(dst[ok])
             lens.append(np.full(int(ok.sum()), self.STEP_M * float(np.linalg.norm(d))))
         n = len(nodes)

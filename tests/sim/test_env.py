@@ -225,3 +225,67 @@ def test_every_shipped_stage_runs_one_second_without_warnings(file):
         warnings = [mujoco.mjtWarning(k).name for k in range(len(env.data.warning)) if env.data.warning[k].number]
         assert not warnings, f"{file.name} stage {i}: {warnings}"
         assert np.all(np.isfinite(obs["observation"]))
+
+
+PICK = REPO / "curricula" / "pick_and_place.yaml"
+
+
+def test_every_stage_starts_the_gripper_where_the_curriculum_puts_it():
+    # The walls of stages 2-4 stand between Fetch's own start pose and the curriculum's: the arm
+    # moves there with them out of its way (it was caught by the high wall before).
+    env = StageEnv(PICK)
+    first = env._sims[0].initial_gripper_xpos
+    for sim in env._sims:
+        np.testing.assert_allclose(sim.initial_gripper_xpos, first, atol=1e-6)
+    np.testing.assert_allclose(first - env.world_from_table_m, (0.0, 0.25, 0.14), atol=0.01)
+    for i in range(env.num_stages):  # and the obstacles are back where they were
+        env.set_stage(i)
+        obs, _ = env.reset(seed=0)
+        before = obs["achieved_goal"].copy()
+        for _ in range(30):
+            obs, *_ = env.step(np.array([0.0, -1.0, 0.0, 1.0], np.float32))  # towards the walls
+        y = obs["observation"][1] - env.world_from_table_m[1]
+        # from stage 3 on the low wall (y = 0.04 .. 0.06, up to 0.3 m) stops the gripper at x = 0
+        assert y > 0.06 if i >= 2 else y < -0.2
+        np.testing.assert_allclose(obs["achieved_goal"][2], before[2], atol=0.01)  # the cube stays put
+    env.close()
+
+
+def test_a_start_inside_an_obstacle_is_refused_with_its_stage():
+    import yaml
+
+    data = yaml.safe_load(PICK.read_text())
+    data["stages"][2]["add"].append({"name": "lid", "size_m": [0.3, 0.3, 0.04], "pos_m": [0.0, 0.25, 0.18]})
+    with pytest.raises(ValueError, match=r"stage 2 'low_wall': at the gripper's start \[0.0, 0.25, 0.16\] "
+                                         r"\(gripper.start_m\) the robot's 'robot0:.*' is inside obstacle 'lid'"):
+        StageEnv(Curriculum.model_validate(data))
+
+
+def test_obstacle_boxes_are_the_stages_boxes_in_the_observation_frame():
+    env = StageEnv(PICK, stage=3)
+    env.reset(seed=0)
+    table = np.asarray(env.world_from_table_m)
+    boxes = env.obstacle_boxes()
+    got = sorted((tuple(np.round(c - table, 6)), tuple(np.round(h, 6))) for c, h, _ in boxes)
+    assert got == sorted([((0.15, 0.05, 0.25), (0.1, 0.01, 0.25)), ((-0.1, 0.05, 0.15), (0.15, 0.01, 0.15)),
+                          ((0.15, -0.1, 0.45), (0.1, 0.01, 0.45))])
+    assert all(np.allclose(r, np.eye(3)) for *_, r in boxes)
+    env.set_stage(0)
+    assert env.obstacle_boxes() == []
+    env.set_stage(3)
+    env.set_difficulty(0.0)
+    assert env.obstacle_boxes() == []  # at difficulty 0 they are gone
+    env.close()
+
+
+def test_hand_extents_bound_the_fingers_and_the_held_cube():
+    env = StageEnv(PICK)
+    obs, _ = env.reset(seed=0)
+    lo, hi = env.hand_extents()
+    assert np.all(lo < 0) and np.all(hi > 0)
+    assert 0.04 < -lo[1] < 0.1 and 0.1 < hi[2] < 0.3  # the fingers' span, the wrist above the grip
+    cube = obs["observation"][3:6] - obs["observation"][:3]
+    lo_c, hi_c = env.hand_extents(with_object=True)
+    np.testing.assert_array_less(lo_c, np.minimum(lo, cube - 0.025) + 1e-9)
+    np.testing.assert_array_less(np.maximum(hi, cube + 0.025) - 1e-9, hi_c)
+    env.close()

@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 from coher_kit.train.config import TrainConfig, demo_batch
-from coher_kit.train.demos import record_demonstrations
+from coher_kit.train.demos import CarryPlanner, record_demonstrations
 from coher_kit.train.envs import curriculum_task
 from coher_kit.train.rundir import RunDir
 from coher_kit.train.trainer import Trainer
@@ -69,6 +69,63 @@ def test_a_first_stage_with_walls_is_demonstrated_without_them():
         assert env.unwrapped.difficulty == 1.0  # the training envs keep their walls
     finally:
         env.close()
+
+
+WALL = (np.array([0.0, 0.0, 0.15]), np.array([0.25, 0.01, 0.15]), np.eye(3))  # across the table, 0.3 m tall, at y = 0
+ROOM = dict(lo=(-0.25, -0.35, 0.0), hi=(0.25, 0.35, 0.6))
+CUBE = ((-0.025, -0.025, -0.025), (0.025, 0.025, 0.025))  # a hand that is just the cube it holds
+
+
+def test_the_carry_goes_straight_where_it_can_and_over_a_wall_where_it_must():
+    planner = CarryPlanner([WALL], **ROOM, extents=CUBE)
+    np.testing.assert_array_equal(planner.plan((0.0, 0.2, 0.03), (0.1, 0.3, 0.2)), [[0.0, 0.2, 0.03], [0.1, 0.3, 0.2]])
+    start, goal = np.array([0.0, 0.2, 0.03]), np.array([0.05, -0.2, 0.03])
+    assert not planner.free_segment(start, goal)
+    path = planner.plan(start, goal)
+    np.testing.assert_array_equal(path[0], start)
+    np.testing.assert_array_equal(path[-1], goal)
+    assert all(planner.free_segment(a, b) for a, b in zip(path[:-1], path[1:]))
+    crossing = path[np.argmin(np.abs(path[:, 1]))]
+    assert path[:, 2].max() >= 0.3 + 0.025 + planner.CLEARANCE_M  # the cube's bottom clears the wall's top
+    assert len(path) <= 5 and crossing[2] < 0.45  # pulled taut: up, over and down, not a staircase
+    length = np.linalg.norm(np.diff(path, axis=0), axis=1).sum()
+    assert length < 1.15 * (2 * np.hypot(0.2, 0.3 + 0.04 - 0.03))  # near the shortest way over
+
+
+def test_the_hand_is_kept_clear_of_a_wall_and_a_closed_wall_has_no_path():
+    wide = CarryPlanner([WALL], **ROOM, extents=((-0.05, -0.1, -0.025), (0.05, 0.1, 0.2)))
+    assert wide.blocked(np.array([[0.0, 0.12, 0.1]]))[0]  # the hand's 0.1 m side would touch the wall
+    assert not CarryPlanner([WALL], **ROOM, extents=CUBE).blocked(np.array([[0.0, 0.12, 0.1]]))[0]
+    tall = (np.zeros(3), np.array([0.3, 0.01, 0.7]), np.eye(3))  # up to the planner's ceiling and beyond
+    assert CarryPlanner([tall], **ROOM, extents=CUBE).plan((0.0, 0.2, 0.03), (0.0, -0.2, 0.03)) is None
+    # a box turned by 90 degrees about z lies along y
+    turned = (np.array([0.0, 0.0, 0.15]), np.array([0.25, 0.01, 0.15]), np.array([[0.0, -1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, 1.0]]))
+    planner = CarryPlanner([turned], **ROOM, extents=CUBE)
+    assert planner.blocked(np.array([[0.0, 0.2, 0.1]]))[0] and not planner.blocked(np.array([[0.2, 0.0, 0.1]]))[0]
+
+
+def test_the_demonstrations_of_the_low_wall_carry_the_cube_over_it(pick):
+    demos = record_demonstrations(pick, 4, seed=3, stage=2, obstacles=True)
+    assert demos["tries"] == 4
+    table_z = demos["ag"][:, 0, 2] - 0.025
+    final = np.linalg.norm(demos["ag"][:, -1] - demos["g"][:, -1], axis=1)
+    assert np.all(final < THRESHOLD_M)
+    # every cube started on the far side of the wall (y = 0.05 in the table frame) and crossed it
+    # above its 0.3 m, at x < 0.05 where the wall is low
+    wall_y = 0.75 + 0.05
+    for ag, z0 in zip(demos["ag"], table_z):
+        assert ag[0, 1] > wall_y > ag[-1, 1]
+        i = int(np.argmax(ag[:, 1] < wall_y))
+        assert ag[i, 2] - 0.025 > z0 + 0.3 and ag[i, 0] < 1.3 + 0.05
+    # without its walls the same stage is carried in a straight line: no detour over 0.3 m
+    flat = record_demonstrations(pick, 4, seed=3, stage=2)
+    assert not np.all(flat["ag"][:, :, 2].max(1) - 0.025 > table_z + 0.3)
+
+
+def test_demonstrations_of_an_open_stage_are_the_same_either_way(pick):
+    a, b = record_demonstrations(pick, 3, seed=5), record_demonstrations(pick, 3, seed=5, obstacles=True)
+    for k in ("obs", "actions", "g"):
+        np.testing.assert_array_equal(a[k], b[k])
 
 
 class _FarGoal(gymnasium.Wrapper):
@@ -150,6 +207,34 @@ def test_a_run_with_demonstrations_resumes_to_the_numbers_of_one_that_never_stop
     finally:
         tr.close()
     assert numbers(rest.metrics) == numbers(want.metrics)
+
+
+def test_each_stage_trains_on_its_own_demonstrations(pick, tmp_path):
+    import dataclasses
+
+    easy = dataclasses.replace(pick, stage_deltas=(0.0,) * 4)  # every evaluation passes its stage
+    tr = Trainer(easy, _cfg(max_episodes=6, demo_stages="each"),
+                 RunDir.open(tmp_path / "run", identity(), resume=False))
+    try:
+        assert sorted(tr._demo_sets) == [0, 1, 2, 3] and tr.demos is tr._demo_sets[0]
+        walls = record_demonstrations(pick, 3, seed=4, stage=1, obstacles=True)
+        np.testing.assert_array_equal(tr._demo_sets[1].g[:3, 0], walls["g"][:, 0])
+        result = tr.run()
+        assert [s.to_stage for s in result.shifts] == [1, 2]
+        assert tr.demos is tr._demo_sets[2]
+        batch = tr._batch()
+        obs2, obs0 = (tr._demo_sets[k].obs.reshape(-1, 25) for k in (2, 0))
+        assert all((obs2 == o).all(1).any() for o in batch.o[-8:])  # the low wall's demonstrations
+        assert not any((obs0 == o).all(1).any() for o in batch.o[-8:])
+    finally:
+        tr.close()
+    back = Trainer(easy, _cfg(max_episodes=6, demo_stages="each"),
+                   RunDir.open(tmp_path / "run", identity(), resume=True))
+    try:
+        back.resume()
+        assert back.state.stage == 2 and back.demos is back._demo_sets[2]
+    finally:
+        back.close()
 
 
 def test_demonstrations_need_a_cube_and_free_fingers_and_a_smaller_share_of_the_batch():
