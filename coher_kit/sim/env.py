@@ -243,7 +243,9 @@ class StageEnv(gymnasium.Env):
 
     def _check_start_clear(self, sim: _Sim, ctx: dict) -> None:
         """Raise ValueError where the robot at its start pose touches an obstacle."""
-        m, d = sim.model, sim.data
+        if not sim.obstacles:
+            return
+        m, d = sim.model, copy.copy(sim.data)  # a copy: the set-up state stays as mj_step left it
         mujoco.mj_forward(m, d)
         names = {v[0]: k for k, v in sim.obstacles.items()}
         for c in d.contact[: d.ncon]:
