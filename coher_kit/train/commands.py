@@ -160,7 +160,8 @@ def train(
     if trainer.run_dir.lock_note:
         typer.echo(f"note: {command_path()}: {trainer.run_dir.lock_note}", err=True)
     recipe_name = trainer.run_dir.recipe_of(trainer.run_dir.root) or "none recorded"
-    demos = f", {trainer.cfg.demo_episodes} demonstrations" if trainer.demos is not None else ""
+    each = " per stage" if trainer.cfg.demo_stages == "each" else ""
+    demos = f", {trainer.cfg.demo_episodes} demonstrations{each}" if trainer.demos is not None else ""
     typer.echo(f"{'resuming' if resume else 'training'} {trainer.task.name} with {trainer.cfg.method} "
                f"(recipe {recipe_name}, seed {trainer.cfg.seed}{demos}, device {trainer.device}) in {trainer.run_dir.root}")
     _tell_result(trainer, _run(trainer, progress))

@@ -120,10 +120,9 @@ class TrainConfig(BaseModel):
         "before training and kept in a buffer of their own for the whole run, relabelled by HER like the rest "
         "(Nair et al. 2018; the OpenAI baselines HER code: 100; the paper and the authors' code: 0)", ge=0)
     demo_stages: Literal["first", "each"] = _f(
-        "replay", "first", "with demo_episodes: first = the demonstrations are played once, on the first stage with its "
-        "obstacles removed, carried in a straight line, and serve every stage; each = demo_episodes of them on every "
-        "stage the run can reach, with that stage's obstacles, carried along a planned path around them "
-        "(coher_kit/train/demos.py CarryPlanner), and each stage's batches take the demonstrations of that stage")
+        "replay", "first", "with demo_episodes: first = played once, on the first stage without its obstacles, carried "
+        "straight, for every stage; each = on every stage with its obstacles, carried around them (demos.py "
+        "CarryPlanner), each stage's batches taking its own")
     demo_batch_size: int | None = _f(
         "replay", None, "with demo_episodes: transitions of each gradient batch drawn from the demonstrations, out of "
         "batch_size (method cher: added to the cher_selected it selects); None = an eighth of batch_size "

@@ -117,9 +117,10 @@ def pick_run(tmp_path_factory):
     r = CliRunner().invoke(app, ["train", str(ROOT / "curricula" / "pick_and_place.yaml"), "--config", str(TINY),
                                  "--no-progress", "--max-episodes", "2", "--set", "demo_episodes=2", "--run-dir", str(d)])
     assert r.exit_code == 0, r.output
-    assert "(recipe fast, seed 0, 2 demonstrations, device cpu)" in r.output
+    assert "(recipe fast, seed 0, 2 demonstrations per stage, device cpu)" in r.output
     config = yaml.safe_load((d / "config.yaml").read_text())
-    assert config["coher_hgg_stages"] == [] and config["demo_episodes"] == 2  # the recipe's pick-and-place values, then --set
+    assert config["coher_hgg_stages"] == [] and config["demo_stages"] == "each"  # the recipe's pick-and-place values
+    assert config["demo_episodes"] == 2  # then --set
     return d
 
 

@@ -31,7 +31,7 @@ def test_the_shipped_recipes_are_paper_and_fast_valid_and_free_of_runtime_fields
     with pytest.raises(ConfigError, match=r"--recipe: unknown recipe 'nope' \(choose fast or paper\)"):
         load_recipe("nope")
     assert set(fast.tasks) == {"pick_and_place"} and load_recipe("paper").tasks == {}
-    assert fast.tasks["pick_and_place"]["config"] == {"demo_episodes": 100, "coher_hgg_stages": []}
+    assert fast.tasks["pick_and_place"]["config"] == {"demo_episodes": 100, "demo_stages": "each", "coher_hgg_stages": []}
     assert "pick_and_place_demos.md" in fast.tasks["pick_and_place"]["result"]
 
 
@@ -161,7 +161,7 @@ def test_recipes_and_config_show_commands():
     lines = r.stdout.splitlines()
     assert lines[0].startswith("fast (default): ") and any(line.startswith("paper: ") for line in lines)
     assert sum("measured: push" in line for line in lines) == 2
-    assert "  on pick_and_place also sets: demo_episodes=100, coher_hgg_stages=[]" in lines
+    assert "  on pick_and_place also sets: demo_episodes=100, demo_stages=each, coher_hgg_stages=[]" in lines
     pick = ROOT / "curricula" / "pick_and_place.yaml"
     r = CliRunner().invoke(app, ["config", "show", "--runtime", "one-core", "--curriculum", str(pick)])
     assert r.exit_code == 0, r.output

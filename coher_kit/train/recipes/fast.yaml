@@ -17,14 +17,18 @@ config:
   coher_hgg_stages: [0]
 tasks:
   # Pick-and-place: without demonstrations no run of these settings (nor of the paper's) learnt to
-  # grasp; with them the learner picks the cube up. HGG's goals are left out: on a table where the
-  # cube is never lifted they are table goals (docs/experiments/pick_and_place_grasp.md).
+  # grasp; with them the learner picks the cube up. Demonstrations carried in a straight line on the
+  # open table left the low wall at 0.00; recorded on each stage, carried over its walls, they do not
+  # (docs/experiments/pick_and_place_demos.md). HGG's goals are left out: on a table where the cube
+  # is never lifted they are table goals (docs/experiments/pick_and_place_grasp.md).
   pick_and_place:
     result: >-
-      pick_and_place, coher, seed 10: the open table passed at 800 training episodes and the high
-      wall at 2,600 (the paper's means 6,411 and 2,576; without demonstrations no run left the open
-      table in 9,000-13,900), then unfinished on the low wall at 7,000; the Panda's: 800 and 1,800,
-      stopped at 2,250 (docs/experiments/pick_and_place_demos.md, panda_pick_and_place.md)
+      pick_and_place, coher, seed 10, with straight-line demonstrations of the open table: the open
+      table passed at 800 training episodes and the high wall at 2,600 (the paper's means 6,411 and
+      2,576; without demonstrations no run left the open table in 9,000-13,900), then 0.00 on the
+      low wall to 7,000; forked at 2,600 with demonstrations on each stage: test success 0.2-0.4
+      on the low wall within 400 episodes (docs/experiments/pick_and_place_demos.md)
     config:
       demo_episodes: 100
+      demo_stages: each
       coher_hgg_stages: []
