@@ -122,6 +122,15 @@ def test_the_demonstrations_of_the_low_wall_carry_the_cube_over_it(pick):
     assert not np.all(flat["ag"][:, :, 2].max(1) - 0.025 > table_z + 0.3)
 
 
+@pytest.mark.parametrize("robot, stage", [("fetch", 1), ("fetch", 3), ("panda", 1), ("panda", 2), ("panda", 3)])
+def test_the_planned_carry_solves_the_walled_stages_of_both_robots(robot, stage):
+    # the Panda's hand is 0.21 m wide across the fingers against Fetch's 0.13 m: a few of its goals
+    # close to the tall wall cannot be reached without touching it (26 of 30 reached on stage 4)
+    task = curriculum_task(REPO / "curricula" / ("panda_pick_and_place.yaml" if robot == "panda" else "pick_and_place.yaml"))
+    demos = record_demonstrations(task, 6, seed=1, stage=stage, obstacles=True)
+    assert demos["tries"] <= (6 if robot == "fetch" else 8)
+
+
 def test_demonstrations_of_an_open_stage_are_the_same_either_way(pick):
     a, b = record_demonstrations(pick, 3, seed=5), record_demonstrations(pick, 3, seed=5, obstacles=True)
     for k in ("obs", "actions", "g"):
