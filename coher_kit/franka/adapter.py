@@ -172,3 +172,20 @@ class CommandAdapter:
     def policy_to_base(self, p_policy_m) -> np.ndarray:
         """The policy's world frame -> Franka base frame."""
         return self.mount.point_to_base(np.asarray(p_policy_m, dtype=float) - self.policy_origin_m)
+
+
+def predict_ahead(obs: dict, steps: int, held: bool) -> dict:
+    """The observation `steps` control steps ahead, for a loop whose commands reach the robot that
+    late: the gripper goes on at the velocity it has now (the observation's own grip displacement
+    per step, o[20:23]) and a held cube with it; the relative position and the achieved goal follow.
+    Given to the policy in place of `obs`, it asks for the motion from where the gripper will be
+    when the command runs (a constant-velocity Smith predictor); everything else is left as seen."""
+    o = np.array(obs["observation"], dtype=float, copy=True)
+    if steps > 0:
+        d = steps * o[20:23]
+        o[0:3] += d
+        if held:
+            o[3:6] += d
+        o[6:9] = o[3:6] - o[0:3]
+    return {"observation": o, "achieved_goal": o[3:6].copy(), "desired_goal": np.array(obs["desired_goal"], copy=True)}
+

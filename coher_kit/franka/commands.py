@@ -108,6 +108,9 @@ def register(app: typer.Typer) -> None:
             "--drop-rate", min=0.0, max=0.99, metavar="P", help="share of camera frames lost")] = 0.1,
         latency_steps: Annotated[int, typer.Option(
             "--latency-steps", min=0, metavar="K", help="control steps between an observation and its command")] = 1,
+        predict: Annotated[bool, typer.Option(
+            "--predict/--no-predict", help="show the policy the observation predicted for the step its command runs "
+                                           "at (the gripper at its present velocity)")] = True,
         cells: Annotated[int, typer.Option("--cells", min=1, metavar="K",
                                            help="cells drawn with obstacle errors (the episodes go round them)")] = 5,
         out: Annotated[Optional[Path], typer.Option("--out", metavar="FILE.json", help="also write the result here")] = None,
@@ -116,7 +119,8 @@ def register(app: typer.Typer) -> None:
         """Rehearse sim-to-real: drive a trained policy through the Franka adapter in a MuJoCo cell built
         from LAYOUT, nominal and with what a real cell adds (obstacles off by their measurement error, the
         cube seen by a noisy camera that drops frames, then from the gripper once grasped, one step of
-        latency), each alone and all together.
+        latency, against which the loop predicts the gripper ahead unless --no-predict), each alone and all
+        together.
 
         Prints one JSON line on stdout and a summary on stderr; the target is at least 90% of the nominal
         success with every perturbation."""
@@ -136,7 +140,7 @@ def register(app: typer.Typer) -> None:
             p = Perturbations(obstacle_error_m=obstacle_error_mm / 1000.0, camera_noise_m=camera_noise_mm / 1000.0,
                               camera_hz=camera_hz, drop_rate=drop_rate, latency_steps=latency_steps, cells=cells)
             with _EpisodeBar(progress, "rehearse") as bar:
-                result = rehearse_run(run, layout, episodes, policy, seed, p, progress=bar)
+                result = rehearse_run(run, layout, episodes, policy, seed, p, progress=bar, predict_latency=predict)
             if out is not None:
                 write_atomic(out, json.dumps(result, indent=2) + "\n")
         except (RehearsalError, PolicyError, LayoutImportError) as e:

@@ -24,7 +24,9 @@ scene that `import-franka` would write for the layout. The perturbations (all op
   robot's own pose (1 kHz) as it sends, so only the observation (camera, inference) is late, and
   the displacement the policy asked for starts where the gripper is, as the paper's relative
   motions did. Built from the stale position instead, an absolute target drags the gripper back
-  by the motion made meanwhile.
+  by the motion made meanwhile. The loop also predicts (`predict_latency`, on unless asked
+  otherwise): the policy sees the observation `predict_ahead` makes for the step its command will
+  run at, the gripper (and a held cube) moved on at its present velocity.
 
 Every condition plays the same tasks (the same reset seeds), so the success rates are paired.
 Success is the simulator's: the true cube within the distance threshold at the last step.
@@ -39,7 +41,7 @@ from typing import Callable
 
 import numpy as np
 
-from coher_kit.franka.adapter import Command, CommandAdapter
+from coher_kit.franka.adapter import Command, CommandAdapter, predict_ahead
 from coher_kit.franka.backends import EnvBackend
 from coher_kit.franka.layout import LayoutDoc
 
@@ -173,8 +175,11 @@ def _observed(obs: dict, cube: np.ndarray, prev_cube: np.ndarray | None) -> dict
 
 
 def play_episode(policy, backend: EnvBackend, adapter: CommandAdapter, p: Perturbations, seed: int,
-                 rng: np.random.Generator) -> float:
-    """One episode through the adapter with perturbations p; returns the simulator's success."""
+                 rng: np.random.Generator, predict_latency: bool = True) -> float:
+    """One episode through the adapter with perturbations p; returns the simulator's success. With
+    latency and `predict_latency`, the policy sees the observation `predict_ahead` makes for the
+    step at which its command will run (the cube held when the fingers were told to clamp and
+    its estimate is within GRASPED_M of the gripper)."""
     backend.reset(seed=seed)
     if hasattr(policy, "reset"):  # a stateful controller (scripted, recurrent) starts afresh
         policy.reset()
@@ -187,6 +192,9 @@ def play_episode(policy, backend: EnvBackend, adapter: CommandAdapter, p: Pertur
         cube = camera.estimate(true[3:6].copy(), true[0:3].copy(), executed == "clamp")
         obs = _observed(backend.obs, cube, prev_cube) if p.camera else backend.obs
         prev_cube = cube
+        if predict_latency and p.latency_steps > 0:
+            held = executed == "clamp" and float(np.linalg.norm(cube - true[0:3])) < GRASPED_M
+            obs = predict_ahead(obs, p.latency_steps, held)
         pending.append(policy.act(obs))
         if len(pending) > p.latency_steps:
             # the command is made as it is sent, from the gripper position measured then
@@ -200,7 +208,8 @@ def play_episode(policy, backend: EnvBackend, adapter: CommandAdapter, p: Pertur
 
 
 def rehearse(policy, doc: LayoutDoc, episodes: int = 50, seed: int = 0, perturbations: Perturbations | None = None,
-             conditions: tuple[str, ...] = CONDITIONS, progress: Callable[[int, int], None] | None = None) -> dict:
+             conditions: tuple[str, ...] = CONDITIONS, progress: Callable[[int, int], None] | None = None,
+             predict_latency: bool = True) -> dict:
     """Success of `policy` (anything with .act(obs)) in the cell of `doc` under each condition."""
     from coher_kit.sim.env import StageEnv
 
@@ -216,7 +225,8 @@ def rehearse(policy, doc: LayoutDoc, episodes: int = 50, seed: int = 0, perturba
             envs[key] = StageEnv(nominal if cell is None else real[cell], stage=0)
         return envs[key]
 
-    out = {"episodes": episodes, "seed": seed, "perturbations": dataclasses.asdict(p), "conditions": {}}
+    out = {"episodes": episodes, "seed": seed, "perturbations": dataclasses.asdict(p),
+           "latency_prediction": predict_latency, "conditions": {}}
     total, done = episodes * len(conditions), 0
     try:
         for name in conditions:
@@ -226,7 +236,7 @@ def rehearse(policy, doc: LayoutDoc, episodes: int = 50, seed: int = 0, perturba
             for k in range(episodes):
                 env = env_for(k % p.cells if q.obstacle_error_m > 0 else None)
                 adapter = CommandAdapter.from_layout(doc)
-                wins.append(play_episode(policy, EnvBackend(env, adapter), adapter, q, seed + k, crng))
+                wins.append(play_episode(policy, EnvBackend(env, adapter), adapter, q, seed + k, crng, predict_latency))
                 done += 1
                 if progress is not None:
                     progress(done, total)
@@ -243,7 +253,7 @@ def rehearse(policy, doc: LayoutDoc, episodes: int = 50, seed: int = 0, perturba
 
 def rehearse_run(run, layout_path, episodes: int = 50, which: str = "final", seed: int = 0,
                  perturbations: Perturbations | None = None,
-                 progress: Callable[[int, int], None] | None = None) -> dict:
+                 progress: Callable[[int, int], None] | None = None, predict_latency: bool = True) -> dict:
     """`rehearse` for a run directory's saved policy and a layout.json file (exported, or measured
     and edited). Raises RehearsalError, PolicyError or LayoutImportError with one readable line."""
     from pathlib import Path
@@ -264,7 +274,7 @@ def rehearse_run(run, layout_path, episodes: int = 50, which: str = "final", see
         raise RehearsalError(f"{layout_path}: the layout is a {s.task} cell for robot '{s.robot}'; the run trained "
                              f"{trained.task} on '{trained.robot}' (export the layout from the run's curriculum)")
     policy = load_policy(run, which)
-    out = rehearse(policy, doc, episodes, seed, perturbations, progress=progress)
+    out = rehearse(policy, doc, episodes, seed, perturbations, progress=progress, predict_latency=predict_latency)
     source = policy.source.relative_to(run) if policy.source.is_relative_to(run) else policy.source
     return {"run": str(run), "policy": source.as_posix(), "layout": str(layout_path),
             "stage_name": doc.source.stage_name, **out}

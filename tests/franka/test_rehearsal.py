@@ -89,7 +89,8 @@ def test_latency_holds_the_gripper_for_its_steps(open_table):
         for k in (0, 2):
             pol, adapter = Right(), CommandAdapter.from_layout(open_table)
             p = Perturbations(latency_steps=k).only("latency")  # latency alone
-            play_episode(pol, EnvBackend(env, adapter), adapter, p, seed=0, rng=np.random.default_rng(0))
+            play_episode(pol, EnvBackend(env, adapter), adapter, p, seed=0, rng=np.random.default_rng(0),
+                         predict_latency=False)
             moved[k] = np.diff(pol.xs[:9])
         assert np.all(moved[0][:5] > 0.01)  # moving from the first step
         assert np.all(np.abs(moved[2][:2]) < 0.002) and moved[2][2] > 0.01  # two steps late
@@ -98,6 +99,58 @@ def test_latency_holds_the_gripper_for_its_steps(open_table):
         np.testing.assert_allclose(moved[2][2:8], moved[0][:6], atol=0.002)
     finally:
         env.close()
+
+
+def test_the_policy_sees_the_gripper_where_it_will_be_when_its_command_runs(open_table):
+    from coher_kit.franka.adapter import CommandAdapter
+    from coher_kit.franka.backends import EnvBackend
+    from coher_kit.franka.rehearsal import play_episode
+    from coher_kit.sim.env import StageEnv
+
+    class Right:  # records what it is shown and where the gripper really is
+        def __init__(self, backend):
+            self.backend, self.seen, self.true = backend, [], []
+
+        def act(self, obs):
+            self.seen.append(obs["observation"][:3].copy())
+            self.true.append(self.backend.obs["observation"][:3].copy())
+            return np.array([0.6, 0.0, 0.0, 1.0])
+
+    env = StageEnv(PICK_AND_PLACE, stage=0)
+    try:
+        k, adapter = 2, CommandAdapter.from_layout(open_table)
+        backend = EnvBackend(env, adapter)
+        pol = Right(backend)
+        play_episode(pol, backend, adapter, Perturbations(latency_steps=k).only("latency"), seed=0,
+                     rng=np.random.default_rng(0))
+        seen, true = np.array(pol.seen), np.array(pol.true)
+        # at a steady speed the shown position is near the true one k steps later: the velocity at
+        # a step's end is below the step's mean (the mocap pull eases off), so a part of the k
+        # steps' motion (about 3.8 cm here) is left, not all of it as without the prediction
+        ahead = true[6 + k:12 + k, 0] - true[6:12, 0]
+        assert np.all(ahead > 0.03)
+        assert np.all(np.abs(seen[6:12, 0] - true[6 + k:12 + k, 0]) < 0.35 * ahead)
+        assert np.all(seen[6:12, 0] > true[6:12, 0] + 0.5 * ahead)
+    finally:
+        env.close()
+
+
+def test_predict_ahead_moves_a_held_cube_with_the_gripper_only():
+    from coher_kit.franka.adapter import predict_ahead
+
+    o = np.zeros(25)
+    o[0:3], o[3:6], o[20:23] = (1.0, 0.5, 0.4), (1.0, 0.5, 0.38), (0.01, -0.02, 0.0)
+    o[6:9] = o[3:6] - o[0:3]
+    obs = {"observation": o, "achieved_goal": o[3:6].copy(), "desired_goal": np.array([1.2, 0.4, 0.5])}
+    free, held = predict_ahead(obs, 3, held=False), predict_ahead(obs, 3, held=True)
+    np.testing.assert_allclose(free["observation"][0:3], (1.03, 0.44, 0.4))
+    np.testing.assert_allclose(free["observation"][3:6], o[3:6])  # a cube on the table stays
+    np.testing.assert_allclose(free["observation"][6:9], o[3:6] - (1.03, 0.44, 0.4))
+    np.testing.assert_allclose(held["observation"][3:6], (1.03, 0.44, 0.38))
+    np.testing.assert_allclose(held["achieved_goal"], (1.03, 0.44, 0.38))
+    np.testing.assert_allclose(held["observation"][6:9], o[6:9])
+    np.testing.assert_array_equal(predict_ahead(obs, 0, held=True)["observation"], o)
+    assert obs["observation"][0] == 1.0  # the observation given is left as it was
 
 
 def test_obstacles_move_by_their_measurement_error_only(stage4_export):
