@@ -576,9 +576,12 @@ class Trainer:
                 if saved is not None and (saved["np_random"] is None or len(saved["np_random"]) == roll.num_envs):
                     roll.load_state_dict(saved)
         if self.run_dir is not None and self.state.episodes == 0:
-            if self.demos is not None and not any(e.get("event") == "demonstrations" for e in self.run_dir.read_events()):
-                self.run_dir.append_event({"event": "demonstrations", "episodes": 0, "env_steps": 0,
-                                           "demonstrations": self.cfg.demo_episodes, "tries": self._demo_tries})
+            mode = self.cfg.demo_stages
+            if self.demos is not None and not any(e.get("event") == "demonstrations" and e.get("demo_stages", "first") == mode
+                                                  for e in self.run_dir.read_events()):  # a fork may change the mode
+                self.run_dir.append_event({"event": "demonstrations", "episodes": self.state.episodes,
+                                           "env_steps": self.env_steps, "demonstrations": self.cfg.demo_episodes,
+                                           "demo_stages": mode, "tries": self._demo_tries})
             self.checkpoint()  # a resume point from the very start
         with _StopFlag() as stop:
             try:

@@ -194,7 +194,8 @@ def test_the_trainer_learns_from_its_demonstrations_and_logs_the_cloning(pick, t
     rows = result.metrics
     assert len(rows) == 2 and all(np.isfinite(r["bc_loss"]) and 0.0 <= r["q_filter_pass"] <= 1.0 for r in rows)
     events = RunDir.open(tmp_path / "run", identity(), resume=True).read_events()
-    assert {"event": "demonstrations", "episodes": 0, "env_steps": 0, "demonstrations": 3, "tries": 3} in events
+    assert {"event": "demonstrations", "episodes": 0, "env_steps": 0, "demonstrations": 3, "demo_stages": "first",
+            "tries": 3} in events
 
 
 def test_a_run_with_demonstrations_resumes_to_the_numbers_of_one_that_never_stopped(pick, tmp_path):
@@ -244,6 +245,9 @@ def test_each_stage_trains_on_its_own_demonstrations(pick, tmp_path):
         assert back.state.stage == 2 and back.demos is back._demo_sets[2]
     finally:
         back.close()
+    events = [e for e in RunDir.open(tmp_path / "run", identity(), resume=True).read_events()
+              if e["event"] == "demonstrations"]
+    assert len(events) == 1 and events[0]["demo_stages"] == "each" and events[0]["tries"] >= 12  # 3 on each of 4 stages
 
 
 def test_demonstrations_need_a_cube_and_free_fingers_and_a_smaller_share_of_the_batch():
