@@ -10,11 +10,13 @@ weights 0.001 (-Q) and 0.0078 (summed squared action error); the trainer's `demo
 `bc_weight` settings follow it (coher_kit/train/ddpg.py).
 
 The demonstrations here are played by `ScriptedPickAndPlace` (above the cube with open fingers,
-down, close, carry to the goal) on the curriculum's first stage with its obstacles removed (the
-env's difficulty 0: the script carries in a straight line), with the env's own tasks drawn from
-(seed, 7), before training starts. They are a function of (curriculum, seed, number) alone,
-so a resumed run plays them again instead of storing them. Only the episodes that end at their
-goal are kept, as recorded demonstrations would be.
+down, close, carry to the goal) before training starts, with the env's own tasks drawn from
+(seed, 7). Either once, on the curriculum's first stage with its obstacles removed (the env's
+difficulty 0: the script carries in a straight line; `demo_stages: first`), or on every stage with
+its obstacles (`demo_stages: each`, tasks from (seed, 7, stage)), the carry then following
+`CarryPlanner`'s path over and around them. They are a function of (curriculum, seed, number)
+alone, so a resumed run plays them again instead of storing them. Only the episodes that end at
+their goal are kept, as recorded demonstrations would be.
 """
 
 from __future__ import annotations
