@@ -34,7 +34,7 @@ ROWS = (
     ("push", "paper", "her", "her", ("bench_sample_efficiency_her.json",), "c"),
 )
 # per-seed records files (docs/results/), and the cells already shown by the rows above
-RECORDS = ("table1_runs.json", "panda_pick_and_place_runs.json")
+RECORDS = {"table1_runs.json": "d", "panda_pick_and_place_runs.json": "d", "forks_runs.json": "d, e"}  # file: notes
 SHOWN = {("push", "fast", "coher")}
 PAPER_MEDIANS = {("push", "coher"): (20450, 40), ("push", "her"): (27050, 40),
                  ("pick_and_place", "coher"): (18800, 20), ("pick_and_place", "her"): (31850, 20),
@@ -46,6 +46,9 @@ NOTES = {
     "c": "stopped unfinished; the paper's HER needs about 27,000 episodes, hours per seed on this machine",
     "d": "from the per-seed records in docs/results/; unfinished runs are stopped by a work session's end "
          "and censored there (docs/experiments/table1.md)",
+    "e": "a fork: the `fast-straightdemos` run of the same seed continued from its shift to the low wall (2,600 "
+         "episodes) with `demo_stages: each` and the corrected gripper start; its first two stages are that run's "
+         "(docs/experiments/pick_and_place_demos.md)",
 }
 
 
@@ -86,7 +89,7 @@ def table() -> str:
         mark = f" ({note})" if note else ""
         lines.append(f"| {task} | `{recipe}` | {shown}{mark} | {_seeds([r['seed'] for r in runs])} | "
                      f"{passed} of {len(runs)} | {_median(runs)} | {paper_text} |")
-    for (task, recipe, method), runs in _record_cells():
+    for (task, recipe, method), note, runs in _record_cells():
         median, seeds = PAPER_MEDIANS.get((task, method), (None, None))
         paper_text = f"{median:,} ({seeds} seeds)" if median else "-"
         passed = [r for r in runs if r["status"] == "passed"]
@@ -98,22 +101,25 @@ def table() -> str:
             text = "unfinished past " + ", ".join(
                 f"{r['episodes']:,}" + (f" ({len(r['shift_episodes'])} stages passed)" if r["shift_episodes"] else "")
                 for r in runs)
-        lines.append(f"| {task} | `{recipe}` | {method} (d) | {_seeds([r['seed'] for r in runs])} | "
+        lines.append(f"| {task} | `{recipe}` | {method} ({note}) | {_seeds([r['seed'] for r in runs])} | "
                      f"{len(passed)} of {len(runs)} | {text} | {paper_text} |")
     lines.append("")
     lines += [f"({k}) {text}." for k, text in NOTES.items()]
     return "\n".join(lines)
 
 
-def _record_cells() -> list[tuple[tuple[str, str, str], list[dict]]]:
-    """The records' (task, recipe, method) cells not in SHOWN, in a fixed order, runs by seed."""
+def _record_cells() -> list[tuple[tuple[str, str, str], str, list[dict]]]:
+    """The records' (task, recipe, method) cells not in SHOWN, in a fixed order, with their notes,
+    runs by seed."""
     cells: dict[tuple[str, str, str], list[dict]] = {}
-    for name in RECORDS:
+    notes: dict[tuple[str, str, str], str] = {}
+    for name, note in RECORDS.items():
         for r in json.loads((REPO / "docs" / "results" / name).read_text())["runs"]:
             key = (r["task"], r["recipe"], r["method"])
             if key not in SHOWN:
                 cells.setdefault(key, []).append(r)
-    return [(k, sorted(v, key=lambda r: r["seed"])) for k, v in sorted(cells.items())]
+                notes[key] = note
+    return [(k, notes[k], sorted(v, key=lambda r: r["seed"])) for k, v in sorted(cells.items())]
 
 
 def readme_copy(text: str) -> str:

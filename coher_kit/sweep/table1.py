@@ -51,6 +51,19 @@ def _run_facts(path: Path) -> dict:
                 metrics_wall = float(rows[-1].split(",")[header.index("wall_s")])
             except (ValueError, IndexError):
                 metrics_wall = None
+    events = []
+    if (path / "events.jsonl").is_file():
+        for line in (path / "events.jsonl").read_text().splitlines():
+            try:
+                ev = json.loads(line)
+            except ValueError:
+                continue
+            if isinstance(ev, dict):
+                events.append(ev)
+    if any(ev.get("event") == "forked" for ev in events):
+        # a fork's setup files are its source's: the code and host that trained it are in its own events
+        versions = next((ev["versions"] for ev in reversed(events) if isinstance(ev.get("versions"), dict)), versions)
+        machine = machine or next((ev["machine"] for ev in reversed(events) if isinstance(ev.get("machine"), dict)), {})
     return {"wall_s": summary.get("wall_s", metrics_wall), "cpu": machine.get("cpu_model"),
             "git_revision": versions.get("git_revision"), "git_dirty": versions.get("git_dirty"),
             "recipe": run.get("recipe")}

@@ -46,6 +46,24 @@ def test_collect_writes_records_of_run_directories(tmp_path):
         load_records(into)
 
 
+def test_a_forks_record_names_the_code_and_host_that_trained_it(tmp_path):
+    d = make_run(tmp_path / "sw", "coher", 0, [100, 200, 300, 400])
+    (d / "versions.json").write_text(json.dumps({"git_revision": "a" * 40, "git_dirty": False}))  # its source's
+    mine = {"git_revision": "b" * 40, "git_dirty": False}
+    events = [{"event": "forked", "episodes": 200, "versions": {"git_revision": "c" * 40, "git_dirty": True}},
+              {"event": "resumed", "episodes": 200, "versions": mine, "machine": {"cpu_model": "Some CPU"}}]
+    (d / "events.jsonl").write_text("".join(json.dumps(e) + "\n" for e in events))
+    into = tmp_path / "records.json"
+    collect([tmp_path / "sw"], into, "fast-fork", None, "2026-12-24")
+    (got,) = load_records(into)
+    assert (got["git_revision"], got["git_dirty"], got["cpu"]) == ("b" * 40, False, "Some CPU")
+    # a run that was not forked keeps its own setup files' revision through its resumes
+    (d / "events.jsonl").write_text(json.dumps(events[1]) + "\n")
+    other = tmp_path / "other.json"
+    collect([tmp_path / "sw"], other, "fast", None, "2026-12-24")
+    assert load_records(other)[0]["git_revision"] == "a" * 40
+
+
 def test_cells_count_finished_and_unfinished_runs_and_pair_coher_with_her():
     records = [rec("coher", s, "passed", e) for s, e in ((0, 100), (1, 200), (2, 300))]
     records += [rec("her", 0, "passed", 500), rec("her", 1, "budget", 1000), rec("her", 2, "stopped", 400)]
