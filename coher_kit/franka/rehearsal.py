@@ -164,12 +164,16 @@ def cell_curricula(doc: LayoutDoc, error_m: float, cells: int, rng: np.random.Ge
     return nominal, real, shifts
 
 
-def _observed(obs: dict, cube: np.ndarray, prev_cube: np.ndarray | None) -> dict:
-    """The observation with the cube's position (and what follows from it) replaced by an estimate."""
+def _observed(obs: dict, cube: np.ndarray, prev_cube: np.ndarray | None, prev_grip: np.ndarray | None = None) -> dict:
+    """The observation with the cube's position (and what follows from it) replaced by an estimate.
+    The cube's velocity relative to the grip becomes the two displacements of the last step, both
+    differenced (`prev_grip`): a camera gives no instantaneous velocity, and a displacement less an
+    instantaneous velocity (smaller while the mocap eases off) would show a held cube sliding."""
     o = obs["observation"].copy()
     grip = o[0:3]
     if prev_cube is not None:
-        o[14:17] = (cube - prev_cube) - o[20:23]  # cube displacement per step relative to the grip's
+        grip_step = o[20:23] if prev_grip is None else grip - prev_grip
+        o[14:17] = (cube - prev_cube) - grip_step  # cube displacement per step relative to the grip's
     o[3:6], o[6:9] = cube, cube - grip
     return {"observation": o, "achieved_goal": cube.copy(), "desired_goal": obs["desired_goal"].copy()}
 
@@ -185,13 +189,13 @@ def play_episode(policy, backend: EnvBackend, adapter: CommandAdapter, p: Pertur
         policy.reset()
     camera = CubeCamera(p, backend.env.dt, rng)
     pending: collections.deque[np.ndarray] = collections.deque()  # actions on their way to the robot
-    prev_cube, start_gripper = None, adapter.latch.state
+    prev_cube, prev_grip, start_gripper = None, None, adapter.latch.state
     executed = start_gripper  # what the fingers were last told
     while not (backend.terminated or backend.truncated):
         true = backend.obs["observation"]
         cube = camera.estimate(true[3:6].copy(), true[0:3].copy(), executed == "clamp")
-        obs = _observed(backend.obs, cube, prev_cube) if p.camera else backend.obs
-        prev_cube = cube
+        obs = _observed(backend.obs, cube, prev_cube, prev_grip) if p.camera else backend.obs
+        prev_cube, prev_grip = cube, true[0:3].copy()
         if predict_latency and p.latency_steps > 0:
             held = executed == "clamp" and float(np.linalg.norm(cube - true[0:3])) < GRASPED_M
             obs = predict_ahead(obs, p.latency_steps, held)

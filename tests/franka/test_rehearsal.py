@@ -63,6 +63,38 @@ def test_the_camera_is_noisy_and_drops_frames_and_the_gripper_reports_a_held_cub
     assert not np.allclose(cam.estimate(cube, near + [0, 0, 0.2], clamped=False), near + [0, 0, 0.2] + offset)
 
 
+def test_a_perfect_camera_shows_a_held_cube_still_against_the_gripper(open_table):
+    """The camera's cube velocity is a displacement per step; the grip's it is taken against must be
+    one too (the observation's own grip velocity is instantaneous, below the step's mean while the
+    arm eases off), or a cube held in the fingers looks as if it slid."""
+    from coher_kit.franka.adapter import CommandAdapter
+    from coher_kit.franka.backends import EnvBackend
+    from coher_kit.franka.rehearsal import play_episode
+    from coher_kit.sim.env import StageEnv
+
+    class Carry(ScriptedPick):
+        seen: list
+
+        def act(self, obs):
+            self.seen.append(np.append(obs["observation"], self.closing))  # > 3: carrying it to the goal
+            return super().act(obs)
+
+    env = StageEnv(PICK_AND_PLACE, stage=0)
+    try:
+        adapter = CommandAdapter.from_layout(open_table)
+        pol = Carry()
+        pol.seen = []
+        p = Perturbations(camera_noise_m=0.0, camera_hz=1e6, drop_rate=0.0).only("camera")
+        assert play_episode(pol, EnvBackend(env, adapter), adapter, p, seed=0, rng=np.random.default_rng(0)) == 1.0
+        obs = np.array(pol.seen)
+        carrying = np.linalg.norm(obs[:, 20:23], axis=1) > 0.005  # the gripper moving, the cube in it
+        carrying &= obs[:, 25] > 3
+        assert carrying.sum() >= 5
+        assert np.abs(obs[carrying, 14:17]).max() < 0.002  # it moved 5+ mm a step, the cube with it
+    finally:
+        env.close()
+
+
 def test_a_slow_camera_repeats_frames_between_its_shots():
     cam = CubeCamera(Perturbations(camera_noise_m=0.001, camera_hz=10.0, drop_rate=0.0), 0.04, np.random.default_rng(1))
     seen = [tuple(cam.estimate(np.array([1.0, 1.0, 0.4]), np.zeros(3), False)) for _ in range(25)]  # 1 s
