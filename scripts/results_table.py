@@ -46,9 +46,9 @@ NOTES = {
     "c": "stopped unfinished; the paper's HER needs about 27,000 episodes, hours per seed on this machine",
     "d": "from the per-seed records in docs/results/; unfinished runs are stopped by a work session's end "
          "and censored there (docs/experiments/table1.md)",
-    "e": "a fork: the `fast-straightdemos` run of the same seed continued from its shift to the low wall (2,600 "
-         "episodes) with `demo_stages: each` and the corrected gripper start; its first two stages are that run's "
-         "(docs/experiments/pick_and_place_demos.md)",
+    "e": "a fork: the `fast-straightdemos` run of the same seed continued from its shift to the low wall (Fetch "
+         "2,600 episodes, Panda 1,800) with `demo_stages: each` and the corrected gripper start; its first two stages "
+         "are that run's (docs/experiments/pick_and_place_demos.md)",
 }
 
 
