@@ -23,11 +23,10 @@ tasks:
   # is never lifted they are table goals (docs/experiments/pick_and_place_grasp.md).
   pick_and_place:
     result: >-
-      pick_and_place, coher, seed 10, with straight-line demonstrations of the open table: the open
-      table passed at 800 training episodes and the high wall at 2,600 (the paper's means 6,411 and
-      2,576; without demonstrations no run left the open table in 9,000-13,900), then 0.00 on the
-      low wall to 7,000; forked at 2,600 with demonstrations on each stage: test success 0.2-0.4
-      on the low wall within 400 episodes (docs/experiments/pick_and_place_demos.md)
+      pick_and_place, coher, seed 10: every stage passed at 2,350 training episodes (800, 1,000,
+      1,500, 2,350; the paper's median 18,800), one seed so far (docs/experiments/table1.md); with
+      straight demonstrations of the open table instead, 0.00 on the low wall to 7,000
+      (docs/experiments/pick_and_place_demos.md)
     config:
       demo_episodes: 100
       demo_stages: each
