@@ -158,15 +158,20 @@ class ScriptedPickAndPlace:
 
     With `planner` (a function of no arguments returning a CarryPlanner or None, called when the
     carry starts) the carry follows the planner's path around the obstacles, aiming `LOOKAHEAD_M`
-    ahead along it; without one, or where it finds no path, a straight line to the goal."""
+    ahead along it; without one, or where it finds no path, a straight line to the goal. `reset`
+    starts a new episode (as `rehearse` calls it)."""
 
     HOVER_M = 0.08  # height above the cube of the first waypoint
     CLOSE_STEPS = 6  # steps the fingers close before the carry starts
     LOOKAHEAD_M = 0.03
 
     def __init__(self, planner: Callable[[], CarryPlanner | None] | None = None):
-        self.phase, self.closed_for = "above", 0
-        self.planner, self.path, self.along = planner, None, 0.0
+        self.planner = planner
+        self.reset()
+
+    def reset(self) -> None:
+        """Back to the first phase, with no path: a new episode."""
+        self.phase, self.closed_for, self.path, self.along = "above", 0, None, 0.0
 
     def act(self, obs: dict) -> np.ndarray:
         o = obs["observation"]
@@ -190,6 +195,8 @@ class ScriptedPickAndPlace:
         else:
             target, g = (goal if self.path is None else self._carrot(grip)), -1.0
         return np.array([*np.clip((target - grip) / 0.05, -1.0, 1.0), g], dtype=np.float32)
+
+    __call__ = act
 
     def _carrot(self, grip: np.ndarray) -> np.ndarray:
         """The path point LOOKAHEAD_M beyond the grip's projection on the path (never going back)."""

@@ -242,12 +242,14 @@ class Trainer:
             if cfg.grasp_start_share > 0 and (not vec.call("accepts_task_options")[0] or not free_fingers):
                 raise ValueError(f"grasp_start_share: {task.name} has no cube to grasp with free fingers "
                                  "(a pick_and_place curriculum has)")
-            self.demos, self._demo_tries = None, 0
+            self._demo_sets: dict[int, EpisodeReplay] = {}  # stage (0 with demo_stages first) -> demonstrations
+            self._demo_tries = 0
             if cfg.demo_episodes > 0:
                 if not free_fingers or not getattr(self._reward_env.unwrapped, "has_object", False):
                     raise ValueError(f"demo_episodes: the scripted demonstrations pick and place a cube with free "
                                      f"fingers, and {task.name} has none (a pick_and_place curriculum has)")
-                self.demos, self._demo_tries = self._record_demos(o, g, a, self.scheduler.start().stage)
+                self._demo_tries = self._record_demos(o, g, a, self.scheduler.start().stage)
+            self._demo_n = demo_batch(cfg) if self._demo_sets else 0  # demonstrations' rows in a batch
             self._auto = isinstance(self.scheduler, DifficultyScheduler)
             if self._auto and not callable(getattr(self._reward_env, "set_difficulty", None)):
                 raise ValueError(f"difficulty auto: the env of {task.name} cannot scale its obstacles "
@@ -281,17 +283,16 @@ class Trainer:
         self._ckpt_good: str | None = None
         self._env_state: dict | None = None  # the reset streams of a checkpoint, continued by run()
 
-    def _record_demos(self, o: int, g: int, a: int, start: int) -> tuple[EpisodeReplay, int]:
+    def _record_demos(self, o: int, g: int, a: int, start: int) -> int:
         """The demonstrations' own buffers (coher_kit/train/demos.py), one for the run or, with
         demo_stages each, one per stage from `start` on (all recorded now: a stage the script
         cannot solve fails the run at its start, not hours in); the normaliser updated with a batch
         of the first (as the baselines HER code does when it loads its demonstrations). Returns the
-        buffer of `start` and the scripted episodes played."""
+        scripted episodes played."""
         from coher_kit.train.demos import record_demonstrations
 
         cfg, tries = self.cfg, 0
         each = cfg.demo_stages == "each"
-        self._demo_sets: dict[int, EpisodeReplay] = {}
         for stage in range(start, self.task.num_stages) if each else [0]:
             eps = record_demonstrations(self.task, cfg.demo_episodes, cfg.seed, stage, obstacles=each)
             demos = EpisodeReplay(
@@ -303,12 +304,15 @@ class Trainer:
             tries += int(eps["tries"])
         first = self._demo_sets[start if each else 0]
         self.agent.update_normalizer(first.sample(cfg.batch_size, self.rng))
-        return first, tries
+        return tries
 
-    def _demos_for(self, stage: int) -> None:
-        """With demo_stages each: the batches take the demonstrations of `stage` from now on."""
-        if self.demos is not None and self.cfg.demo_stages == "each":
-            self.demos = self._demo_sets[stage]
+    @property
+    def demos(self) -> EpisodeReplay | None:
+        """The demonstrations the batches draw from now (the current stage's with demo_stages
+        each, so a shift or a resume switches them), or None without demonstrations."""
+        if not self._demo_sets:
+            return None
+        return self._demo_sets[self.state.stage if self.cfg.demo_stages == "each" else 0]
 
     def _apply_difficulty(self) -> None:
         """Scale the obstacles of every env copy (training and test) to the scheduler's s."""
@@ -349,7 +353,7 @@ class Trainer:
         return self.goals is not None and (stages is None or self.state.stage in stages)
 
     def _batch(self) -> ReplaySamples:
-        k = demo_batch(self.cfg) if self.demos is not None else 0
+        k = self._demo_n
         if self.batches is not None:  # CHER's selection, the demonstrations' transitions added to it
             main = self.batches.sample(self.replay, self.rng)
         else:
@@ -475,7 +479,7 @@ class Trainer:
         for batches in self._pending:
             for _ in range(batches):
                 self._acc.add(self.agent.update(self._batch(), parallel=False if busy is not None and busy() else None,
-                                                demo_n=demo_batch(self.cfg) if self.demos is not None else 0))
+                                                demo_n=self._demo_n))
                 if self.cfg.target_update == "batch":
                     self.agent.update_targets()
             if self.cfg.target_update == "episode":
@@ -551,7 +555,6 @@ class Trainer:
                                            **dataclasses.asdict(shift), "env_steps": self.env_steps})
             if shift.to_stage is not None:
                 self.rollouts.set_stage(shift.to_stage)
-                self._demos_for(shift.to_stage)
                 if self.goals is not None:
                     self.goals.new_stage()
         if self.reporter is not None:
@@ -667,7 +670,6 @@ class Trainer:
         # checkpoints of older versions lack it: the last evaluation's episodes, kept beside
         sched.setdefault("evaluated_at", max(0, int(state["last_eval_episodes"])))
         self.state = self.scheduler.restore(sched)
-        self._demos_for(self.state.stage)
         self.replay.load_state_dict(replay, stages=self._stages_of(state["shifts"]))
         self.env_steps, self.wall_offset_s = int(state["env_steps"]), float(state["wall_s"])
         self._t0 = time.perf_counter()

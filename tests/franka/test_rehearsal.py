@@ -17,7 +17,8 @@ from coher_kit.franka.layout import build_layout
 from coher_kit.franka.mounting import DEFAULT_MOUNTING
 from coher_kit.franka.rehearsal import (CONDITIONS, GRASPED_M, CubeCamera, Perturbations, RehearsalError,
                                         cell_curricula, rehearse)
-from tests.franka.conftest import PICK_AND_PLACE, ROOT, ScriptedPick
+from coher_kit.train.demos import ScriptedPickAndPlace
+from tests.franka.conftest import PICK_AND_PLACE, ROOT
 
 TINY = ROOT / "tests" / "train" / "fixtures" / "tiny.yaml"
 
@@ -28,7 +29,7 @@ def open_table(pick_and_place):
 
 
 def test_a_scripted_pick_keeps_its_success_under_a_real_cells_perturbations(open_table):
-    r = rehearse(ScriptedPick(), open_table, episodes=8, seed=0)
+    r = rehearse(ScriptedPickAndPlace(), open_table, episodes=8, seed=0)
     assert list(r["conditions"]) == list(CONDITIONS)
     assert r["conditions"]["nominal"]["successes"] == 8
     assert r["conditions"]["all"]["success"] >= 0.9 * r["conditions"]["nominal"]["success"]
@@ -36,9 +37,10 @@ def test_a_scripted_pick_keeps_its_success_under_a_real_cells_perturbations(open
 
 
 def test_a_camera_worse_than_the_grasp_tolerance_breaks_the_grasp(open_table):
-    """The perturbation really reaches the policy: 2 cm of camera noise (the fingers close within 8 mm)."""
-    p = Perturbations(camera_noise_m=0.02, drop_rate=0.0)
-    r = rehearse(ScriptedPick(), open_table, episodes=8, seed=0, perturbations=p, conditions=("nominal", "camera"))
+    """The perturbation really reaches the policy: 3 cm of camera noise (the script closes the
+    fingers once the cube it sees is within 1 cm of the grip)."""
+    p = Perturbations(camera_noise_m=0.03, drop_rate=0.0)
+    r = rehearse(ScriptedPickAndPlace(), open_table, episodes=8, seed=0, perturbations=p, conditions=("nominal", "camera"))
     assert r["conditions"]["nominal"]["successes"] == 8
     assert r["conditions"]["camera"]["successes"] <= 4
     assert "ratio_all_to_nominal" not in r
@@ -72,11 +74,11 @@ def test_a_perfect_camera_shows_a_held_cube_still_against_the_gripper(open_table
     from coher_kit.franka.rehearsal import play_episode
     from coher_kit.sim.env import StageEnv
 
-    class Carry(ScriptedPick):
+    class Carry(ScriptedPickAndPlace):
         seen: list
 
         def act(self, obs):
-            self.seen.append(np.append(obs["observation"], self.closing))  # > 3: carrying it to the goal
+            self.seen.append(np.append(obs["observation"], self.phase == "carry"))  # carrying it to the goal
             return super().act(obs)
 
     env = StageEnv(PICK_AND_PLACE, stage=0)
@@ -88,7 +90,7 @@ def test_a_perfect_camera_shows_a_held_cube_still_against_the_gripper(open_table
         assert play_episode(pol, EnvBackend(env, adapter), adapter, p, seed=0, rng=np.random.default_rng(0)) == 1.0
         obs = np.array(pol.seen)
         carrying = np.linalg.norm(obs[:, 20:23], axis=1) > 0.005  # the gripper moving, the cube in it
-        carrying &= obs[:, 25] > 3
+        carrying &= obs[:, 25] == 1
         assert carrying.sum() >= 5
         assert np.abs(obs[carrying, 14:17]).max() < 0.002  # it moved 5+ mm a step, the cube with it
     finally:

@@ -12,7 +12,8 @@ from coher_kit.franka.layout import build_layout
 from coher_kit.franka.mounting import DEFAULT_MOUNTING, Mounting
 from coher_kit.sim.env import StageEnv
 
-from tests.franka.conftest import PICK_AND_PLACE, ScriptedPick
+from coher_kit.train.demos import ScriptedPickAndPlace
+from tests.franka.conftest import PICK_AND_PLACE
 
 
 @pytest.fixture(scope="module")
@@ -29,7 +30,7 @@ def test_adapter_drives_full_episodes(env, pick_and_place, mount):
     backend = EnvBackend(env, adapter)
     for seed in range(3):
         backend.reset(seed=seed)
-        policy = ScriptedPick()
+        policy = ScriptedPickAndPlace()
         steps, changes = 0, []
         while not backend.truncated:
             action = policy(backend.obs)
