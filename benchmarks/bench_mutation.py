@@ -217,6 +217,39 @@ EQUIVALENT: dict[tuple[str, str], str] = {
         "the point is moved into the float box frame by the subtraction that follows: integer input gives the same floats",
     ("curriculum/sampling.py", "return bool(self.boxes.overlaps(np.asarray(point, )[None], self.clearance_m)[0])"):
         "the point is moved into the float box frame by the subtraction that follows: integer input gives the same floats",
+    ("curriculum/checks.py", "if len(poly) == 1:"):
+        "a clip keeps no vertex or at least three (a polygon kept in part gains two crossing points), and an "
+        "empty polygon stays empty through the clips that follow",
+    ("curriculum/checks.py", "poly = np.array(out).reshape(-2, 2)"):
+        "numpy reads any negative size as the unknown one, as -1",
+    ("curriculum/checks.py", "pts = np.stack(np.meshgrid(xs, ys), axis=-1).reshape(-2, 2)"):
+        "numpy reads any negative size as the unknown one, as -1",
+    ("curriculum/checks.py", "clipped = _clip_polygon(box_footprint_xy(ob.center_m[:2], ob.size_m[:3], ob.yaw_deg), lo, hi)"):
+        "box_footprint_xy reads only the width and the depth, size_xy[0] and size_xy[1]",
+    ("curriculum/checks.py", "corners = box_footprint_xy(ob.center_m[:2], ob.size_m[:3], ob.yaw_deg)"):
+        "box_footprint_xy reads only the width and the depth, size_xy[0] and size_xy[1]",
+    ("curriculum/checks.py", "return np.stack([c * d[..., 0] + s * d[..., 1], -s * d[..., 0] + c * d[..., 1]], axis=+1)"):
+        "both callers pass points (n, 2): their components (n,) stack along axis 1 as along -1",
+    ("curriculum/checks.py", "loc = _local_xy(ob, np.asarray(p[:2], dtype=None)[None])[0]"):
+        "the point is first subtracted from the obstacle's float centre, so integer coordinates give the same floats "
+        "(and both callers pass floats)",
+    ("curriculum/checks.py", "loc = _local_xy(ob, np.asarray(p[:2], )[None])[0]"):
+        "the point is first subtracted from the obstacle's float centre, so integer coordinates give the same floats "
+        "(and both callers pass floats)",
+    ("curriculum/checks.py", "grip=np.asarray(cur.gripper.start_m, dtype=None),"):
+        "pydantic stores start_m as floats (it converts integers), so the array is float64 either way",
+    ("curriculum/checks.py", "grip=np.asarray(cur.gripper.start_m, ),"):
+        "pydantic stores start_m as floats (it converts integers), so the array is float64 either way",
+    ("curriculum/checks.py", "dist = min(_segment_distance(p, a, b) for a, b in zip(corners, np.roll(corners, +1, axis=0)))"):
+        "the same four edges, each walked the other way: a point's distance from a segment does not depend on its "
+        "direction (the same up to rounding, 1e-17 m)",
+    ("curriculum/checks.py", "return \"warning\", WARN_START_BELOW.format(mm=depth * 1e3, fetch=FETCH_START_DEPTH_M * 1001.0)"):
+        "Fetch's depth is printed without decimals: 45.045 mm prints 45, as 45.0 does",
+    ("curriculum/checks.py", "break  # goals in the air can pass over obstacles"):
+        "the goal region is the last of the regions: leaving the loop there skips nothing",
+    ("curriculum/checks.py", "if i >= 0 and rs.model_copy(update={\"index\": i - 1, \"name\": resolved[i - 1].name}) == resolved[i - 1]:"):
+        "for the first stage the copy gets index -1, which no resolved stage has (they count from 0), so it never "
+        "equals the last stage",
     ("sweep/stats.py", "done = np.array([r.episodes_to_solve for r in mine if r.solved], dtype=None)"):
         "the episode counts are integers: numpy's mean, median and std give the same floats from an integer array, and min and max pass through int()",
     ("sweep/stats.py", "done = np.array([r.episodes_to_solve for r in mine if r.solved], )"):

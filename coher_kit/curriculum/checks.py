@@ -158,18 +158,20 @@ def _segment_distance(p: np.ndarray, a: np.ndarray, b: np.ndarray) -> float:
 
 def _sampler_probe(cur: Curriculum, stage) -> list[tuple[str, str]]:
     """(label, message) for each region where the env's rejection sampler finds no place for the
-    cube or the goal of `stage` (the same samplers and heights as coher_kit.sim.env builds, which
-    would raise SamplingError when the env is made)."""
+    cube or the goal of `stage`: the samplers coher_kit.sim.env builds, drawn as its probe at
+    construction draws them (one generator of seed 0, the cube first), which would raise
+    SamplingError when the env is made. The env rests the cube at its settled height, this probe at
+    the nominal one."""
     boxes = Boxes.of_stage(stage, world_from_table_m(cur.robot))
     if not boxes.names:
         return []
     cube, goal = stage_samplers(cur, boxes, {"index": stage.index, "stage": stage.name})
     samplers = [("object region", "cube", cube)] if cube is not None else []
     samplers.append(("goal region", "goal", goal))
-    out = []
+    out, probe = [], np.random.default_rng(0)
     for label, what, sampler in samplers:
         try:
-            sampler.sample(np.random.default_rng(0))
+            sampler.sample(probe)
         except SamplingError:
             out.append((label, f"the env finds no place for the {what} in the {label} clear of the obstacles "
                         f"({', '.join(boxes.names)}; {MAX_BATCHES * BATCH} random tries, {CONTACT_MARGIN_M * 1000:g} mm "
