@@ -402,13 +402,37 @@ def _diffs(work: Path, env: dict, names: list[str], rel: str) -> dict[str, str]:
     return json.loads(out.stdout.strip().splitlines()[-1])
 
 
-def _locate(source: list[str], diff: str) -> tuple[int, str, str]:
-    """(line number in the module, original line, mutated line) of a one-line mutant's diff."""
+def _mutated_function(mutant: str) -> str:
+    """The qualified name of the function a mutant changes, from mutmut's name for it
+    (x_func__mutmut_3 -> func; x\u01c1Class\u01c1method__mutmut_3 -> Class.method)."""
+    stem = mutant.split(".")[-1].rsplit("__mutmut_", 1)[0]
+    if stem.startswith("x\u01c1"):
+        return ".".join(part for part in stem[2:].split("\u01c1") if part)
+    return stem[2:] if stem.startswith("x_") else stem
+
+
+def _span(tree: ast.Module, qualified: str) -> tuple[int, int] | None:
+    """First and last line of a module-level function or a method (Class.method)."""
+    cls, _, name = qualified.rpartition(".")
+    scope = tree.body
+    if cls:
+        scope = next((n.body for n in tree.body if isinstance(n, ast.ClassDef) and n.name == cls), [])
+    for node in scope:
+        if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef)) and node.name == name:
+            return node.lineno, node.end_lineno or node.lineno
+    return None
+
+
+def _locate(source: list[str], diff: str, span: tuple[int, int] | None = None) -> tuple[int, str, str]:
+    """(line number in the module, original line, mutated line) of a one-line mutant's diff; the
+    line is looked for inside `span` (the mutated function's lines) first, as the same line may
+    stand in two functions."""
     minus = [ln[1:] for ln in diff.splitlines() if ln.startswith("-") and not ln.startswith("---")]
     plus = [ln[1:] for ln in diff.splitlines() if ln.startswith("+") and not ln.startswith("+++")]
     was, now = (minus[0] if minus else ""), (plus[0] if plus else "")
     hits = [i + 1 for i, ln in enumerate(source) if ln.strip() == was.strip()]
-    return (hits[0] if hits else 0), was.strip(), now.strip()
+    inside = [h for h in hits if span is not None and span[0] <= h <= span[1]]
+    return ((inside or hits or [0])[0]), was.strip(), now.strip()
 
 
 def _function_of(tree: ast.Module, line: int) -> str:
@@ -458,9 +482,10 @@ def measure(root: Path, target: Target, prior: dict | None = None) -> dict:
     diffs = _diffs(work, env, not_killed, rel)
     out = Outcome(killed=sum(STATUS.get(v) == "killed" for v in codes.values()) + (prior or {}).get("killed", 0))
     for name in not_killed:
-        line, was, now = _locate(source, diffs.get(name, ""))
+        func = _mutated_function(name)
+        line, was, now = _locate(source, diffs.get(name, ""), _span(tree, func))
         status = STATUS.get(codes[name], f"exit {codes[name]}")
-        row = {"at": f"{rel}:{line}", "function": _function_of(tree, line), "mutant": name.split(".")[-1],
+        row = {"at": f"{rel}:{line}", "function": func or _function_of(tree, line), "mutant": name.split(".")[-1],
                "was": was, "now": now, "status": status}
         reason = EQUIVALENT.get((target.path, now))
         if reason and status in ("survived", "no tests"):

@@ -46,6 +46,23 @@ class DirLock:
     def held(self) -> bool:
         return self._fd is not None
 
+    def check(self) -> None:
+        """Raise LockHeld if a live process holds the lock now; creates and changes nothing (a
+        cheap early test: only acquire() makes the directory this process's)."""
+        if self._fd is not None:
+            return
+        try:
+            fd = os.open(self.path, os.O_RDONLY)
+        except FileNotFoundError:
+            return
+        try:
+            fcntl.flock(fd, fcntl.LOCK_SH | fcntl.LOCK_NB)
+        except BlockingIOError:
+            holder = _describe(os.pread(fd, 4096, 0).decode("utf-8", "replace")) or "another process"
+            raise LockHeld(ERR_HELD.format(dir=self.directory, holder=holder, what=self.what)) from None
+        finally:
+            os.close(fd)  # closing frees the shared lock taken above
+
     def acquire(self) -> str | None:
         """Take the lock (LockHeld if a live process has it). Returns a one-line note when a stale
         lock of a process that is gone was taken over, else None."""

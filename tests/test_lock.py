@@ -20,6 +20,7 @@ from coher_kit.cli import app
 REPO = Path(__file__).resolve().parents[1]
 REACH = REPO / "curricula" / "reach_wall.yaml"
 TINY = REPO / "tests" / "train" / "fixtures" / "tiny.yaml"
+PICK_AND_PLACE = REPO / "curricula" / "pick_and_place.yaml"
 HOLD = ("import sys, time\nfrom coher_kit._lock import DirLock\nDirLock(sys.argv[1]).acquire()\n"
         "print('held', flush=True)\ntime.sleep(600)\n")
 
@@ -73,6 +74,40 @@ def test_train_refuses_a_run_directory_another_process_writes(tmp_path, holder):
     assert r.exit_code == 0, r.output
     assert f"took over the lock of pid {p.pid}" in r.stderr
     assert (run / "summary.json").is_file()
+
+
+def test_train_refuses_a_held_run_directory_before_recording_demonstrations(tmp_path, holder, monkeypatch):
+    """The run directory's checks come first: a lock held by another process is reported at once,
+    not after the scripted episodes that the demonstrations take (a minute on the Panda)."""
+    import coher_kit.train.demos as demos
+
+    def recorded(*args, **kwargs):
+        raise AssertionError("demonstrations recorded before the run directory was checked")
+
+    monkeypatch.setattr(demos, "record_demonstrations", recorded)
+    run = tmp_path / "run"
+    p = holder(run)
+    r = CliRunner().invoke(app, ["train", str(PICK_AND_PLACE), "--set", "demo_episodes=2", "--run-dir", str(run),
+                                 "--no-progress", "--max-episodes", "2"])
+    assert r.exit_code == 1, r.output
+    assert r.stderr.startswith(f"error: coher-kit train: {run}: in use by pid {p.pid} on ") and r.stderr.count("\n") == 1
+    assert sorted(x.name for x in run.iterdir()) == [".lock"]  # nothing written, the holder's lock file kept
+    with pytest.raises(LockHeld):  # the check took nothing from the holder
+        DirLock(run).check()
+
+
+def test_check_reports_a_live_holder_and_creates_nothing(tmp_path, holder):
+    DirLock(tmp_path / "none").check()
+    assert not (tmp_path / "none").exists()
+    p = holder(tmp_path / "run")
+    with pytest.raises(LockHeld, match=rf"in use by pid {p.pid} on "):
+        DirLock(tmp_path / "run").check()
+    p.kill()
+    p.wait()
+    DirLock(tmp_path / "run").check()  # a dead holder's lock is free: no error
+    lock = DirLock(tmp_path / "run")
+    assert lock.acquire().startswith(f"{tmp_path / 'run'}: took over the lock of pid {p.pid}")  # check left it as it was
+    lock.release()
 
 
 def test_sweep_refuses_a_sweep_directory_another_sweep_writes(tmp_path, holder):

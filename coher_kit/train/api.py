@@ -137,6 +137,7 @@ def prepare_training(file: Path, method: str | None = None, seed: int | None = N
         cfg, probe = _resolve_kernels(cfg)
         root = run_dir or default_run_dir(task.name, cfg.method, cfg.seed)
     identity = RunIdentity(task.name, task_sha256(text), cfg.method, cfg.seed)
+    RunDir.check(root, identity, resume)  # at once, not after the demonstrations are recorded
     trainer = Trainer(task, cfg, None, reporter)  # fails (device, env) before anything is written
     try:
         rd = trainer.run_dir = RunDir.open(root, identity, resume=resume, meta=None if resume else {"recipe": recipe})

@@ -257,7 +257,21 @@ class RunDir:
         return run
 
     @classmethod
-    def _open_locked(cls, root: Path, identity: RunIdentity, resume: bool, meta: dict | None) -> RunDir:
+    def check(cls, root: Path, identity: RunIdentity, resume: bool) -> None:
+        """The checks of `open` without its lock or its writes: RunDirError where `root` cannot hold
+        this run, or another process writes it now. Cheap, for a caller with slow work (recording
+        demonstrations) to do before `open`, which checks again under the lock."""
+        root = Path(root)
+        if resume and not root.is_dir():
+            raise RunDirError(f"{root}: no run to resume here (no run.json); drop --resume to start one")
+        try:
+            DirLock(root, "run directory").check()
+        except LockHeld as e:
+            raise RunDirError(str(e)) from None
+        cls._check_identity(root, identity, resume)
+
+    @classmethod
+    def _check_identity(cls, root: Path, identity: RunIdentity, resume: bool) -> None:
         existing = cls._read_identity(root) if root.exists() else None
         if resume:
             if existing is None:
@@ -267,12 +281,18 @@ class RunDir:
                     raise RunDirError(f"{root}: the curriculum file differs from the one this run was started "
                                       f"with ({root / 'curriculum.yaml'}); resume with that file")
                 raise RunDirError(f"{root}: holds another run ({existing.describe()}), not {identity.describe()}")
-            return cls(root, identity)
+            return
         if existing is not None:
             raise RunDirError(f"{root}: already holds a run ({existing.describe()}); "
                               "pass --resume to continue it or choose another --run-dir")
         if root.exists() and any(p.name != LOCK_NAME for p in root.iterdir()):
             raise RunDirError(f"{root}: directory is not empty and holds no coher-kit run; choose another --run-dir")
+
+    @classmethod
+    def _open_locked(cls, root: Path, identity: RunIdentity, resume: bool, meta: dict | None) -> RunDir:
+        cls._check_identity(root, identity, resume)
+        if resume:
+            return cls(root, identity)
         root.mkdir(parents=True, exist_ok=True)
         run = cls(root, identity)
         write_atomic(root / "run.json", json.dumps({"format": FORMAT, **identity.__dict__, **(meta or {})}, indent=2) + "\n")

@@ -147,3 +147,19 @@ def test_slug_keeps_file_name_characters_and_joins_the_rest():
     assert slug("Push-v1.2_a") == "Push-v1.2_a"
     assert slug("my stage / 2") == "my_stage_2"
     assert slug("é") == "_"
+
+
+def test_a_curriculum_whose_checks_were_deferred_names_its_problems_when_its_stages_are_asked_for():
+    """The loader builds the model with `defer_checks` (it reports the problems with file lines);
+    asking such a model for its resolved stages raises them all, each with its path."""
+    d = {"name": "t", "task": "push", "episode_steps": 10,
+         "object": {"region": {"x_m": [-0.1, 0.1], "y_m": [0.1, 0.2]}},
+         "goal": {"region": {"x_m": [-0.1, 0.1], "y_m": [-0.2, -0.1]}},
+         "gripper": {"start_m": [0, 0, 0.1]},
+         "stages": [{"name": "s0", "delta": 0.5, "remove": ["zz"]},
+                    {"name": "s1", "delta": 0.5, "obstacles": [_box("c"), _box("c", 0.1)]}]}
+    cur = Curriculum.model_validate(d, context={"defer_checks": True})
+    with pytest.raises(ValueError) as e:
+        cur.resolved_stages()
+    assert str(e.value) == ("stages[0].remove[0]: unknown obstacle 'zz' (present: none); "
+                            "stages[1].obstacles[1].name: duplicate obstacle name 'c'")

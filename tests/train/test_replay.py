@@ -422,3 +422,19 @@ def test_a_scaled_reward_passes_the_infos_through():
     infos = np.array([{"a": 1}, {"a": 2}])
     scaled_threshold(fn, 0.5)(np.zeros((2, 2)), np.zeros((2, 2)), infos)
     assert seen[0] is infos
+
+
+def test_a_sample_carries_the_action_taken_and_which_goals_were_relabelled():
+    """Each transition's action is the one stored at its (episode, step); `her` marks the
+    transitions whose goal is an achieved goal of the future (the others keep the desired one)."""
+    buf = make(capacity=3, her_ratio=0.5)
+    for tag in (0, 10, 20):
+        obs, ag, g, _ = episode(tag)
+        act = np.stack([np.full(T, tag), np.arange(T)], -1)[None].astype(np.float32)  # (tag, t)
+        buf.add(obs, ag, g, act)
+    s = buf.sample(400, np.random.default_rng(3))
+    np.testing.assert_array_equal(s.a[:, 0], s.o[:, 0])  # the episode's tag
+    np.testing.assert_array_equal(s.a[:, 1], s.t)
+    assert s.her.dtype == bool and 0.4 < s.her.mean() < 0.6
+    np.testing.assert_array_equal(s.g[s.her, 1], s.future[s.her])  # ag = (tag, step): the future step
+    np.testing.assert_array_equal(s.g[~s.her, 1], -1.0)  # the desired goal's marker
