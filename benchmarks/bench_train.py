@@ -13,7 +13,9 @@ a collector process (collector=process) and the actor's and critic's gradients a
 threads (parallel_grads) once the collector has finished its episode, on one while it plays
 (grads_yield); "ours_no_yield" keeps two gradient threads throughout; "ours_thread_collector" plays the episodes on a thread of the learner's
 process instead (same numbers, shared interpreter lock); "ours_sequential" is one thread in the
-authors' order (batches after each episode, gradients one after the other); "ours_onednn" is
+authors' order (batches after each episode, gradients one after the other); "ours_default" is the
+runtime a user's `coher-kit train` gets here with no option set (the profile chosen from the cores,
+its kernels probed); "ours_onednn" is
 "ours" with cpu_linear=onednn (the same fp32 products in oneDNN's kernels instead of the BLAS torch
 was built with; other last bits, so not the same numbers); "ours_bf16" is "ours" with
 precision=bf16 (in bfloat16 only where the CPU has the instructions: machine.cpu_bf16_matmul_active). SB3 runs with 1 and with 2 torch threads and the
@@ -54,20 +56,51 @@ def run_ours(curriculum: Path, episodes: int, warmup: int, batches: int, num_env
              precision: str = "fp32", parallel_grads: bool = True, collector: str = "thread", **extra) -> dict:
     from coher_kit.train.config import TrainConfig
     from coher_kit.train.envs import curriculum_task
-    from coher_kit.train.trainer import Trainer
 
     task = curriculum_task(curriculum)
+    cfg = TrainConfig(**_work(task, episodes, warmup, batches), precision=precision, num_envs=num_envs,
+                      overlap_updates=overlap, torch_threads=1, parallel_grads=parallel_grads, collector=collector,
+                      **extra)
+    return _timed(task, cfg)
+
+
+def _work(task, episodes: int, warmup: int, batches: int) -> dict:
+    """The workload's settings (every row the same): warm-up, episodes, batches, no test rounds."""
     warm_eps = -(-warmup // task.episode_steps)
     # SB3 trains once num_timesteps > learning_starts; +1 makes ours start on the same episode
-    cfg = TrainConfig(max_episodes=warm_eps + episodes, warmup_steps=warm_eps * task.episode_steps + 1,
-                      batches_per_episode=batches, precision=precision,
-                      prioritization="uniform", num_envs=num_envs, overlap_updates=overlap, torch_threads=1,
-                      parallel_grads=parallel_grads, collector=collector,
-                      eval_every_episodes=10**9, test_rollouts=1, device="cpu", **extra)
+    return dict(max_episodes=warm_eps + episodes, warmup_steps=warm_eps * task.episode_steps + 1,
+                batches_per_episode=batches, prioritization="uniform", eval_every_episodes=10**9, test_rollouts=1,
+                device="cpu")
+
+
+def run_default(curriculum: Path, episodes: int, warmup: int, batches: int) -> dict:
+    """The same workload with the runtime a user's `coher-kit train` gets here without any option:
+    the profile chosen from the cores and its kernel probe (`cpu_linear: auto` resolved as a run's
+    start resolves it)."""
+    from coher_kit.train.api import _resolve_kernels
+    from coher_kit.train.config import TrainConfig
+    from coher_kit.train.envs import curriculum_task
+    from coher_kit.train.runtime import PROFILES, resolve_profile
+
+    task = curriculum_task(curriculum)
+    profile, chosen = resolve_profile(None)
+    cfg, probe = _resolve_kernels(TrainConfig(**_work(task, episodes, warmup, batches), **PROFILES[profile].values))
+    out = _timed(task, cfg)
+    out["runtime"] = {"profile": profile, "chosen": chosen, "cpu_linear": cfg.cpu_linear,
+                      "values": {k: getattr(cfg, k) for k in ("num_envs", "collector", "overlap_updates",
+                                                                "parallel_grads", "grads_yield", "torch_threads")},
+                      "kernel_probe_choice": None if probe is None else probe.get("choice")}
+    return out
+
+
+def _timed(task, cfg) -> dict:
+    """One timed run of the workload: wall time, env steps, updates, CPU time (collector included)."""
+    from coher_kit.train.trainer import Trainer
+
     tr = Trainer(task, cfg)
     try:
         # the collector process (collector=process) started in Trainer(); its start-up is not counted
-        worker = [tr.rollouts._proc.pid] if collector == "process" else []
+        worker = [tr.rollouts._proc.pid] if cfg.collector == "process" else []
         cpu_used, collector_used = cpu_meter([os.getpid()] + worker), cpu_meter(worker)
         t = time.perf_counter()
         res = tr.run()
@@ -151,7 +184,7 @@ def main() -> None:
     ap.add_argument("--out", type=Path, default=REPO / "benchmarks" / "results" / "bench_train.json")
     args = ap.parse_args()
 
-    rounds: dict[str, list[dict]] = {"ours": [], "ours_no_yield": [], "ours_thread_collector": [], "ours_sequential": [],
+    rounds: dict[str, list[dict]] = {"ours": [], "ours_default": [], "ours_no_yield": [], "ours_thread_collector": [], "ours_sequential": [],
                                      "ours_onednn": [], "ours_bf16": [], "sb3": [], "sb3_2threads": []}
     work = (args.curriculum, args.episodes, args.warmup, args.batches)
     from coher_kit.train.runtime.kernels import onednn_available
@@ -164,6 +197,7 @@ def main() -> None:
         if onednn:
             gflops_onednn.append(reference_gflops(kernel="onednn"))
         rounds["ours"].append(run_ours(*work, 1, True, collector="process"))
+        rounds["ours_default"].append(run_default(*work))
         rounds["ours_no_yield"].append(run_ours(*work, 1, True, collector="process", grads_yield=False))
         rounds["ours_thread_collector"].append(run_ours(*work, 1, True))
         rounds["ours_sequential"].append(run_ours(*work, 1, False, parallel_grads=False))
@@ -200,6 +234,10 @@ def main() -> None:
         "floor_gflops_per_core": ref_gflops, "floor_s": floor,
         "speedup_floor_vs_sb3": None if floor is None else sb3_wall / floor,
         "ours_wall_over_floor": None if floor is None else best["ours"]["wall_s"] / floor,
+        "speedup_default_runtime_vs_sb3": sb3_wall / best["ours_default"]["wall_s"],
+        "speedup_default_runtime_vs_sb3_per_round": [min(a["wall_s"], b["wall_s"]) / o["wall_s"] for o, a, b in
+                                                     zip(rounds["ours_default"], rounds["sb3"], rounds["sb3_2threads"])],
+        "default_runtime": best["ours_default"].get("runtime"),
         "speedup_no_yield_vs_sb3": sb3_wall / best["ours_no_yield"]["wall_s"],
         "speedup_thread_collector_vs_sb3": sb3_wall / best["ours_thread_collector"]["wall_s"],
         "speedup_sequential_vs_sb3": sb3_wall / best["ours_sequential"]["wall_s"],
@@ -219,7 +257,8 @@ def main() -> None:
           f"(median of rounds {result['speedup_vs_sb3_median_of_rounds']:.2f}x; ceiling on {ncpu} cores "
           f"{'-' if ceiling is None else format(ceiling, '.2f')}x; "
           f"floor of the products at {ref_gflops:.0f} Gflop/s per core {'-' if floor is None else format(sb3_wall / floor, '.2f')}x) "
-          f"(two gradient threads throughout: {result['speedup_no_yield_vs_sb3']:.2f}x; thread collector: {result['speedup_thread_collector_vs_sb3']:.2f}x; sequential: "
+          f"(the default runtime, no option set: {result['speedup_default_runtime_vs_sb3']:.2f}x; "
+          f"two gradient threads throughout: {result['speedup_no_yield_vs_sb3']:.2f}x; thread collector: {result['speedup_thread_collector_vs_sb3']:.2f}x; sequential: "
           f"{result['speedup_sequential_vs_sb3']:.2f}x; "
           f"fp32 in oneDNN's kernels: {'-' if not onednn else format(result['speedup_onednn_vs_sb3'], '.2f')}x; "
           f"bf16: {result['speedup_bf16_vs_sb3']:.2f}x; "
