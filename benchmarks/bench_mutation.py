@@ -3,7 +3,9 @@
 Each core module is mutated on its own (mutmut 3 changes one operator, constant, argument or
 name at a time) and only the test files that cover it are run against each mutant. A mutant is
 *killed* when a test fails, *survived* when all pass (also when no test reaches it), *timed out*
-when its tests run past mutmut's limit (15x their clean time; reported apart, not in the score).
+when its tests run past mutmut's limit of CPU time (2 x the target's `timeout_multiplier` x their
+clean time plus a second; 30x by default, 2x for env, whose tests take half a minute and whose
+mutants may loop for ever; reported apart, not in the score).
 Score = killed / (killed + survived), with the mutants listed in ``EQUIVALENT`` (a change that no
 caller can observe, each with its reason) left out of both.
 
@@ -60,6 +62,9 @@ class Target:
     tests: tuple[str, ...]
     functions: tuple[str, ...] = ()  # qualified names ("Class.method", "func"); empty: all
     note: str = ""
+    # mutmut stops a mutant's tests after (their clean time + 1 s) x this x 2 of CPU time (its
+    # default 15); lower where the tests take many seconds and some mutants loop for ever
+    timeout_multiplier: float = 15.0
 
 
 # In order of importance: a run that has to stop early measures the first ones.
@@ -72,7 +77,8 @@ TARGETS: tuple[Target, ...] = (
     Target("env", "sim/env.py", ("tests/sim/test_env.py", "tests/sim/test_fidelity.py"),
            ("StageEnv.compute_reward", "StageEnv.compute_terminated", "StageEnv.step",
             "StageEnv.reset", "StageEnv._parse_options"),
-           "reward, success and reset only (the rest is scene plumbing covered by golden tests)"),
+           "reward, success and reset only (the rest is scene plumbing covered by golden tests)",
+           timeout_multiplier=1.0),
     Target("ddpg", "train/ddpg.py", ("tests/train/test_ddpg.py",),
            ("DDPGAgent.update", "DDPGAgent._critic_grads", "DDPGAgent._target",
             "DDPGAgent._actor_grads", "DDPGAgent.update_targets"),
@@ -362,7 +368,8 @@ def _config(target: Target) -> str:
             f"pytest_add_cli_args_test_selection = [{tests}]\n"
             "pytest_add_cli_args = [\"-p\", \"no:cacheprovider\", \"-q\", \"-x\"]\n"
             f"also_copy = [{', '.join(json.dumps(d) for d in DATA_DIRS)}]\n"
-            "use_git_change_detection = false\n")
+            "use_git_change_detection = false\n"
+            f"timeout_multiplier = {target.timeout_multiplier}\n")
 
 
 def _scratch(root: Path, target: Target) -> Path:
