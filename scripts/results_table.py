@@ -8,7 +8,7 @@ it comes from, read for the method's runs (seeds, how many passed, the median of
 episodes to pass every stage, an unfinished run counted as above every finished one) beside the
 paper's median for that task and method. Below them, one row per (task, recipe, method) cell of the
 per-seed records in docs/results/ (`coher-kit results collect`; Table 1 and the Panda runs) that
-the benchmark rows do not already show. The README holds the table between the two marker lines
+the benchmark rows do not already show, but for the runs of a recipe's superseded versions. The README holds the table between the two marker lines
 below; a test checks that it equals this script's output.
 """
 
@@ -36,6 +36,8 @@ ROWS = (
 # per-seed records files (docs/results/), and the cells already shown by the rows above
 RECORDS = {"table1_runs.json": "d", "panda_pick_and_place_runs.json": "d", "forks_runs.json": "d, e"}  # file: notes
 SHOWN = {("push", "fast", "coher")}
+# earlier versions of a recipe, relabelled when it changed: in the records and the reports, not here
+SUPERSEDED = {"fast-nodemos": "f", "fast-straightdemos": "f"}
 PAPER_MEDIANS = {("push", "coher"): (20450, 40), ("push", "her"): (27050, 40),
                  ("pick_and_place", "coher"): (18800, 20), ("pick_and_place", "her"): (31850, 20),
                  ("panda_pick_and_place", "coher"): (18800, 20), ("panda_pick_and_place", "her"): (31850, 20)}
@@ -49,6 +51,8 @@ NOTES = {
     "e": "a fork: the `fast-straightdemos` run of the same seed continued from its shift to the low wall (Fetch "
          "2,600 episodes, Panda 1,800) with `demo_stages: each` and the corrected gripper start; its first two stages "
          "are that run's (docs/experiments/pick_and_place_demos.md)",
+    "f": "not shown: the runs of the `fast` recipe's earlier versions on pick-and-place (`fast-nodemos`, "
+         "`fast-straightdemos`), kept in docs/results/ and told in docs/experiments/pick_and_place_demos.md",
 }
 
 
@@ -116,7 +120,7 @@ def _record_cells() -> list[tuple[tuple[str, str, str], str, list[dict]]]:
     for name, note in RECORDS.items():
         for r in json.loads((REPO / "docs" / "results" / name).read_text())["runs"]:
             key = (r["task"], r["recipe"], r["method"])
-            if key not in SHOWN:
+            if key not in SHOWN and r["recipe"] not in SUPERSEDED:
                 cells.setdefault(key, []).append(r)
                 notes[key] = note
     return [(k, notes[k], sorted(v, key=lambda r: r["seed"])) for k, v in sorted(cells.items())]
