@@ -4,7 +4,7 @@ Each core module is mutated on its own (mutmut 3 changes one operator, constant,
 name at a time) and only the test files that cover it are run against each mutant. A mutant is
 *killed* when a test fails, *survived* when all pass (also when no test reaches it), *timed out*
 when its tests run past mutmut's limit of CPU time (2 x the target's `timeout_multiplier` x their
-clean time plus a second; 30x by default, 2x for env, whose tests take half a minute and whose
+clean time plus a second; 30x by default, 8x for env, whose tests take half a minute and whose
 mutants may loop for ever; reported apart, not in the score).
 Score = killed / (killed + survived), with the mutants listed in ``EQUIVALENT`` (a change that no
 caller can observe, each with its reason) left out of both.
@@ -78,7 +78,7 @@ TARGETS: tuple[Target, ...] = (
            ("StageEnv.compute_reward", "StageEnv.compute_terminated", "StageEnv.step",
             "StageEnv.reset", "StageEnv._parse_options"),
            "reward, success and reset only (the rest is scene plumbing covered by golden tests)",
-           timeout_multiplier=1.0),
+           timeout_multiplier=4.0),
     Target("ddpg", "train/ddpg.py", ("tests/train/test_ddpg.py",),
            ("DDPGAgent.update", "DDPGAgent._critic_grads", "DDPGAgent._target",
             "DDPGAgent._actor_grads", "DDPGAgent.update_targets"),

@@ -71,6 +71,17 @@ def test_compute_reward_is_vectorised(push_env):
         push_env.compute_reward(a[0], b, {})
 
 
+def test_a_goal_exactly_the_threshold_away_is_not_penalised_and_nothing_terminates(push_env):
+    """gymnasium-robotics' Fetch: reward -(d > threshold), so a distance equal to the threshold gives
+    0.0 (success still needs d < threshold); a goal env of this kind never terminates."""
+    goal = np.zeros(3)
+    at = np.array([push_env.unwrapped.distance_threshold, 0.0, 0.0])  # the norm is exactly the threshold
+    assert push_env.unwrapped.compute_reward(at, goal, {}) == 0.0
+    assert push_env.unwrapped.compute_reward(at * 1.0001, goal, {}) == -1.0
+    assert push_env.unwrapped.compute_terminated(goal, goal, {}) is False
+    assert push_env.unwrapped.compute_truncated(goal, goal, {}) is False
+
+
 def test_truncates_after_episode_steps():
     env = StageEnv(REACH, stage=0)
     env.reset(seed=0)
