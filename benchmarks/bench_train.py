@@ -80,15 +80,13 @@ def run_default(curriculum: Path, episodes: int, warmup: int, batches: int) -> d
     from coher_kit.train.api import _resolve_kernels
     from coher_kit.train.config import TrainConfig
     from coher_kit.train.envs import curriculum_task
-    from coher_kit.train.runtime import PROFILES, resolve_profile
+    from coher_kit.train.runtime import PROFILES, RUNTIME_FIELDS, resolve_profile
 
     task = curriculum_task(curriculum)
     profile, chosen = resolve_profile(None)
     cfg, probe = _resolve_kernels(TrainConfig(**_work(task, episodes, warmup, batches), **PROFILES[profile].values))
     out = _timed(task, cfg)
-    out["runtime"] = {"profile": profile, "chosen": chosen, "cpu_linear": cfg.cpu_linear,
-                      "values": {k: getattr(cfg, k) for k in ("num_envs", "collector", "overlap_updates",
-                                                                "parallel_grads", "grads_yield", "torch_threads")},
+    out["runtime"] = {"profile": profile, "chosen": chosen, "values": {k: getattr(cfg, k) for k in RUNTIME_FIELDS},
                       "kernel_probe_choice": None if probe is None else probe.get("choice")}
     return out
 

@@ -58,8 +58,7 @@ class DirLock:
         try:
             fcntl.flock(fd, fcntl.LOCK_SH | fcntl.LOCK_NB)
         except BlockingIOError:
-            holder = _describe(os.pread(fd, 4096, 0).decode("utf-8", "replace")) or "another process"
-            raise LockHeld(ERR_HELD.format(dir=self.directory, holder=holder, what=self.what)) from None
+            raise self._held(fd) from None
         finally:
             os.close(fd)  # closing frees the shared lock taken above
 
@@ -73,9 +72,9 @@ class DirLock:
         try:
             fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
         except BlockingIOError:
-            holder = _describe(os.pread(fd, 4096, 0).decode("utf-8", "replace")) or "another process"
+            error = self._held(fd)
             os.close(fd)
-            raise LockHeld(ERR_HELD.format(dir=self.directory, holder=holder, what=self.what)) from None
+            raise error from None
         previous = _describe(os.pread(fd, 4096, 0).decode("utf-8", "replace"))
         me = {"pid": os.getpid(), "host": socket.gethostname(),
               "since": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds")}
@@ -83,6 +82,11 @@ class DirLock:
         os.pwrite(fd, (json.dumps(me) + "\n").encode(), 0)
         self._fd = fd
         return NOTE_STALE.format(dir=self.directory, holder=previous) if previous else None
+
+    def _held(self, fd: int) -> LockHeld:
+        """The error for a lock a live process holds, naming the holder its lock file records."""
+        holder = _describe(os.pread(fd, 4096, 0).decode("utf-8", "replace")) or "another process"
+        return LockHeld(ERR_HELD.format(dir=self.directory, holder=holder, what=self.what))
 
     def release(self) -> None:
         """Free the lock; the emptied lock file tells the next writer that nobody crashed."""

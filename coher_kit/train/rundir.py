@@ -262,8 +262,6 @@ class RunDir:
         this run, or another process writes it now. Cheap, for a caller with slow work (recording
         demonstrations) to do before `open`, which checks again under the lock."""
         root = Path(root)
-        if resume and not root.is_dir():
-            raise RunDirError(f"{root}: no run to resume here (no run.json); drop --resume to start one")
         try:
             DirLock(root, "run directory").check()
         except LockHeld as e:

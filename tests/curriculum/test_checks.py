@@ -20,13 +20,7 @@ GRIP = (0.0, 0.0, 0.1)
 
 
 def _push(obstacles):
-    return Curriculum.model_validate({
-        "name": "t", "task": "push", "episode_steps": 10,
-        "object": {"region": {"x_m": [-0.2, 0.2], "y_m": [0.2, 0.3]}},
-        "goal": {"region": {"x_m": [-0.2, 0.2], "y_m": [-0.3, -0.2]}},
-        "gripper": {"start_m": list(GRIP)},
-        "stages": [{"name": "s0", "delta": 0.5, "obstacles": obstacles}],
-    })
+    return _made(obstacles=obstacles)
 
 
 def _wall_at(along: float, beside: float) -> dict:
