@@ -5,7 +5,12 @@ name at a time) and only the test files that cover it are run against each mutan
 *killed* when a test fails, *survived* when all pass (also when no test reaches it), *timed out*
 when its tests run past mutmut's limit of CPU time (2 x the target's `timeout_multiplier` x their
 clean time plus a second; 30x by default, 8x for env, whose tests take half a minute and whose
-mutants may loop for ever; reported apart, not in the score).
+mutants may loop for ever). mutmut's timeouts are not reliable under load (a mutant whose tests
+pass can be reported as one), so every timed-out or unclassified mutant is checked again: applied
+to the scratch copy's source (mutmut's own `apply_mutant`, which replaces the whole function) and
+its tests run once in a fresh pytest under a wall-clock limit (5 x their clean time, at least a
+minute). Killed, survived or timed out is then that run's verdict; the timed out stay apart, not
+in the score.
 Score = killed / (killed + survived), with the mutants listed in ``EQUIVALENT`` (a change that no
 caller can observe, each with its reason) left out of both.
 
@@ -74,7 +79,8 @@ TARGETS: tuple[Target, ...] = (
     Target("checks", "curriculum/checks.py", ("tests/curriculum/test_checks.py", "tests/curriculum/test_models.py",
                                                "tests/curriculum/test_bad_inputs.py")),
     Target("scheduler", "train/scheduler.py", ("tests/train/test_scheduler.py",)),
-    Target("env", "sim/env.py", ("tests/sim/test_env.py", "tests/sim/test_fidelity.py"),
+    Target("env", "sim/env.py", ("tests/sim/test_env.py", "tests/sim/test_fidelity.py",
+                                 "tests/sim/test_grasp_start.py"),
            ("StageEnv.compute_reward", "StageEnv.compute_terminated", "StageEnv.step",
             "StageEnv.reset", "StageEnv._parse_options"),
            "reward, success and reset only (the rest is scene plumbing covered by golden tests)",
@@ -96,6 +102,14 @@ TARGETS: tuple[Target, ...] = (
 # Mutants that change no behaviour a caller can observe: (module, mutated line as mutmut writes
 # it, stripped) -> why. They are listed in the results and left out of the score.
 EQUIVALENT: dict[tuple[str, str], str] = {
+    ("sim/env.py", "d.ctrl[:] = np.where(s.ctrl_relative, d.qpos[s.ctrl_qadr], None) + g"):
+        "the value for actuators without bias (plain motors) is never taken: every actuator of both "
+        "robots is a position actuator (tests/sim/test_env.py::test_every_actuator_is_a_position_actuator)",
+    ("sim/env.py", "d.ctrl[:] = np.where(s.ctrl_relative, d.qpos[s.ctrl_qadr], 1.0) + g"):
+        "the value for actuators without bias (plain motors) is never taken: every actuator of both "
+        "robots is a position actuator (tests/sim/test_env.py::test_every_actuator_is_a_position_actuator)",
+    ("sim/env.py", "self._needs_reset = None"):
+        "the flag is only read for its truth (step: `if self._needs_reset`), and None is false as False is",
     ("train/replay.py", "ag = np.asarray(ag, dtype=None)"):
         "positions are float arrays and the division by dt that follows gives float64 either way",
     ("train/replay.py", "ag = np.asarray(ag, )"):
@@ -409,6 +423,53 @@ def _diffs(work: Path, env: dict, names: list[str], rel: str) -> dict[str, str]:
     return json.loads(out.stdout.strip().splitlines()[-1])
 
 
+_APPLY = """
+import sys
+from mutmut.mutation.diff_apply import apply_mutant
+apply_mutant(sys.argv[1])
+"""
+
+
+def _pytest(work: Path, env: dict, tests: tuple[str, ...], limit: float | None) -> str:
+    """One fresh pytest of `tests` in the scratch copy (its package first on the path):
+    'passed', 'failed' or 'timeout' (past `limit` seconds of wall clock)."""
+    run_env = dict(env, PYTHONPATH=os.pathsep.join(p for p in (str(work), env.get("PYTHONPATH", "")) if p))
+    try:
+        run = subprocess.run([sys.executable, "-m", "pytest", "-q", "-x", "-p", "no:cacheprovider", *tests],
+                             cwd=work, env=run_env, capture_output=True, text=True, timeout=limit)
+    except subprocess.TimeoutExpired:
+        return "timeout"
+    return "passed" if run.returncode == 0 else "failed"
+
+
+def _recheck(work: Path, env: dict, target: Target, names: list[str]) -> dict[str, str]:
+    """Each named mutant applied to the scratch copy's source on its own and the target's tests
+    run under a wall-clock limit: name -> 'killed', 'survived' or 'timeout'. The source is put
+    back after each; the clean tests are run first, to time them and to prove the copy sound."""
+    if not names:
+        return {}
+    probe = subprocess.run([sys.executable, "-c", "import coher_kit; print(coher_kit.__file__)"], cwd=work,
+                           env=dict(env, PYTHONPATH=str(work)), capture_output=True, text=True, check=True)
+    if not Path(probe.stdout.strip()).resolve().is_relative_to(work.resolve()):
+        raise SystemExit(f"bench_mutation: the recheck would import {probe.stdout.strip()}, not the copy")
+    t0 = time.perf_counter()
+    if _pytest(work, env, target.tests, None) != "passed":
+        raise SystemExit(f"bench_mutation: {target.name}: the unmutated tests fail in the scratch copy")
+    limit = max(60.0, 5 * (time.perf_counter() - t0))
+    path = work / "coher_kit" / target.path
+    original = path.read_text()
+    verdicts = {}
+    for name in names:
+        try:
+            subprocess.run([sys.executable, "-c", _APPLY, name], cwd=work, env=env, capture_output=True,
+                           text=True, check=True)
+            ran = _pytest(work, env, target.tests, limit)
+        finally:
+            path.write_text(original)
+        verdicts[name] = {"passed": "survived", "failed": "killed"}.get(ran, ran)
+    return verdicts
+
+
 def _mutated_function(mutant: str) -> str:
     """The qualified name of the function a mutant changes, from mutmut's name for it
     (x_func__mutmut_3 -> func; x\u01c1Class\u01c1method__mutmut_3 -> Class.method)."""
@@ -487,13 +548,25 @@ def measure(root: Path, target: Target, prior: dict | None = None) -> dict:
     rel = f"coher_kit/{target.path}"
     not_killed = [k for k, v in codes.items() if STATUS.get(v) != "killed"]
     diffs = _diffs(work, env, not_killed, rel)
+    unsure = [k for k in not_killed if STATUS.get(codes[k]) not in ("survived", "no tests")]
+    t1 = time.perf_counter()
+    verdicts = _recheck(work, env, target, unsure)
+    recheck_seconds = time.perf_counter() - t1
     out = Outcome(killed=sum(STATUS.get(v) == "killed" for v in codes.values()) + (prior or {}).get("killed", 0))
+    rechecked = []
     for name in not_killed:
         func = _mutated_function(name)
         line, was, now = _locate(source, diffs.get(name, ""), _span(tree, func))
         status = STATUS.get(codes[name], f"exit {codes[name]}")
         row = {"at": f"{rel}:{line}", "function": func or _function_of(tree, line), "mutant": name.split(".")[-1],
                "was": was, "now": now, "status": status}
+        if name in verdicts:
+            row = {**row, "mutmut": status, "status": verdicts[name]}
+            status = verdicts[name]
+            rechecked.append(row)
+            if status == "killed":
+                out.killed += 1
+                continue
         reason = EQUIVALENT.get((target.path, now))
         if reason and status in ("survived", "no tests"):
             out.equivalent.append({**row, "reason": reason})
@@ -512,6 +585,7 @@ def measure(root: Path, target: Target, prior: dict | None = None) -> dict:
             "killed": out.killed, "survived": len(out.survived),
             "timed_out": len(out.timed_out), "equivalent": len(out.equivalent), "other": len(out.other),
             "score": round(out.killed / scored, 4) if scored else None, "seconds": round(seconds, 1),
+            "rechecked": rechecked, "recheck_seconds": round(recheck_seconds, 1),
             "survivors": out.survived, "equivalents": out.equivalent,
             "timeouts": out.timed_out, "others": out.other}
 

@@ -46,8 +46,8 @@ NOTES = {
          "recipe gives COHER (`coher_hgg_stages: [0]`), before the n-step normaliser fix of 2026-12-24",
     "b": "held out: declared before any of their episodes, after seeds 0-9 had chosen the settings",
     "c": "stopped unfinished; the paper's HER needs about 27,000 episodes, hours per seed on this machine",
-    "d": "from the per-seed records in docs/results/; unfinished runs are stopped by a work session's end "
-         "and censored there (docs/experiments/table1.md)",
+    "d": "from the per-seed records in docs/results/; an unfinished run is one stopped before its cap, "
+         "to be resumed, and counts as censored at its last evaluation (docs/experiments/table1.md)",
     "e": "a fork: the `fast-straightdemos` run of the same seed continued from its shift to the low wall (Fetch "
          "2,600 episodes, Panda 1,800) with `demo_stages: each` and the corrected gripper start; its first two stages "
          "are that run's (docs/experiments/pick_and_place_demos.md)",

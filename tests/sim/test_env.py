@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
 
 import gymnasium
@@ -167,12 +168,18 @@ def test_reset_options_replay_a_task(push_env):
     [
         ({"goal_pos": [1, 1, 1]}, "reset options must be a dict with keys object_pos, goal, grasped; got \\['goal_pos'\\]"),
         ([1, 2, 3], "reset options must be a dict with keys object_pos, goal, grasped; got list"),
-        ({"goal": [1.0, 0.5]}, "reset option 'goal' must be 3 finite numbers"),
+        ({"goal": [1.0, 0.5]},
+         "reset option 'goal' must be 3 finite numbers \\(Fetch world frame, metres\\); got \\[1.0, 0.5\\]$"),
+        ({"goal": ["a", "b", "c"]}, "reset option 'goal' must be 3 finite numbers .*; got \\['a', 'b', 'c'\\]$"),
         ({"goal": [1.0, np.nan, 0.4]}, "reset option 'goal' must be 3 finite numbers"),
         ({"object_pos": "left"}, "reset option 'object_pos' must be 2 or 3 finite numbers"),
         ({"object_pos": [[1.3, 0.85]]}, "reset option 'object_pos' must be 2 or 3 finite numbers"),
         ({"object_pos": [1.45, 0.85]}, "reset option 'object_pos' = \\[1.45, 0.85\\] touches an obstacle of stage 3 'middle_block'"),
-        ({"goal": [1.30, 0.65, 0.425]}, "reset option 'goal' = .* touches an obstacle of stage 3"),
+        ({"goal": [1.30, 0.65, 0.425]},
+         "reset option 'goal' = \\[1.3, 0.65, 0.425\\] touches an obstacle of stage 3 'middle_block'$"),
+        ({"grasped": True},
+         "reset option 'grasped' needs task 'pick_and_place' \\(the fingers of 'push' are blocked\\); got True$"),
+        ({"grasped": "yes"}, "reset option 'grasped' must be true or false; got 'yes'$"),
     ],
 )
 def test_malformed_reset_options(push_env, options, message):
@@ -300,3 +307,91 @@ def test_hand_extents_bound_the_fingers_and_the_held_cube():
     np.testing.assert_array_less(lo_c, np.minimum(lo, cube - 0.025) + 1e-9)
     np.testing.assert_array_less(np.maximum(hi, cube + 0.025) - 1e-9, hi_c)
     env.close()
+
+
+def test_a_non_bool_grasped_is_refused_where_the_fingers_are_free():
+    env = StageEnv(REPO / "curricula" / "pick_and_place.yaml", stage=0)
+    try:
+        with pytest.raises(ValueError, match="^reset option 'grasped' must be true or false; got 'yes'$"):
+            env.reset(options={"grasped": "yes"})
+    finally:
+        env.close()
+
+
+def test_an_action_of_the_wrong_shape_is_named(push_env):
+    push_env.reset(seed=0)
+    with pytest.raises(ValueError, match=r"^action must have shape \(4,\); got \(3,\)$"):
+        push_env.step(np.zeros(3))
+
+
+def _first_step(env, seed, action):
+    env.reset(seed=seed)
+    return env.step(np.asarray(action, dtype=float))[0]["observation"]
+
+
+def test_actions_are_clipped_to_the_unit_box(push_env):
+    """Fetch's action space is [-1, 1]^4: a command of 5 moves the mocap as far as 1 does, in
+    both directions (each step moves the target by at most 5 cm)."""
+    for sign in (1.0, -1.0):
+        far = _first_step(push_env, 2, [5.0 * sign, -5.0 * sign, 5.0 * sign, 0.0])
+        unit = _first_step(push_env, 2, [1.0 * sign, -1.0 * sign, 1.0 * sign, 0.0])
+        half = _first_step(push_env, 2, [0.5 * sign, -0.5 * sign, 0.5 * sign, 0.0])
+        np.testing.assert_array_equal(far, unit)
+        assert np.abs(unit[0:3] - half[0:3]).max() > 0.005  # the command does move the grip
+
+
+def test_a_blocked_gripper_ignores_the_finger_command():
+    """Panda push has finger actuators but blocked fingers (Fetch's block_gripper): the finger
+    command is replaced by 0, so the actuators hold the fingers where they are, whatever a[3]."""
+    env = StageEnv(REPO / "curricula" / "panda_push.yaml", stage=0)
+    try:
+        assert env.block_gripper and env.model.nu == 2
+        runs = []
+        for finger in (1.0, -1.0):
+            env.reset(seed=4)
+            rng = np.random.default_rng(8)
+            seq = []
+            for _ in range(6):
+                obs = env.step(np.array([*rng.uniform(-1, 1, 3), finger]))[0]["observation"]
+                seq.append(obs)
+                # position actuators commanded to the fingers' own (closed) position
+                np.testing.assert_allclose(env.data.ctrl, 0.0, atol=1e-6)
+            runs.append(np.array(seq))
+        np.testing.assert_array_equal(runs[0], runs[1])
+    finally:
+        env.close()
+
+
+@pytest.mark.parametrize("file", ["pick_and_place.yaml", "panda_pick_and_place.yaml", "panda_push.yaml"])
+def test_every_actuator_is_a_position_actuator(file):
+    """The step's command is qpos + action for biased (position) actuators, as Fetch's
+    ctrl_set_action; both robots have only those, so the branch for plain motors is never taken."""
+    env = StageEnv(REPO / "curricula" / file, stage=0)
+    try:
+        assert env.model.nu == 2 and np.all(env.model.actuator_biastype != 0)
+    finally:
+        env.close()
+
+
+def test_step_at_exactly_the_threshold_is_not_a_success_and_not_penalised(push_env):
+    """The step's reward and is_success follow Fetch's two rules at the boundary: reward
+    -(d > threshold) is 0.0 and is_success (d < threshold) is 0.0. The distance is made exact by
+    replaying the same seeded step with the threshold set to the distance it gave."""
+    threshold = push_env.distance_threshold
+    try:
+        obs = _first_step(push_env, 9, [0.0, 0.0, 0.0, 0.0])
+        push_env.reset(seed=9)
+        o, r, *_, info = push_env.step(np.zeros(4))
+        d = float(np.linalg.norm(o["achieved_goal"] - o["desired_goal"]))
+        assert d > 0.05 and r == -1.0 and info["is_success"] == 0.0
+        push_env.distance_threshold = math.dist(o["achieved_goal"].tolist(), o["desired_goal"].tolist())
+        push_env.reset(seed=9)
+        o2, r2, *_, info2 = push_env.step(np.zeros(4))
+        np.testing.assert_array_equal(o2["observation"], obs)
+        assert r2 == 0.0 and info2["is_success"] == 0.0
+        push_env.distance_threshold = np.nextafter(push_env.distance_threshold, np.inf)
+        push_env.reset(seed=9)
+        _, r3, *_, info3 = push_env.step(np.zeros(4))
+        assert r3 == 0.0 and info3["is_success"] == 1.0
+    finally:
+        push_env.distance_threshold = threshold
