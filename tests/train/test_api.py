@@ -124,6 +124,37 @@ def pick_run(tmp_path_factory):
     return d
 
 
+class _Constant:
+    """A policy that plays one action whatever it sees."""
+
+    def __init__(self, action):
+        self.action, self.stage, self.source = np.asarray(action, dtype=float), 0, Path("policy_constant.pt")
+
+    def act(self, obs):
+        return self.action
+
+
+def test_wall_failures_tells_a_cube_left_behind_from_a_hand_on_the_wall(pick_run, monkeypatch, capsys):
+    """scripts/wall_failures.py: a policy that keeps still fails with the cube on its side and no
+    contact; one that drives the hand along -y (the gripper starts 0.16 m up, under the 0.3 m low
+    wall's top) runs into the low wall in every episode."""
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location("wall_failures", ROOT / "scripts" / "wall_failures.py")
+    script = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(script)
+    outcomes = {}
+    for name, action in (("still", [0.0, 0.0, 0.0, -1.0]), ("into_wall", [0.0, -1.0, 0.0, -1.0])):
+        monkeypatch.setattr(script, "load_policy", lambda root, which, a=action: _Constant(a))
+        assert script.main([str(pick_run), "--stage", "3", "--wall", "obstacle1", "--episodes", "6"]) == 0
+        outcomes[name] = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
+    still, into = outcomes["still"], outcomes["into_wall"]
+    assert still["failures"] == 6 and still["failures_cube_on_its_side"] == 6 and still["failures_robot_on_wall"] == 0
+    assert into["failures"] == 6 and into["failures_robot_on_wall"] == 6
+    assert script.main([str(pick_run), "--wall", "obstacle9"]) == 2
+    assert "no geom 'obstacle9' on stage 3" in capsys.readouterr().err
+
+
 def test_evaluate_splits_table_and_air_goals_and_counts_lifts(pick_run, monkeypatch):
     from coher_kit.train import api
 
