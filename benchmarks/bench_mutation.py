@@ -8,9 +8,11 @@ clean time plus a second; 30x by default, 8x for env, whose tests take half a mi
 mutants may loop for ever). mutmut's timeouts are not reliable under load (a mutant whose tests
 pass can be reported as one), so every timed-out or unclassified mutant is checked again: applied
 to the scratch copy's source (mutmut's own `apply_mutant`, which replaces the whole function) and
-its tests run once in a fresh pytest under a wall-clock limit (5 x their clean time, at least a
-minute). Killed, survived or timed out is then that run's verdict; the timed out stay apart, not
-in the score.
+all the target's test files run once in a fresh pytest under a wall-clock limit (5 x their clean
+time, at least a minute). That run's verdict replaces mutmut's: failing tests or a collection error
+(pytest's exit 1 or 2) kill it, passing tests make it a survivor, the limit a timeout (apart, not in
+the score); any other exit (a crash, a kill) and a mutant that cannot be applied are 'other', with
+the reason, not scored. Each rechecked row keeps mutmut's verdict and the first failing test.
 Score = killed / (killed + survived), with the mutants listed in ``EQUIVALENT`` (a change that no
 caller can observe, each with its reason) left out of both.
 
@@ -430,43 +432,62 @@ apply_mutant(sys.argv[1])
 """
 
 
-def _pytest(work: Path, env: dict, tests: tuple[str, ...], limit: float | None) -> str:
-    """One fresh pytest of `tests` in the scratch copy (its package first on the path):
-    'passed', 'failed' or 'timeout' (past `limit` seconds of wall clock)."""
+def _pytest(work: Path, env: dict, tests: tuple[str, ...], limit: float | None) -> tuple[str, str]:
+    """One fresh pytest of `tests` in the scratch copy (its package first on the path): ('passed',
+    ''), ('failed', first failing test) for failing tests or a collection error (exit 1 or 2; a
+    mutant that breaks the import fails there), ('timeout', '') past `limit` seconds of wall
+    clock, or (f'exit N', last output line) for anything else (a crash, a kill under load)."""
     run_env = dict(env, PYTHONPATH=os.pathsep.join(p for p in (str(work), env.get("PYTHONPATH", "")) if p))
     try:
-        run = subprocess.run([sys.executable, "-m", "pytest", "-q", "-x", "-p", "no:cacheprovider", *tests],
+        run = subprocess.run([sys.executable, "-m", "pytest", "-q", "-x", "-p", "no:cacheprovider", "-rfE", *tests],
                              cwd=work, env=run_env, capture_output=True, text=True, timeout=limit)
     except subprocess.TimeoutExpired:
-        return "timeout"
-    return "passed" if run.returncode == 0 else "failed"
+        return "timeout", ""
+    if run.returncode == 0:
+        return "passed", ""
+    lines = (run.stdout + run.stderr).strip().splitlines()
+    if run.returncode in (1, 2):
+        first = next((ln.split(" ", 1)[1].split(" - ")[0] for ln in lines if ln.startswith(("FAILED ", "ERROR "))), "")
+        return "failed", first
+    return f"exit {run.returncode}", (lines[-1] if lines else "")
 
 
-def _recheck(work: Path, env: dict, target: Target, names: list[str]) -> dict[str, str]:
-    """Each named mutant applied to the scratch copy's source on its own and the target's tests
-    run under a wall-clock limit: name -> 'killed', 'survived' or 'timeout'. The source is put
-    back after each; the clean tests are run first, to time them and to prove the copy sound."""
+def _recheck(work: Path, env: dict, target: Target, names: list[str], tree: ast.Module) -> dict[str, dict]:
+    """Each named mutant applied to the scratch copy's source on its own (mutmut's apply_mutant,
+    which swaps in the whole mutated function) and the target's test files run under a wall-clock
+    limit: name -> {'status': 'killed' | 'survived' | 'timeout' | 'other', 'detail': ...}. The
+    source is put back after each. The clean tests run first, to time them and to prove the copy
+    sound. A mutant of a function whose name the module defines twice is not applied
+    (apply_mutant finds functions by bare name) and stays 'other'."""
     if not names:
         return {}
-    probe = subprocess.run([sys.executable, "-c", "import coher_kit; print(coher_kit.__file__)"], cwd=work,
-                           env=dict(env, PYTHONPATH=str(work)), capture_output=True, text=True, check=True)
-    if not Path(probe.stdout.strip()).resolve().is_relative_to(work.resolve()):
-        raise SystemExit(f"bench_mutation: the recheck would import {probe.stdout.strip()}, not the copy")
     t0 = time.perf_counter()
-    if _pytest(work, env, target.tests, None) != "passed":
-        raise SystemExit(f"bench_mutation: {target.name}: the unmutated tests fail in the scratch copy")
+    clean, detail = _pytest(work, env, target.tests, None)
+    if clean != "passed":
+        raise SystemExit(f"bench_mutation: {target.name}: the unmutated tests do not pass in the scratch copy "
+                         f"({clean}: {detail})")
     limit = max(60.0, 5 * (time.perf_counter() - t0))
+    defined = [n.name for n in ast.walk(tree) if isinstance(n, (ast.FunctionDef, ast.AsyncFunctionDef))]
     path = work / "coher_kit" / target.path
     original = path.read_text()
     verdicts = {}
     for name in names:
+        bare = _mutated_function(name).rpartition(".")[2]
+        if defined.count(bare) != 1:
+            verdicts[name] = {"status": "other", "detail": f"'{bare}' is defined {defined.count(bare)} times in the module"}
+            continue
         try:
-            subprocess.run([sys.executable, "-c", _APPLY, name], cwd=work, env=env, capture_output=True,
-                           text=True, check=True)
-            ran = _pytest(work, env, target.tests, limit)
+            applied = subprocess.run([sys.executable, "-c", _APPLY, name], cwd=work, env=env, capture_output=True,
+                                     text=True)
+            if applied.returncode != 0:
+                tail = (applied.stderr.strip().splitlines() or [""])[-1]
+                verdicts[name] = {"status": "other", "detail": f"apply_mutant failed: {tail}"}
+                continue
+            ran, detail = _pytest(work, env, target.tests, limit)
         finally:
             path.write_text(original)
-        verdicts[name] = {"passed": "survived", "failed": "killed"}.get(ran, ran)
+        status = {"passed": "survived", "failed": "killed", "timeout": "timeout"}.get(ran, "other")
+        verdicts[name] = {"status": status, "detail": detail if status != "other" else f"{ran}: {detail}"}
     return verdicts
 
 
@@ -527,8 +548,16 @@ def _not_killed(prior: dict) -> list[str]:
 
 def measure(root: Path, target: Target, prior: dict | None = None) -> dict:
     """Run mutmut over one target and classify every mutant. With `prior` (an earlier result of
-    the same source), only the mutants it left alive run again: new tests can only add kills."""
+    the same source), only the mutants it left alive run again: new tests can only add kills.
+    The scratch copy is removed whatever happens."""
     work = _scratch(root, target)
+    try:
+        return _measure_in(work, root, target, prior)
+    finally:
+        shutil.rmtree(work, ignore_errors=True)
+
+
+def _measure_in(work: Path, root: Path, target: Target, prior: dict | None) -> dict:
     env = _env(root)
     module = "coher_kit." + target.path[:-3].replace("/", ".")
     globs = _not_killed(prior) if prior else [f"{module}.{_glob(f)}" for f in target.functions]
@@ -543,6 +572,10 @@ def measure(root: Path, target: Target, prior: dict | None = None) -> dict:
     codes = json.loads(meta.read_text())["exit_code_by_key"]
     if globs:
         codes = {k: v for k, v in codes.items() if any(fnmatch.fnmatch(k, g) for g in globs)}
+    if prior and set(globs) - set(codes):
+        lost = sorted(set(globs) - set(codes))
+        raise SystemExit(f"bench_mutation: {target.name}: mutmut ran no mutant named {lost[0]} "
+                         f"({len(lost)} of the earlier results' mutants missing); measure the whole module")
     source = (root / "coher_kit" / target.path).read_text().splitlines()
     tree = ast.parse("\n".join(source))
     rel = f"coher_kit/{target.path}"
@@ -550,7 +583,7 @@ def measure(root: Path, target: Target, prior: dict | None = None) -> dict:
     diffs = _diffs(work, env, not_killed, rel)
     unsure = [k for k in not_killed if STATUS.get(codes[k]) not in ("survived", "no tests")]
     t1 = time.perf_counter()
-    verdicts = _recheck(work, env, target, unsure)
+    verdicts = _recheck(work, env, target, unsure, tree)
     recheck_seconds = time.perf_counter() - t1
     out = Outcome(killed=sum(STATUS.get(v) == "killed" for v in codes.values()) + (prior or {}).get("killed", 0))
     rechecked = []
@@ -561,8 +594,8 @@ def measure(root: Path, target: Target, prior: dict | None = None) -> dict:
         row = {"at": f"{rel}:{line}", "function": func or _function_of(tree, line), "mutant": name.split(".")[-1],
                "was": was, "now": now, "status": status}
         if name in verdicts:
-            row = {**row, "mutmut": status, "status": verdicts[name]}
-            status = verdicts[name]
+            status = verdicts[name]["status"]
+            row = {**row, "mutmut": row["status"], "status": status, "recheck": verdicts[name]["detail"]}
             rechecked.append(row)
             if status == "killed":
                 out.killed += 1
@@ -576,7 +609,6 @@ def measure(root: Path, target: Target, prior: dict | None = None) -> dict:
             out.timed_out.append(row)
         else:
             out.other.append(row)
-    shutil.rmtree(work, ignore_errors=True)
     scored = out.killed + len(out.survived)
     tests = sorted(set(target.tests) | set(prior["tests"] if prior else ()))  # the kills kept were theirs
     return {"module": rel, "source_sha256": _sha(root / "coher_kit" / target.path), "tests": tests,

@@ -509,9 +509,10 @@ class StageEnv(gymnasium.Env):
             got = sorted(map(str, options)) if isinstance(options, Mapping) else type(options).__name__
             raise ValueError(ERR_OPTIONS.format(keys=", ".join(OPTION_KEYS), got=got))
         grasped = options.get("grasped", False)
-        if not isinstance(grasped, (bool, np.bool_)) or (grasped and self.block_gripper):
-            raise ValueError(ERR_GRASPED.format(task=self.task, got=grasped) if grasped is True
-                             else f"reset option 'grasped' must be true or false; got {grasped!r}")
+        if not isinstance(grasped, (bool, np.bool_)):
+            raise ValueError(f"reset option 'grasped' must be true or false; got {grasped!r}")
+        if grasped and self.block_gripper:
+            raise ValueError(ERR_GRASPED.format(task=self.task, got=True))
         parsed = []
         for key, sizes in (("object_pos", (2, 3)), ("goal", (3,))):
             value = options.get(key)

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import re
 from pathlib import Path
 
 import gymnasium
@@ -163,27 +164,33 @@ def test_reset_options_replay_a_task(push_env):
     assert obs3["achieved_goal"][2] == pytest.approx(0.45)
 
 
+FRAME = "(Fetch world frame, metres)"
+
+
 @pytest.mark.parametrize(
     "options, message",
     [
-        ({"goal_pos": [1, 1, 1]}, "reset options must be a dict with keys object_pos, goal, grasped; got \\['goal_pos'\\]"),
+        ({"goal_pos": [1, 1, 1]}, "reset options must be a dict with keys object_pos, goal, grasped; got ['goal_pos']"),
         ([1, 2, 3], "reset options must be a dict with keys object_pos, goal, grasped; got list"),
-        ({"goal": [1.0, 0.5]},
-         "reset option 'goal' must be 3 finite numbers \\(Fetch world frame, metres\\); got \\[1.0, 0.5\\]$"),
-        ({"goal": ["a", "b", "c"]}, "reset option 'goal' must be 3 finite numbers .*; got \\['a', 'b', 'c'\\]$"),
-        ({"goal": [1.0, np.nan, 0.4]}, "reset option 'goal' must be 3 finite numbers"),
-        ({"object_pos": "left"}, "reset option 'object_pos' must be 2 or 3 finite numbers"),
-        ({"object_pos": [[1.3, 0.85]]}, "reset option 'object_pos' must be 2 or 3 finite numbers"),
-        ({"object_pos": [1.45, 0.85]}, "reset option 'object_pos' = \\[1.45, 0.85\\] touches an obstacle of stage 3 'middle_block'"),
+        ({"goal": [1.0, 0.5]}, f"reset option 'goal' must be 3 finite numbers {FRAME}; got [1.0, 0.5]"),
+        ({"goal": ["a", "b", "c"]}, f"reset option 'goal' must be 3 finite numbers {FRAME}; got ['a', 'b', 'c']"),
+        ({"goal": [1.0, np.nan, 0.4]}, f"reset option 'goal' must be 3 finite numbers {FRAME}; got [1.0, nan, 0.4]"),
+        ({"object_pos": "left"}, f"reset option 'object_pos' must be 2 or 3 finite numbers {FRAME}; got 'left'"),
+        ({"object_pos": [[1.3, 0.85]]},
+         f"reset option 'object_pos' must be 2 or 3 finite numbers {FRAME}; got [[1.3, 0.85]]"),
+        ({"object_pos": [1.45, 0.85]}, "reset option 'object_pos' = [1.45, 0.85] touches an obstacle of stage 3 'middle_block'"),
         ({"goal": [1.30, 0.65, 0.425]},
-         "reset option 'goal' = \\[1.3, 0.65, 0.425\\] touches an obstacle of stage 3 'middle_block'$"),
-        ({"grasped": True},
-         "reset option 'grasped' needs task 'pick_and_place' \\(the fingers of 'push' are blocked\\); got True$"),
-        ({"grasped": "yes"}, "reset option 'grasped' must be true or false; got 'yes'$"),
+         "reset option 'goal' = [1.3, 0.65, 0.425] touches an obstacle of stage 3 'middle_block'"),
+        ({"grasped": True}, "reset option 'grasped' needs task 'pick_and_place' (the fingers of 'push' are blocked); got True"),
+        ({"grasped": np.True_},
+         "reset option 'grasped' needs task 'pick_and_place' (the fingers of 'push' are blocked); got True"),
+        ({"grasped": 1}, "reset option 'grasped' must be true or false; got 1"),
+        ({"grasped": "yes"}, "reset option 'grasped' must be true or false; got 'yes'"),
     ],
 )
 def test_malformed_reset_options(push_env, options, message):
-    with pytest.raises(ValueError, match=message):
+    """Each refusal's whole message, values included."""
+    with pytest.raises(ValueError, match=f"^{re.escape(message)}$"):
         push_env.reset(options=options)
 
 

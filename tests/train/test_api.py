@@ -135,10 +135,12 @@ class _Constant:
 
 
 def test_wall_failures_tells_a_cube_left_behind_from_a_hand_on_the_wall(pick_run, monkeypatch, capsys):
-    """scripts/wall_failures.py: a policy that keeps still fails with the cube on its side and no
-    contact; one that drives the hand along -y (the gripper starts 0.16 m up, under the 0.3 m low
-    wall's top) runs into the low wall in every episode."""
+    """scripts/wall_failures.py: a policy that keeps still fails with the cube short of the low wall
+    and no contact; one that drives the hand along -y (the gripper starts 0.16 m up, under the
+    0.3 m low wall's top) runs into the low wall in every episode. Both robots' geoms are found."""
     import importlib.util
+
+    from coher_kit.sim.env import StageEnv
 
     spec = importlib.util.spec_from_file_location("wall_failures", ROOT / "scripts" / "wall_failures.py")
     script = importlib.util.module_from_spec(spec)
@@ -149,10 +151,21 @@ def test_wall_failures_tells_a_cube_left_behind_from_a_hand_on_the_wall(pick_run
         assert script.main([str(pick_run), "--stage", "3", "--wall", "obstacle1", "--episodes", "6"]) == 0
         outcomes[name] = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
     still, into = outcomes["still"], outcomes["into_wall"]
-    assert still["failures"] == 6 and still["failures_cube_on_its_side"] == 6 and still["failures_robot_on_wall"] == 0
+    assert still["goals_behind"]["episodes"] + still["goals_elsewhere"]["episodes"] == 6
+    assert still["failures"] == 6 and still["failures_cube_not_past_cross"] == 6 and still["failures_robot_on_wall"] == 0
     assert into["failures"] == 6 and into["failures_robot_on_wall"] == 6
     assert script.main([str(pick_run), "--wall", "obstacle9"]) == 2
-    assert "no geom 'obstacle9' on stage 3" in capsys.readouterr().err
+    assert capsys.readouterr().err.strip() == "error: --wall: no geom 'obstacle9' on stage 3"
+    assert script.main([str(pick_run), "--stage", "7"]) == 2
+    assert capsys.readouterr().err.startswith("error: --stage: no stage '7'")
+    for file, prefix in (("pick_and_place.yaml", "robot0:"), ("panda_pick_and_place.yaml", "panda0_")):
+        env = StageEnv(ROOT / "curricula" / file, stage=0)
+        try:
+            bodies = {env.model.body(env.model.geom_bodyid[g]).name for g in script.robot_geoms(env.model)}
+        finally:
+            env.close()
+        assert any(b.startswith(prefix) and "finger" in b for b in bodies)
+        assert not bodies & {"object0", "table0", "world"}
 
 
 def test_evaluate_splits_table_and_air_goals_and_counts_lifts(pick_run, monkeypatch):
