@@ -26,20 +26,16 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
+from coher_kit.preview.convert import PANDA_PREFIX, ROBOT_PREFIX
 from coher_kit.sim.compiler import CompileError
 from coher_kit.train.api import _stage_env_for, load_policy  # the env `coher-kit evaluate` plays on
 
 
 def robot_geoms(model: mujoco.MjModel) -> set[int]:
-    """The geoms of the robot's bodies (Fetch's robot0:*, the Panda's panda0_*)."""
-    return {g for g in range(model.ngeom) if model.body(model.geom_bodyid[g]).name.startswith(("robot", "panda"))}
-
-
-def _geom(model: mujoco.MjModel, name: str, option: str, stage: int) -> int:
-    gid = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, name)
-    if gid < 0:
-        raise SystemExit(f"error: {option}: no geom '{name}' on stage {stage}")
-    return gid
+    """The geoms of the robot's bodies (Fetch's robot0:*, the Panda's panda0_*), named as the
+    preview names them."""
+    prefixes = (ROBOT_PREFIX, PANDA_PREFIX)
+    return {g for g in range(model.ngeom) if model.body(model.geom_bodyid[g]).name.startswith(prefixes)}
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -57,12 +53,15 @@ def main(argv: list[str] | None = None) -> int:
     try:
         try:
             env.set_stage(args.stage)
-            m, d = env.model, env.data
-            wall = _geom(m, args.wall, "--wall", args.stage)
-            cross = _geom(m, args.cross, "--cross", args.stage)
-        except (CompileError, SystemExit) as e:
-            print(e if isinstance(e, SystemExit) else f"error: --stage: {e}", file=sys.stderr)
+        except CompileError as e:
+            print(f"error: --stage: {e}", file=sys.stderr)
             return 2
+        m, d = env.model, env.data
+        wall, cross = (mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, n) for n in (args.wall, args.cross))
+        for gid, option, name in ((wall, "--wall", args.wall), (cross, "--cross", args.cross)):
+            if gid < 0:
+                print(f"error: {option}: no geom '{name}' on stage {args.stage}", file=sys.stderr)
+                return 2
         robot = robot_geoms(m)
         half_x, cross_half_y = float(m.geom_size[wall][0]), float(m.geom_size[cross][1])
         rows = []
@@ -71,15 +70,16 @@ def main(argv: list[str] | None = None) -> int:
             centre, cross_y = d.geom_xpos[wall].copy(), float(d.geom_xpos[cross][1])
             goal, start = obs["desired_goal"].copy(), obs["achieved_goal"].copy()
             side = np.sign(start[1] - centre[1])  # +1: the cube starts on the +y side of the wall
+            cross_side = np.sign(start[1] - cross_y)
             touched, info = 0, {}
             for _ in range(env.max_episode_steps):
                 obs, _, _, _, info = env.step(policy.act(obs).astype(np.float32))
                 touched += any(wall in (c.geom1, c.geom2) and {c.geom1, c.geom2} & robot for c in d.contact[: d.ncon])
             cube = obs["achieved_goal"]
-            far_face = cross_y - np.sign(start[1] - cross_y) * cross_half_y
+            far_face = cross_y - cross_side * cross_half_y
             rows.append({"success": bool(info["is_success"]),
                          "behind": bool(abs(goal[0] - centre[0]) < half_x + 0.02 and side * (goal[1] - centre[1]) < 0),
-                         "past_cross": bool(np.sign(start[1] - cross_y) * (cube[1] - far_face) < 0),
+                         "past_cross": bool(cross_side * (cube[1] - far_face) < 0),
                          "goal_from_wall": [round(float(v), 3) for v in (*(goal - centre)[:2], goal[2] - start[2])],
                          "cube_from_wall": [round(float(v), 3) for v in (*(cube - centre)[:2], cube[2] - start[2])],
                          "robot_on_wall_steps": int(touched)})

@@ -386,15 +386,14 @@ def test_step_at_exactly_the_threshold_is_not_a_success_and_not_penalised(push_e
     replaying the same seeded step with the threshold set to the distance it gave."""
     threshold = push_env.distance_threshold
     try:
-        obs = _first_step(push_env, 9, [0.0, 0.0, 0.0, 0.0])
         push_env.reset(seed=9)
         o, r, *_, info = push_env.step(np.zeros(4))
-        d = float(np.linalg.norm(o["achieved_goal"] - o["desired_goal"]))
+        d = math.dist(o["achieved_goal"].tolist(), o["desired_goal"].tolist())
         assert d > 0.05 and r == -1.0 and info["is_success"] == 0.0
-        push_env.distance_threshold = math.dist(o["achieved_goal"].tolist(), o["desired_goal"].tolist())
+        push_env.distance_threshold = d
         push_env.reset(seed=9)
         o2, r2, *_, info2 = push_env.step(np.zeros(4))
-        np.testing.assert_array_equal(o2["observation"], obs)
+        np.testing.assert_array_equal(o2["observation"], o["observation"])
         assert r2 == 0.0 and info2["is_success"] == 0.0
         push_env.distance_threshold = np.nextafter(push_env.distance_threshold, np.inf)
         push_env.reset(seed=9)
