@@ -26,16 +26,13 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
-from coher_kit.preview.convert import PANDA_PREFIX, ROBOT_PREFIX
-from coher_kit.sim.compiler import CompileError
+from coher_kit.sim.compiler import CompileError, is_robot_name
 from coher_kit.train.api import _stage_env_for, load_policy  # the env `coher-kit evaluate` plays on
 
 
 def robot_geoms(model: mujoco.MjModel) -> set[int]:
-    """The geoms of the robot's bodies (Fetch's robot0:*, the Panda's panda0_*), named as the
-    preview names them."""
-    prefixes = (ROBOT_PREFIX, PANDA_PREFIX)
-    return {g for g in range(model.ngeom) if model.body(model.geom_bodyid[g]).name.startswith(prefixes)}
+    """The geoms of the robot's bodies (Fetch's robot0:*, the Panda's panda0_*)."""
+    return {g for g in range(model.ngeom) if is_robot_name(model.body(model.geom_bodyid[g]).name)}
 
 
 def main(argv: list[str] | None = None) -> int:

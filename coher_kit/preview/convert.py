@@ -23,7 +23,7 @@ import numpy as np
 import trimesh
 
 from coher_kit.frames import FETCH_WORLD_FROM_TABLE_M
-from coher_kit.sim.compiler import GOAL_REGION_SITE, OBJECT_REGION_SITE
+from coher_kit.sim.compiler import GOAL_REGION_SITE, OBJECT_REGION_SITE, is_robot_name
 
 # MuJoCo's own default rgba: a geom or site with a material and this rgba shows the material colour.
 MUJOCO_DEFAULT_RGBA = (0.5, 0.5, 0.5, 1.0)
@@ -36,8 +36,6 @@ ROLE_GOAL_REGION = "goal_region"
 REGION_ROLES = (ROLE_OBJECT_REGION, ROLE_GOAL_REGION)
 # The mocap body's marker geoms (Fetch: translucent 2 m axes): the controller's target, not a part.
 ROLE_MOCAP = "mocap"
-ROBOT_PREFIX = "robot0:"
-PANDA_PREFIX = "panda"  # the Panda's links (panda0_link*) and its stand (coher_kit.sim.panda_assets)
 MJCF_PLACEHOLDER = "//unnamed"  # dm_control's names for unnamed elements: shown as "geom 22"
 
 
@@ -135,7 +133,7 @@ def _effective_rgba(rgba, matid: int, mat_rgba) -> np.ndarray:
 def _role(model: mujoco.MjModel, kind: str, idx: int, name: str, obstacles: set[str]) -> str:
     if kind == "site":
         return {OBJECT_REGION_SITE: ROLE_OBJECT_REGION, GOAL_REGION_SITE: ROLE_GOAL_REGION}.get(
-            name, "goal" if name == "target0" else ("robot" if name.startswith(ROBOT_PREFIX) else "other")
+            name, "goal" if name == "target0" else ("robot" if is_robot_name(name) else "other")
         )
     body_id = int(model.geom_bodyid[idx])
     body = mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_BODY, body_id) or ""
@@ -149,8 +147,7 @@ def _role(model: mujoco.MjModel, kind: str, idx: int, name: str, obstacles: set[
         return "table"
     if int(model.geom_type[idx]) == int(mujoco.mjtGeom.mjGEOM_PLANE):
         return "floor"
-    robot = (ROBOT_PREFIX, PANDA_PREFIX)
-    return "robot" if body.startswith(robot) or name.startswith(robot) else "other"
+    return "robot" if is_robot_name(body) or is_robot_name(name) else "other"
 
 
 def _shape_mesh(model: mujoco.MjModel, gtype: int, size, dataid: int) -> trimesh.Trimesh | None:

@@ -32,6 +32,15 @@ ERR_RESERVED_NAME = (
     "stage {stage} '{stage_name}': obstacle name '{name}' is used by the {robot} scene; pick another"
 )
 ROBOT_TITLES = {"fetch": "Fetch", "panda": "Panda"}
+# Names of the robot's parts in a compiled scene: Fetch's bodies, geoms and sites (robot0:*), the
+# Panda's links (panda0_*) and its stand (coher_kit.sim.panda_assets), and the grip frame and mocap
+# body both robots share (robot0:gripper_link, robot0:mocap).
+ROBOT_NAME_PREFIXES = ("robot0:", "panda")
+
+
+def is_robot_name(name: str) -> bool:
+    """Whether a body, geom or site of a compiled scene belongs to the robot (either robot)."""
+    return name.startswith(ROBOT_NAME_PREFIXES)
 
 
 class CompileError(ValueError):

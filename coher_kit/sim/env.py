@@ -31,7 +31,7 @@ from coher_kit.curriculum.sampling import Boxes, PointSampler, describe, stage_s
 from coher_kit.curriculum.scaling import cube_half_m, grown
 from coher_kit.frames import table_to_world, world_from_table_m
 from coher_kit.sim import register
-from coher_kit.sim.compiler import check_stage_index, compile_stage
+from coher_kit.sim.compiler import check_stage_index, compile_stage, is_robot_name
 from coher_kit.sim.export import SCENE_FILE, load_scene, model_from_root, stage_dir
 
 SUBSTEPS = 20
@@ -251,11 +251,10 @@ class StageEnv(gymnasium.Env):
         for c in d.contact[: d.ncon]:
             for ob, other in ((c.geom1, c.geom2), (c.geom2, c.geom1)):
                 body = int(m.geom_bodyid[other])
-                if ob in names and mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_BODY, body).startswith("robot") \
-                        and c.dist < -1e-4:
+                name = mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_BODY, body) or ""
+                if ob in names and is_robot_name(name) and c.dist < -1e-4:
                     raise ValueError(ERR_START_BLOCKED.format(
-                        ob=names[ob], body=mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_BODY, body),
-                        start=list(self.curriculum.gripper.start_m), **ctx))
+                        ob=names[ob], body=name, start=list(self.curriculum.gripper.start_m), **ctx))
 
     def _settle_spot(self, cur: Curriculum, boxes: Boxes, half: float, ctx: dict) -> tuple[float, float, float]:
         # Fetch's own spot unless an obstacle is there; else a free spot of the object region.

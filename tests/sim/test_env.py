@@ -253,6 +253,7 @@ def test_every_shipped_stage_runs_one_second_without_warnings(file):
 
 
 PICK = REPO / "curricula" / "pick_and_place.yaml"
+PANDA_PICK = REPO / "curricula" / "panda_pick_and_place.yaml"
 
 
 def test_every_stage_starts_the_gripper_where_the_curriculum_puts_it():
@@ -284,6 +285,39 @@ def test_a_start_inside_an_obstacle_is_refused_with_its_stage():
     with pytest.raises(ValueError, match=r"stage 2 'low_wall': at the gripper's start \[0.0, 0.25, 0.16\] "
                                          r"\(gripper.start_m\) the robot's 'robot0:.*' is inside obstacle 'lid'"):
         StageEnv(Curriculum.model_validate(data))
+
+
+@pytest.mark.parametrize("stage, ob, body", [
+    (2, {"name": "lid", "size_m": [0.3, 0.3, 0.04], "pos_m": [0.0, 0.25, 0.30]}, "panda0_link7"),  # the hand
+    (1, {"name": "lamp", "size_m": [0.06, 0.06, 0.06], "pos_m": [-0.332, 0.043, 0.65]}, "panda0_link3"),  # the elbow
+])
+def test_a_panda_start_inside_an_obstacle_is_refused_naming_the_link(stage, ob, body):
+    """The Panda's links are panda0_*, not robot0:*: a box around its hand above the grip frame, or
+    around its elbow far from the gripper, is found like one around Fetch's gripper."""
+    import yaml
+
+    data = yaml.safe_load(PANDA_PICK.read_text())
+    data["stages"][stage]["add"].append(ob)
+    name = data["stages"][stage]["name"]
+    with pytest.raises(ValueError, match=rf"^stage {stage} '{name}': at the gripper's start \[0.0, 0.25, 0.16\] "
+                                         rf"\(gripper.start_m\) the robot's '{body}' is inside obstacle '{ob['name']}'$"):
+        StageEnv(Curriculum.model_validate(data))
+
+
+def test_is_robot_name_knows_both_robots_parts():
+    from coher_kit.sim.compiler import is_robot_name
+
+    env = StageEnv(PANDA_PICK, stage=0)
+    m = env._sims[0].model
+    bodies = [m.body(i).name for i in range(m.nbody)]
+    assert [b for b in bodies if not is_robot_name(b)] == ["world", "floor0", "table0", "object0"]
+    env.close()
+    env = StageEnv(PICK, stage=0)
+    m = env._sims[0].model
+    robot = [m.body(i).name for i in range(m.nbody) if is_robot_name(m.body(i).name)]
+    assert robot and all(b.startswith("robot0:") for b in robot)
+    assert not is_robot_name("obstacle0") and not is_robot_name("robot")  # a prefix, not a word
+    env.close()
 
 
 def test_obstacle_boxes_are_the_stages_boxes_in_the_observation_frame():
