@@ -27,7 +27,7 @@ import mujoco
 import numpy as np
 
 from coher_kit.sim.compiler import CompileError, is_robot_name
-from coher_kit.train.api import _stage_env_for, load_policy  # the env `coher-kit evaluate` plays on
+from coher_kit.train.api import load_policy, run_stage_env
 
 
 def robot_geoms(model: mujoco.MjModel) -> set[int]:
@@ -46,13 +46,12 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--seed", type=int, default=777)
     args = ap.parse_args(argv)
     policy = load_policy(args.run, args.policy)
-    env = _stage_env_for(args.run / "curriculum.yaml", render=False)
     try:
-        try:
-            env.set_stage(args.stage)
-        except CompileError as e:
-            print(f"error: --stage: {e}", file=sys.stderr)
-            return 2
+        env = run_stage_env(args.run, args.stage)
+    except CompileError as e:
+        print(f"error: --stage: {e}", file=sys.stderr)
+        return 2
+    try:
         m, d = env.model, env.data
         wall, cross = (mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, n) for n in (args.wall, args.cross))
         for gid, option, name in ((wall, "--wall", args.wall), (cross, "--cross", args.cross)):

@@ -179,6 +179,20 @@ def _stage_env_for(curriculum: Path, render: bool):
     return make_stage_env(str(curriculum), render_mode="rgb_array" if render else None)
 
 
+def run_stage_env(root: Path, stage: int):
+    """The env of a run's curriculum set to one stage, for the scripts that replay a run's
+    policies there; raises CompileError (the env closed) for a stage the curriculum lacks."""
+    from coher_kit.sim.compiler import CompileError
+
+    env = _stage_env_for(Path(root) / "curriculum.yaml", render=False)
+    try:
+        env.set_stage(stage)
+    except CompileError:
+        env.close()
+        raise
+    return env
+
+
 def frame_shift_m(trained_robot: str, played_robot: str) -> np.ndarray | None:
     """What to add to a position observed in the played robot's world frame to express it in the
     trained robot's (None when they are the same robot)."""

@@ -124,6 +124,15 @@ def pick_run(tmp_path_factory):
     return d
 
 
+def _script(name):
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location(name, ROOT / "scripts" / f"{name}.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
 class _Constant:
     """A policy that plays one action whatever it sees."""
 
@@ -138,13 +147,9 @@ def test_wall_failures_tells_a_cube_left_behind_from_a_hand_on_the_wall(pick_run
     """scripts/wall_failures.py: a policy that keeps still fails with the cube short of the low wall
     and no contact; one that drives the hand along -y (the gripper starts 0.16 m up, under the
     0.3 m low wall's top) runs into the low wall in every episode. Both robots' geoms are found."""
-    import importlib.util
-
     from coher_kit.sim.env import StageEnv
 
-    spec = importlib.util.spec_from_file_location("wall_failures", ROOT / "scripts" / "wall_failures.py")
-    script = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(script)
+    script = _script("wall_failures")
     outcomes = {}
     for name, action in (("still", [0.0, 0.0, 0.0, -1.0]), ("into_wall", [0.0, -1.0, 0.0, -1.0])):
         monkeypatch.setattr(script, "load_policy", lambda root, which, a=action: _Constant(a))
@@ -166,6 +171,53 @@ def test_wall_failures_tells_a_cube_left_behind_from_a_hand_on_the_wall(pick_run
             env.close()
         assert any(b.startswith(prefix) and "finger" in b for b in bodies)
         assert not bodies & {"object0", "table0", "world"}
+
+
+def _last_layer(state: dict) -> tuple[str, str]:
+    last = max(int(k.split(".")[1]) for k in state if k.endswith(".weight"))
+    return f"net.{last}.weight", f"net.{last}.bias"
+
+
+def test_critic_ratings_rates_every_actor_with_every_critic(pick_run, tmp_path, capsys):
+    """scripts/critic_ratings.py on checkpoints made to be known: 'still' has an actor whose last
+    layer is zero (every action 0: the cube never moves, so every step's reward is -1) and a
+    critic that says -7 everywhere; 'low' a critic that says -700, clipped to the return range's
+    floor, -1 / (1 - gamma) = -50."""
+    import shutil
+
+    import torch
+
+    script = _script("critic_ratings")
+    run = tmp_path / "run"
+    shutil.copytree(pick_run, run)
+    src = torch.load(run / "checkpoints" / "ckpt_000000002" / "state.pt", weights_only=False)
+    for name, critic_bias, still in (("still", -7.0, True), ("low", -700.0, False)):
+        state = {**src, "agent": {k: dict(v) if isinstance(v, dict) else v for k, v in src["agent"].items()}}
+        w, b = _last_layer(state["agent"]["critic"])
+        state["agent"]["critic"][w] = torch.zeros_like(state["agent"]["critic"][w])
+        state["agent"]["critic"][b] = torch.full_like(state["agent"]["critic"][b], critic_bias)
+        if still:
+            w, b = _last_layer(state["agent"]["actor"])
+            state["agent"]["actor"][w] = torch.zeros_like(state["agent"]["actor"][w])
+            state["agent"]["actor"][b] = torch.zeros_like(state["agent"]["actor"][b])
+        (run / "checkpoints" / name).mkdir()
+        torch.save(state, run / "checkpoints" / name / "state.pt")
+    assert script.main([str(run), "--checkpoints", "2,still,low", "--stage", "0", "--episodes", "2", "--steps", "10"]) == 0
+    out = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
+    assert list(out["actors"]) == ["2", "still", "low"] and out["steps"] == 10
+    for row in out["actors"].values():
+        assert row["critics"]["still"] == {"2": -7.0, "still": -7.0, "low": -7.0}
+        assert row["critics"]["low"] == {"2": -50.0, "still": -50.0, "low": -50.0}
+        assert -50.0 < row["critics"]["2"]["2"] <= 0.0
+    still = out["actors"]["still"]
+    expect = script.discounted_from_each_step(-np.ones(100), 0.98)[:10].mean()  # 100 steps, gamma 0.98
+    assert still["success"] == 0.0 and still["observed_return"] == pytest.approx(expect, rel=1e-12)
+    np.testing.assert_allclose(script.discounted_from_each_step(np.array([-1.0, -1.0, 0.0]), 0.5), [-1.5, -1.0, 0.0])
+    assert script.main([str(run), "--checkpoints", "5"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.startswith(f"error: --checkpoints: no checkpoint '5' in {run / 'checkpoints'} (there: ckpt_000000000, ")
+    assert script.main([str(run), "--checkpoints", "2", "--stage", "9"]) == 2
+    assert capsys.readouterr().err.startswith("error: --stage: no stage '9'")
 
 
 def test_evaluate_splits_table_and_air_goals_and_counts_lifts(pick_run, monkeypatch):
