@@ -41,7 +41,7 @@ def _check_sweep_args(file: Path, methods: str, seeds: str, config: Path | None,
     given = parse_sets(sets)
     if {"method", "seed"} & set(given):
         raise ConfigError("--set: a sweep's methods and seeds are --methods and --seeds")
-    compose_config(recipe, runtime, values, str(config or "command line"), task=cur.task, **given,
+    compose_config(recipe, runtime, values, str(config or "command line"), task=cur.task, robot=cur.robot, **given,
                    max_episodes=max_episodes)
     return cur, method_list, seed_list
 

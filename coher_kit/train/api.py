@@ -37,9 +37,9 @@ def _stored_config(root: Path) -> dict:
 
 def compose_config(recipe: str | None = None, runtime: str | None = None, overrides: dict | None = None,
                    source: str = "command line", runs: int = 1, task: str | None = None,
-                   **cli: object) -> tuple[TrainConfig, str, str, str]:
+                   robot: str | None = None, **cli: object) -> tuple[TrainConfig, str, str, str]:
     """A new run's config: defaults < recipe (None = DEFAULT_RECIPE; its values for the curriculum's
-    `task` over its own) < runtime profile (None = chosen from the cores for one of `runs` runs side
+    `task` over its own, those for the task on the curriculum's `robot` over the task's) < runtime profile (None = chosen from the cores for one of `runs` runs side
     by side) < the --config file's `overrides` < the command-line values (None = not given).
     Returns (config, recipe name, profile name, how the profile was chosen). Raises ConfigError."""
     from coher_kit.train.recipes import DEFAULT_RECIPE, load_recipe
@@ -50,7 +50,7 @@ def compose_config(recipe: str | None = None, runtime: str | None = None, overri
         profile, chosen = resolve_profile(runtime, runs)
     except ValueError as e:
         raise ConfigError(str(e)) from None
-    values = {**load_recipe(name).values_for(task), **PROFILES[profile].values, **(overrides or {})}
+    values = {**load_recipe(name).values_for(task, robot), **PROFILES[profile].values, **(overrides or {})}
     return build_config(values, source, **cli), name, profile, chosen
 
 
@@ -133,7 +133,7 @@ def prepare_training(file: Path, method: str | None = None, seed: int | None = N
         root = run_dir or default_run_dir(task.name, cli.get("method", "coher"), cli.get("seed", 0))
         cfg, stored = _resume_config(root, recipe, runtime, overrides, cli, src)
     else:
-        cfg, recipe, profile, chosen = compose_config(recipe, runtime, overrides, src, task=task.kind, **cli)
+        cfg, recipe, profile, chosen = compose_config(recipe, runtime, overrides, src, task=task.kind, robot=task.robot, **cli)
         cfg, probe = _resolve_kernels(cfg)
         root = run_dir or default_run_dir(task.name, cfg.method, cfg.seed)
     identity = RunIdentity(task.name, task_sha256(text), cfg.method, cfg.seed)

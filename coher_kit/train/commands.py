@@ -277,6 +277,10 @@ def recipes() -> None:
             typer.echo(f"  on {task} also sets: {', '.join(f'{k}={v}' for k, v in part['config'].items())}")
             if part["result"]:
                 typer.echo(f"    measured: {part['result']}")
+            for robot, sub in part.get("robots", {}).items():
+                typer.echo(f"  on {task} with {robot} also sets: {', '.join(f'{k}={v}' for k, v in sub['config'].items())}")
+                if sub["result"]:
+                    typer.echo(f"    measured: {sub['result']}")
 
 
 def config_show(
@@ -296,13 +300,14 @@ def config_show(
     _check_recipe_and_runtime(recipe, runtime)
     cli = {**_parse_sets(sets), **({"method": method} if method else {})}
     try:
-        task = load_curriculum(curriculum).task if curriculum is not None else None
+        cur = load_curriculum(curriculum) if curriculum is not None else None
+        task, robot = (cur.task, cur.robot) if cur is not None else (None, None)
         overrides = load_overrides(config) if config is not None else {}
         cfg, name, profile, chosen = compose_config(recipe, runtime, overrides, str(config or "command line"),
-                                                    task=task, **cli)
+                                                    task=task, robot=robot, **cli)
     except (ConfigError, CurriculumError) as e:
         fail(str(e))
-    typer.echo(f"# recipe {name}" + (f" for task {task}" if task else "") + f", runtime profile {profile} ({chosen})"
+    typer.echo(f"# recipe {name}" + (f" for task {task} on {robot}" if task else "") + f", runtime profile {profile} ({chosen})"
                + (f", overrides from {config}" if config else ""))
     for section, values in by_section(cfg.model_dump(mode="json")).items():
         typer.echo(f"{section}:  # {SECTIONS[section]}")

@@ -43,7 +43,8 @@ class TrainTask:
     episode_steps: T, steps per episode. stage_deltas: promotion threshold per stage.
     eval_every_episodes / test_rollouts: the curriculum's evaluation settings.
     energy_dt_s: control period used by energy-based prioritisation, seconds (Fetch: 0.04).
-    kind: the curriculum's task, which picks a recipe's task values.
+    kind: the curriculum's task, which picks a recipe's task values; robot: its robot, which picks
+    the task's values for that robot.
     """
 
     name: str
@@ -55,6 +56,7 @@ class TrainTask:
     test_rollouts: int = 100
     energy_dt_s: float = 0.04
     kind: str | None = None  # the curriculum's task (push, pick_and_place, reach); None: not from a curriculum
+    robot: str | None = None  # the curriculum's robot (fetch, panda); None: not from a curriculum
 
     @property
     def num_stages(self) -> int:
@@ -345,4 +347,5 @@ def curriculum_task(path: str | os.PathLike) -> TrainTask:
         test_rollouts=cur.evaluation.test_rollouts,
         energy_dt_s=0.04,  # Fetch control period: 20 substeps of 0.002 s
         kind=cur.task,
+        robot=cur.robot,
     )

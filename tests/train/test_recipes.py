@@ -48,10 +48,47 @@ def test_a_recipe_has_values_of_its_own_for_a_task():
     assert compose_config("paper", "standard", task="pick_and_place")[0].demo_episodes == 0
 
 
+def test_a_recipe_has_values_of_its_own_for_a_task_on_one_robot():
+    """fast on the Panda's pick-and-place clones every demonstrated action (no Q-filter); on
+    Fetch's, and on the Panda's push, the filter stays (the default)."""
+    fast = load_recipe("fast")
+    assert fast.tasks["pick_and_place"]["robots"]["panda"]["config"] == {"q_filter": False}
+    assert "panda_pick_and_place.md" in fast.tasks["pick_and_place"]["robots"]["panda"]["result"]
+    panda, _, _, _ = compose_config("fast", "standard", task="pick_and_place", robot="panda")
+    fetch, _, _, _ = compose_config("fast", "standard", task="pick_and_place", robot="fetch")
+    assert panda.q_filter is False and fetch.q_filter is True and TrainConfig().q_filter is True
+    assert panda.demo_episodes == 100 and panda.n_step == 3  # the task's and the recipe's values stay
+    assert panda.model_copy(update={"q_filter": True}) == fetch
+    assert fetch == compose_config("fast", "standard", task="pick_and_place")[0]  # no robot: the task's values
+    assert compose_config("fast", "standard", task="push", robot="panda")[0].q_filter is True
+    assert compose_config("paper", "standard", task="pick_and_place", robot="panda")[0].q_filter is True
+    # the command line still wins
+    assert compose_config("fast", "standard", task="pick_and_place", robot="panda", q_filter=True)[0].q_filter is True
+
+
+def test_train_and_config_show_take_the_robots_values_from_the_curriculum(tmp_path):
+    r = CliRunner().invoke(app, ["config", "show", "--curriculum", str(ROOT / "curricula" / "panda_pick_and_place.yaml")])
+    assert r.exit_code == 0, r.output
+    lines = r.stdout.splitlines()
+    assert lines[0].startswith("# recipe fast for task pick_and_place on panda, runtime profile ")
+    assert "  q_filter: false" in lines
+    trainer = prepare_training(ROOT / "curricula" / "panda_pick_and_place.yaml", run_dir=tmp_path / "run",
+                               config=TINY, runtime="one-core")
+    trainer.close()
+    assert trainer.cfg.q_filter is False and trainer.cfg.demo_episodes == 100
+    assert yaml.safe_load((tmp_path / "run" / "config.yaml").read_text())["q_filter"] is False
+
+
 @pytest.mark.parametrize("tasks, message", [
     ({"stack": {"config": {"n_step": 2}}}, r"recipe odd: tasks: unknown task 'stack' \(known: push, pick_and_place, reach\)"),
     ({"push": {"config": {"num_envs": 2}}}, r"recipe odd \(task push\): sets runtime fields \(num_envs\)"),
     ({"push": {"config": {"n_step": 0}}}, r"recipe odd \(task push\).*n_step"),
+    ({"push": {"robots": {"ur5": {"config": {"n_step": 2}}}}},
+     r"recipe odd \(task push\): robots: unknown robot 'ur5' \(known: fetch, panda\)"),
+    ({"push": {"robots": {"panda": {"config": {"torch_threads": 2}}}}},
+     r"recipe odd \(task push, robot panda\): sets runtime fields \(torch_threads\)"),
+    ({"push": {"config": {"demo_episodes": 5}, "robots": {"panda": {"config": {"demo_batch_size": 0}}}}},
+     r"recipe odd \(task push, robot panda\).*demo_batch_size"),
 ])
 def test_a_recipe_with_bad_task_values_is_refused(tmp_path, monkeypatch, tasks, message):
     import coher_kit.train.recipes as recipes
@@ -162,10 +199,12 @@ def test_recipes_and_config_show_commands():
     assert lines[0].startswith("fast (default): ") and any(line.startswith("paper: ") for line in lines)
     assert sum("measured: push" in line for line in lines) == 2
     assert "  on pick_and_place also sets: demo_episodes=100, demo_stages=each, coher_hgg_stages=[]" in lines
+    robot = lines.index("  on pick_and_place with panda also sets: q_filter=False")
+    assert lines[robot + 1].startswith("    measured: panda_pick_and_place, coher, seed 10 forked")
     pick = ROOT / "curricula" / "pick_and_place.yaml"
     r = CliRunner().invoke(app, ["config", "show", "--runtime", "one-core", "--curriculum", str(pick)])
     assert r.exit_code == 0, r.output
-    assert r.stdout.splitlines()[0] == "# recipe fast for task pick_and_place, runtime profile one-core (--runtime)"
+    assert r.stdout.splitlines()[0] == "# recipe fast for task pick_and_place on fetch, runtime profile one-core (--runtime)"
     assert "  demo_episodes: 100" in r.stdout.splitlines() and "  coher_hgg_stages: []" in r.stdout.splitlines()
     r = CliRunner().invoke(app, ["config", "show", "--curriculum", str(ROOT / "nope.yaml")])
     assert r.exit_code == 1 and "nope.yaml" in r.stderr and r.stderr.count("\n") == 1

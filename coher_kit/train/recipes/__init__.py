@@ -4,9 +4,11 @@ A recipe file holds a one-line `summary`, the `result` it measured (text, with w
 from) and `config`, a mapping of TrainConfig fields that applies to every method (a per-method
 field such as coher_hgg_stages is ignored by the other methods). `tasks` (optional) maps a
 curriculum's task (push, pick_and_place, reach) to its own `config` and `result`: values for that
-task only, over the recipe's `config`. A recipe never sets runtime fields: those come from the
-runtime profile. Precedence, lowest first: TrainConfig's defaults, the recipe (its task's values
-over its own), the runtime profile, a --config file, explicit command-line values.
+task only, over the recipe's `config`; a task's `robots` (optional) maps a curriculum's robot
+(fetch, panda) to values for that task on that robot only, over the task's. A recipe never sets
+runtime fields: those come from the runtime profile. Precedence, lowest first: TrainConfig's
+defaults, the recipe (its task's values over its own, its robot's over the task's), the runtime
+profile, a --config file, explicit command-line values.
 """
 
 from __future__ import annotations
@@ -20,6 +22,7 @@ from coher_kit.train.config import ConfigError, build_config
 
 DEFAULT_RECIPE = "fast"
 TASKS = ("push", "pick_and_place", "reach")  # a curriculum's `task`
+ROBOTS = ("fetch", "panda")  # a curriculum's `robot`
 UNKNOWN_RECIPE = "--recipe: unknown recipe '{name}' (choose {known})"
 
 
@@ -29,11 +32,14 @@ class Recipe:
     summary: str
     result: str
     values: dict
-    tasks: dict = field(default_factory=dict)  # task -> {"config": {...}, "result": "..."}
+    # task -> {"config": {...}, "result": "...", "robots": {robot: {"config": {...}, "result": "..."}}}
+    tasks: dict = field(default_factory=dict)
 
-    def values_for(self, task: str | None) -> dict:
-        """The recipe's values for a curriculum of `task` (None: the recipe's own only)."""
-        return {**self.values, **(self.tasks.get(task, {}).get("config") or {})}
+    def values_for(self, task: str | None, robot: str | None = None) -> dict:
+        """The recipe's values for a curriculum of `task` on `robot` (None: the recipe's own only;
+        no robot: the task's values for every robot)."""
+        part = self.tasks.get(task, {})
+        return {**self.values, **part.get("config", {}), **part.get("robots", {}).get(robot, {}).get("config", {})}
 
 
 def recipe_names() -> tuple[str, ...]:
@@ -53,15 +59,28 @@ def load_recipe(name: str) -> Recipe:
     source = f"recipe {name}"
     data = yaml.safe_load(resources.files(__name__).joinpath(f"{name}.yaml").read_text())
     values = dict(data.get("config") or {})
-    tasks = {str(t): {"config": dict(v.get("config") or {}), "result": str(v.get("result", ""))}
-             for t, v in (data.get("tasks") or {}).items()}
+    def entry(v: dict) -> dict:
+        return {"config": dict(v.get("config") or {}), "result": str(v.get("result", ""))}
+
+    tasks = {}
+    for t, v in (data.get("tasks") or {}).items():
+        tasks[str(t)] = entry(v)
+        if v.get("robots"):
+            tasks[str(t)]["robots"] = {str(r): entry(rv) for r, rv in v["robots"].items()}
     unknown = sorted(set(tasks) - set(TASKS))
     if unknown:
         raise ConfigError(f"{source}: tasks: unknown task '{unknown[0]}' (known: {', '.join(TASKS)})")
-    for where, part in [("", values)] + [(f" (task {t})", v["config"]) for t, v in tasks.items()]:
+    parts = [("", values, {})]
+    for t, v in tasks.items():
+        parts.append((f" (task {t})", v["config"], {}))
+        unknown = sorted(set(v.get("robots", {})) - set(ROBOTS))
+        if unknown:
+            raise ConfigError(f"{source} (task {t}): robots: unknown robot '{unknown[0]}' (known: {', '.join(ROBOTS)})")
+        parts += [(f" (task {t}, robot {r})", rv["config"], v["config"]) for r, rv in v.get("robots", {}).items()]
+    for where, part, under in parts:
         runtime = sorted(set(part) & set(RUNTIME_FIELDS))
         if runtime:
             raise ConfigError(f"{source}{where}: sets runtime fields ({', '.join(runtime)}); those belong to a "
                               "runtime profile")
-        build_config({**values, **part}, source + where)  # keys and values are checked here
+        build_config({**values, **under, **part}, source + where)  # keys and values are checked here
     return Recipe(name, str(data["summary"]), str(data["result"]), values, tasks)

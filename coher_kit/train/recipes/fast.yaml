@@ -23,11 +23,22 @@ tasks:
   # is never lifted they are table goals (docs/experiments/pick_and_place_grasp.md).
   pick_and_place:
     result: >-
-      pick_and_place, coher, seed 10: every stage passed at 2,350 training episodes (800, 1,000,
-      1,500, 2,350; the paper's median 18,800), one seed so far (docs/experiments/table1.md); with
+      pick_and_place, coher: every stage passed at 2,350 / 2,350 / 2,450 training episodes, seeds
+      10-12 (median 2,350; the paper's median 18,800; docs/experiments/table1.md); with
       straight demonstrations of the open table instead, 0.00 on the low wall to 7,000
       (docs/experiments/pick_and_place_demos.md)
     config:
       demo_episodes: 100
       demo_stages: each
       coher_hgg_stages: []
+    robots:
+      # On the Panda the Q-filter kept the cloning to 0.21-0.26 of the demonstrated actions while its
+      # critic rated later, worse actors above better ones: seed 10 sat on the tall wall for 6,400
+      # episodes and got worse; forked at the shift with every demonstrated action cloned, it passed
+      # the tall wall 200 episodes later (docs/experiments/panda_pick_and_place.md).
+      panda:
+        result: >-
+          panda_pick_and_place, coher, seed 10 forked at its shift to the tall wall: passed it at
+          2,000 episodes; with the Q-filter no pass in 6,400 (docs/experiments/panda_pick_and_place.md)
+        config:
+          q_filter: false
