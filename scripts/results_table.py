@@ -37,7 +37,8 @@ ROWS = (
 RECORDS = {"table1_runs.json": "d", "panda_pick_and_place_runs.json": "d", "forks_runs.json": "d, e"}  # file: notes
 SHOWN = {("push", "fast", "coher")}
 # earlier versions of a recipe, relabelled when it changed: in the records and the reports, not here
-SUPERSEDED = {"fast-nodemos": "f", "fast-straightdemos": "f"}
+SUPERSEDED = {"fast-nodemos": "f", "fast-straightdemos": "f", "fast-qfilter": "f"}
+RECIPE_NOTES = {"fast-fork-noqfilter": "d, g"}  # a recipe whose notes are not its file's
 PAPER_MEDIANS = {("push", "coher"): (20450, 40), ("push", "her"): (27050, 40),
                  ("pick_and_place", "coher"): (18800, 20), ("pick_and_place", "her"): (31850, 20),
                  ("panda_pick_and_place", "coher"): (18800, 20), ("panda_pick_and_place", "her"): (31850, 20)}
@@ -52,7 +53,10 @@ NOTES = {
          "2,600 episodes, Panda 1,800) with `demo_stages: each` and the corrected gripper start; its first two stages "
          "are that run's (docs/experiments/pick_and_place_demos.md)",
     "f": "not shown: the runs of the `fast` recipe's earlier versions on pick-and-place (`fast-nodemos`, "
-         "`fast-straightdemos`), kept in docs/results/ and told in docs/experiments/pick_and_place_demos.md",
+         "`fast-straightdemos`; on the Panda `fast-qfilter`), kept in docs/results/ and told in "
+         "docs/experiments/pick_and_place_demos.md and panda_pick_and_place.md",
+    "g": "a fork: the `fast-qfilter` run of the same seed continued from its shift to the tall wall (1,800 "
+         "episodes) with `q_filter: false`; its first three stages are that run's (docs/experiments/panda_pick_and_place.md)",
 }
 
 
@@ -122,7 +126,7 @@ def _record_cells() -> list[tuple[tuple[str, str, str], str, list[dict]]]:
             key = (r["task"], r["recipe"], r["method"])
             if key not in SHOWN and r["recipe"] not in SUPERSEDED:
                 cells.setdefault(key, []).append(r)
-                notes[key] = note
+                notes[key] = RECIPE_NOTES.get(r["recipe"], note)
     return [(k, notes[k], sorted(v, key=lambda r: r["seed"])) for k, v in sorted(cells.items())]
 
 
