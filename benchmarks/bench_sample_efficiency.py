@@ -56,24 +56,25 @@ def train(args: argparse.Namespace, methods: list[str], seeds: list[int], out: P
     return False
 
 
-def config_differs(r, recipe: str, profile: str, overrides: dict, task: str | None = None) -> dict:
+def config_differs(r, recipe: str, profile: str, overrides: dict, task: str | None = None,
+                   robot: str | None = None) -> dict:
     """Settings of a run (config.yaml + resumes) that differ from the requested ones (recipe, with
-    its values for the curriculum's `task`, runtime profile, --config): {key: [run's, requested]}."""
+    its values for the curriculum's `task` on its `robot`, runtime profile, --config): {key: [run's, requested]}."""
     from coher_kit.train.api import compose_config
     from coher_kit.train.config import comparable_settings
 
     budget_and_device = ("max_episodes", "device")
-    cfg = compose_config(recipe, profile, overrides, task=task, method=r.method, seed=r.seed)[0]
+    cfg = compose_config(recipe, profile, overrides, task=task, robot=robot, method=r.method, seed=r.seed)[0]
     want = comparable_settings(cfg.model_dump(mode="json"), budget_and_device)
     have = comparable_settings(r.config or {}, budget_and_device)
     return {k: [have[k], v] for k, v in want.items() if have[k] != v}
 
 
-def run_entry(r, recipe: str, profile: str, overrides: dict, task: str | None = None) -> dict:
+def run_entry(r, recipe: str, profile: str, overrides: dict, task: str | None = None, robot: str | None = None) -> dict:
     """One run on disk as the results file records it."""
     return {"method": r.method, "seed": r.seed, "status": r.status, "episodes": r.episodes,
             "curriculum_sha256": r.task_sha256,
-            "config_differs": config_differs(r, recipe, profile, overrides, task),
+            "config_differs": config_differs(r, recipe, profile, overrides, task, robot),
             "shift_episodes": list(r.shift_episodes),
             # episodes spent on each stage passed so far (the paper's Fig. 3c/4c)
             "episodes_per_stage": r.episodes_per_stage(),
@@ -91,7 +92,8 @@ def results_doc(args: argparse.Namespace, methods: list[str], seeds: list[int], 
     from coher_kit.sweep.stats import PAPER_TABLE1, method_stats
     from coher_kit.train.rundir import library_versions, machine_info
 
-    kind = load_curriculum(args.curriculum).task
+    cur = load_curriculum(args.curriculum)
+    kind, robot = cur.task, cur.robot
     records = runs + [rec for rec, _ in earlier]  # every run of the statistics
     unfinished = [r for r in runs if r.status == "running"]
     paper = PAPER_TABLE1.get(args.curriculum.stem)
@@ -103,7 +105,7 @@ def results_doc(args: argparse.Namespace, methods: list[str], seeds: list[int], 
         "complete": len(runs) + len(earlier) == len(methods) * len(set(seeds))
         and not unfinished and all(e["status"] != "running" for _, e in earlier),
         "methods": {m: dataclasses.asdict(method_stats(records, m)) for m in methods},
-        "runs": sorted([run_entry(r, args.recipe, profile, overrides, kind) for r in runs] + [e for _, e in earlier],
+        "runs": sorted([run_entry(r, args.recipe, profile, overrides, kind, robot) for r in runs] + [e for _, e in earlier],
                        key=lambda e: (methods.index(e["method"]), e["seed"])),
         "paper": paper,
         # the issue's targets: first the paper's median, then half of it

@@ -17,6 +17,24 @@ import dataclasses
 
 from coher_kit.frames import FRANKA_BASE_FROM_TABLE_M
 
+# Names of the robot's parts in a compiled scene: Fetch's bodies, geoms and sites (robot0:*), the
+# grip frame and mocap body both robots share (robot0:gripper_link, robot0:mocap), the Panda's links
+# (panda0_*) and its stand (coher_kit.sim.panda_assets). Obstacles may not be named like them.
+ROBOT_NAME_PREFIXES = ("robot0:", "panda0_")
+ROBOT_NAMES = frozenset({"panda_stand"})
+ERR_ROBOT_NAME = "obstacle name '{name}' starts with '{prefix}', which names the robot's parts; pick another"
+
+
+def is_robot_name(name: str) -> bool:
+    """Whether a body, geom or site name of a compiled scene belongs to the robot (either robot)."""
+    return name.startswith(ROBOT_NAME_PREFIXES) or name in ROBOT_NAMES
+
+
+def robot_name_problem(name: str) -> str | None:
+    """The message for an obstacle named like a robot part by its prefix (None: the name is free of them)."""
+    prefix = next((p for p in ROBOT_NAME_PREFIXES if name.startswith(p)), None)
+    return ERR_ROBOT_NAME.format(name=name, prefix=prefix) if prefix else None
+
 PANDA_REACH_M = 0.855
 PANDA_SHOULDER_BASE_M = (0.0, 0.0, 0.333)
 PANDA_KEEP_OUT_RADIUS_M = 0.15

@@ -43,10 +43,14 @@ def checkpoint_dir(run: Path, name: str) -> Path:
 def load_agent(folder: Path) -> tuple[DDPGAgent, TrainConfig]:
     """The learner of a checkpoint (actor, critic, normaliser) on the CPU."""
     state = torch.load(folder / "state.pt", map_location="cpu", weights_only=False)
-    cfg = TrainConfig(**state["config"])
-    obs_dim, goal_dim, act_dim = state["obs_dims"]
-    agent = DDPGAgent(obs_dim, goal_dim, act_dim, cfg, torch.device("cpu"))
-    agent.load_state_dict(state["agent"])
+    try:
+        cfg = TrainConfig(**state["config"])
+        obs_dim, goal_dim, act_dim = state["obs_dims"]
+        agent = DDPGAgent(obs_dim, goal_dim, act_dim, cfg, torch.device("cpu"))
+        agent.load_state_dict(state["agent"])
+    except (KeyError, TypeError, ValueError, RuntimeError) as e:  # pydantic's ValidationError is a ValueError
+        raise ValueError(f"--checkpoints: {folder}: not a checkpoint this version reads "
+                         f"({type(e).__name__}: {str(e).splitlines()[0]})") from None
     return agent, cfg
 
 
@@ -80,12 +84,18 @@ def main(argv: list[str] | None = None) -> int:
     if args.episodes < 1 or args.steps < 1 or not names:
         print("error: --episodes and --steps must be at least 1 and --checkpoints must name one", file=sys.stderr)
         return 2
+    if len(set(names)) < len(names):
+        print(f"error: --checkpoints: '{next(n for n in names if names.count(n) > 1)}' is named twice", file=sys.stderr)
+        return 2
     torch.set_num_threads(1)
     try:
         agents = {n: load_agent(checkpoint_dir(args.run, n)) for n in names}
         env = run_stage_env(args.run, args.stage)
-    except ValueError as e:  # a missing checkpoint, or (CompileError) a stage the curriculum lacks
-        print(f"error: {'--stage: ' if isinstance(e, CompileError) else ''}{e}", file=sys.stderr)
+    except CompileError as e:  # a stage the curriculum lacks
+        print(f"error: --stage: {e}", file=sys.stderr)
+        return 2
+    except ValueError as e:  # a missing checkpoint, or one this version cannot read
+        print(f"error: {e}", file=sys.stderr)
         return 2
     try:
         steps = min(args.steps, env.max_episode_steps)
@@ -122,6 +132,8 @@ def main(argv: list[str] | None = None) -> int:
                 print(f"| {c} | " + " | ".join(f"{row['critics'][c][a]:.2f}" for a in names) + " |")
     finally:
         env.close()
+        for agent, _ in agents.values():
+            agent.close()  # a bf16 checkpoint's process-wide matmul setting is restored
     print(json.dumps(result))
     return 0
 

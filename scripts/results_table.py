@@ -38,7 +38,7 @@ RECORDS = {"table1_runs.json": "d", "panda_pick_and_place_runs.json": "d", "fork
 SHOWN = {("push", "fast", "coher")}
 # earlier versions of a recipe, relabelled when it changed: in the records and the reports, not here
 SUPERSEDED = {"fast-nodemos": "f", "fast-straightdemos": "f", "fast-qfilter": "f"}
-RECIPE_NOTES = {"fast-fork-noqfilter": "d, g"}  # a recipe whose notes are not its file's
+RECIPE_NOTES = {("panda_pick_and_place", "fast-fork-noqfilter"): "d, g"}  # (task, recipe) cells whose notes are not their file's
 PAPER_MEDIANS = {("push", "coher"): (20450, 40), ("push", "her"): (27050, 40),
                  ("pick_and_place", "coher"): (18800, 20), ("pick_and_place", "her"): (31850, 20),
                  ("panda_pick_and_place", "coher"): (18800, 20), ("panda_pick_and_place", "her"): (31850, 20)}
@@ -126,7 +126,7 @@ def _record_cells() -> list[tuple[tuple[str, str, str], str, list[dict]]]:
             key = (r["task"], r["recipe"], r["method"])
             if key not in SHOWN and r["recipe"] not in SUPERSEDED:
                 cells.setdefault(key, []).append(r)
-                notes[key] = RECIPE_NOTES.get(r["recipe"], note)
+                notes[key] = RECIPE_NOTES.get((r["task"], r["recipe"]), note)
     return [(k, notes[k], sorted(v, key=lambda r: r["seed"])) for k, v in sorted(cells.items())]
 
 

@@ -26,7 +26,8 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
-from coher_kit.sim.compiler import CompileError, is_robot_name
+from coher_kit.robots import is_robot_name
+from coher_kit.sim.compiler import CompileError
 from coher_kit.train.api import load_policy, run_stage_env
 
 

@@ -16,7 +16,7 @@ from coher_kit.curriculum.models import Curriculum, Obstacle, Region, resolve_st
 from coher_kit.curriculum.sampling import (
     BATCH, CONTACT_MARGIN_M, MAX_BATCHES, REACH_GOAL_CLEARANCE_M, Boxes, SamplingError, stage_samplers,
 )
-from coher_kit.robots import WORKSPACES
+from coher_kit.robots import WORKSPACES, robot_name_problem
 
 # Keep-out radius around the gripper start (the Fetch gripper's fingers span about 0.1 m).
 GRIPPER_CLEARANCE_M = 0.05
@@ -286,6 +286,8 @@ def _obstacle_placement_checks(ob: Obstacle, p: str, s: _Setting, reserved: froz
     ws = s.ws
     if ob.name in reserved:
         out.append((p + ".name", f"obstacle name '{ob.name}' is used by the {ws.title} scene; pick another", "error"))
+    elif robot_name_problem(ob.name):
+        out.append((p + ".name", robot_name_problem(ob.name), "error"))
     corners = box_footprint_xy(ob.center_m[:2], ob.size_m[:2], ob.yaw_deg)
     if _footprint_in_keep_out(ws, corners):
         out.append((p, f"'{ob.name}' stands within {ws.keep_out_radius_m} m of the {ws.title} base axis, "

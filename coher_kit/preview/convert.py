@@ -23,7 +23,8 @@ import numpy as np
 import trimesh
 
 from coher_kit.frames import FETCH_WORLD_FROM_TABLE_M
-from coher_kit.sim.compiler import GOAL_REGION_SITE, OBJECT_REGION_SITE, is_robot_name
+from coher_kit.robots import is_robot_name
+from coher_kit.sim.compiler import GOAL_REGION_SITE, OBJECT_REGION_SITE
 
 # MuJoCo's own default rgba: a geom or site with a material and this rgba shows the material colour.
 MUJOCO_DEFAULT_RGBA = (0.5, 0.5, 0.5, 1.0)

@@ -17,6 +17,7 @@ from dm_control import mjcf
 
 from coher_kit.curriculum.models import Curriculum, Region, StageLookupError
 from coher_kit.frames import FETCH_WORLD_FROM_TABLE_M, world_from_table_m, yaw_quat_wxyz
+from coher_kit.robots import robot_name_problem
 from coher_kit.curriculum import fetch_assets
 from coher_kit.sim import panda_assets
 
@@ -32,15 +33,6 @@ ERR_RESERVED_NAME = (
     "stage {stage} '{stage_name}': obstacle name '{name}' is used by the {robot} scene; pick another"
 )
 ROBOT_TITLES = {"fetch": "Fetch", "panda": "Panda"}
-# Names of the robot's parts in a compiled scene: Fetch's bodies, geoms and sites (robot0:*), the
-# Panda's links (panda0_*) and its stand (coher_kit.sim.panda_assets), and the grip frame and mocap
-# body both robots share (robot0:gripper_link, robot0:mocap).
-ROBOT_NAME_PREFIXES = ("robot0:", "panda")
-
-
-def is_robot_name(name: str) -> bool:
-    """Whether a body, geom or site of a compiled scene belongs to the robot (either robot)."""
-    return name.startswith(ROBOT_NAME_PREFIXES)
 
 
 class CompileError(ValueError):
@@ -139,6 +131,8 @@ def compile_stage(curriculum: Curriculum, index: int | str) -> mjcf.RootElement:
             raise CompileError(ERR_RESERVED_NAME.format(
                 stage=index, stage_name=stage.name, name=ob.name, robot=ROBOT_TITLES[robot]
             ))
+        if robot_name_problem(ob.name):
+            raise CompileError(f"stage {index} '{stage.name}': {robot_name_problem(ob.name)}")
         body = root.worldbody.add("body", name=ob.name, pos=_world(ob.center_m, origin), quat=yaw_quat_wxyz(ob.yaw_deg))
         geom = body.add("geom", name=ob.name, type="box", size=tuple(s / 2.0 for s in ob.size_m), rgba=ob.rgba)
         _set_contact(geom, ob.condim, ob.friction)

@@ -31,7 +31,8 @@ from coher_kit.curriculum.sampling import Boxes, PointSampler, describe, stage_s
 from coher_kit.curriculum.scaling import cube_half_m, grown
 from coher_kit.frames import table_to_world, world_from_table_m
 from coher_kit.sim import register
-from coher_kit.sim.compiler import check_stage_index, compile_stage, is_robot_name
+from coher_kit.robots import is_robot_name
+from coher_kit.sim.compiler import check_stage_index, compile_stage
 from coher_kit.sim.export import SCENE_FILE, load_scene, model_from_root, stage_dir
 
 SUBSTEPS = 20
@@ -274,7 +275,7 @@ class StageEnv(gymnasium.Env):
         s.grip_body = _id(m, body, "robot0:gripper_link")
         s.mocap = int(m.body_mocapid[_id(m, body, "robot0:mocap")])
         s.target_site = _id(m, site, "target0")
-        robot = [j for j in range(m.njnt) if mujoco.mj_id2name(m, joint, j).startswith("robot")]
+        robot = [j for j in range(m.njnt) if (mujoco.mj_id2name(m, joint, j) or "").startswith("robot")]
         s.grip_state_qadr = _as_slice([m.jnt_qposadr[j] for j in robot[-2:]])
         s.grip_state_dadr = _as_slice([m.jnt_dofadr[j] for j in robot[-2:]])
         fingers = PANDA_FINGER_JOINTS if self.robot == "panda" else FINGER_JOINTS

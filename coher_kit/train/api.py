@@ -39,8 +39,9 @@ def compose_config(recipe: str | None = None, runtime: str | None = None, overri
                    source: str = "command line", runs: int = 1, task: str | None = None,
                    robot: str | None = None, **cli: object) -> tuple[TrainConfig, str, str, str]:
     """A new run's config: defaults < recipe (None = DEFAULT_RECIPE; its values for the curriculum's
-    `task` over its own, those for the task on the curriculum's `robot` over the task's) < runtime profile (None = chosen from the cores for one of `runs` runs side
-    by side) < the --config file's `overrides` < the command-line values (None = not given).
+    `task` over its own, those for the task on the curriculum's `robot` over the task's) < runtime
+    profile (None = chosen from the cores for one of `runs` runs side by side) < the --config
+    file's `overrides` < the command-line values (None = not given).
     Returns (config, recipe name, profile name, how the profile was chosen). Raises ConfigError."""
     from coher_kit.train.recipes import DEFAULT_RECIPE, load_recipe
     from coher_kit.train.runtime import PROFILES, resolve_profile

@@ -274,7 +274,8 @@ def recipes() -> None:
         typer.echo(f"  measured: {r.result}")
         typer.echo(f"  sets: {', '.join(f'{k}={v}' for k, v in r.values.items()) or 'nothing (every default)'}")
         for task, part in r.tasks.items():
-            typer.echo(f"  on {task} also sets: {', '.join(f'{k}={v}' for k, v in part['config'].items())}")
+            if part["config"]:
+                typer.echo(f"  on {task} also sets: {', '.join(f'{k}={v}' for k, v in part['config'].items())}")
             if part["result"]:
                 typer.echo(f"    measured: {part['result']}")
             for robot, sub in part.get("robots", {}).items():
@@ -289,7 +290,7 @@ def config_show(
     method: Annotated[Optional[Method], typer.Option("--method", metavar=choices(METHODS), help="coher (default), her, hgg or cher")] = None,
     runtime: Annotated[Optional[str], typer.Option("--runtime", metavar="NAME", help="auto (default), standard or one-core")] = None,
     sets: Annotated[Optional[list[str]], typer.Option("--set", metavar="KEY=VALUE", help="config value over --config (repeatable)")] = None,
-    curriculum: Annotated[Optional[Path], typer.Option("--curriculum", metavar="FILE", help="the curriculum the run would train on: the recipe's values for its task apply")] = None,
+    curriculum: Annotated[Optional[Path], typer.Option("--curriculum", metavar="FILE", help="the curriculum the run would train on: the recipe's values for its task and robot apply")] = None,
 ) -> None:
     """Print the config a new run would use, by section (defaults < recipe < runtime profile < --config < --set)."""
     from coher_kit.curriculum.loader import load_curriculum

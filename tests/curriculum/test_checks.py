@@ -428,6 +428,17 @@ def test_panda_scene_names_are_reserved_on_the_panda_only():
     assert not [c for c in check_curriculum(_made("reach", cube, {"robot": "panda"})) if "is used by" in c[1]]
 
 
+@pytest.mark.parametrize("robot", ["fetch", "panda"])
+def test_an_obstacle_named_like_a_robot_part_is_refused_on_either_robot(robot):
+    """The env, the preview and the analysis scripts take panda0_* (and robot0:*, which the name
+    pattern already refuses: no colon) for the robot."""
+    box = [_box_at("panda0_box", (0.05, 0.05, 0.05), (0.15, -0.1))]
+    assert ("stages[0].obstacles[0].name", "obstacle name 'panda0_box' starts with 'panda0_', which names the "
+            "robot's parts; pick another", "error") in check_curriculum(_made(obstacles=box, changes={"robot": robot}))
+    free = [_box_at("panda_shelf", (0.05, 0.05, 0.05), (0.15, -0.1))]
+    assert not [c for c in check_curriculum(_made(obstacles=free)) if c[0].endswith(".name")]
+
+
 def test_points_and_footprints_at_the_keep_out_radius():
     """The radius itself, and anything within EPS inside it, is outside the keep-out; 2 EPS inside is in.
     With the axis at the origin, the point (d, 0) and the edge x = d are exactly d from it."""

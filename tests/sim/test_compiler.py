@@ -117,6 +117,14 @@ def test_reserved_name_is_refused(push):
         compile_stage(cur, 0)
 
 
+def test_an_obstacle_named_like_a_robot_part_is_refused(push):
+    data = push.model_dump()
+    data["stages"] = [{"name": "s0", "delta": 0.9, "obstacles": [{"name": "panda0_box", "size_m": [0.1, 0.1, 0.1], "pos_m": [0, 0]}]}]
+    with pytest.raises(CompileError, match=r"^stage 0 's0': obstacle name 'panda0_box' starts with 'panda0_', which "
+                                           r"names the robot's parts; pick another$"):
+        compile_stage(type(push).model_validate(data), 0)
+
+
 @pytest.mark.parametrize("task", ["push", "pick_and_place", "reach"])
 def test_the_reserved_names_are_those_of_the_parsed_scene(task):
     # validate reads them with lxml (no MuJoCo import); they must be what dm_control.mjcf sees

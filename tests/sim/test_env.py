@@ -305,7 +305,7 @@ def test_a_panda_start_inside_an_obstacle_is_refused_naming_the_link(stage, ob, 
 
 
 def test_is_robot_name_knows_both_robots_parts():
-    from coher_kit.sim.compiler import is_robot_name
+    from coher_kit.robots import is_robot_name
 
     env = StageEnv(PANDA_PICK, stage=0)
     m = env._sims[0].model
@@ -316,8 +316,10 @@ def test_is_robot_name_knows_both_robots_parts():
     m = env._sims[0].model
     robot = [m.body(i).name for i in range(m.nbody) if is_robot_name(m.body(i).name)]
     assert robot and all(b.startswith("robot0:") for b in robot)
-    assert not is_robot_name("obstacle0") and not is_robot_name("robot")  # a prefix, not a word
     env.close()
+    assert is_robot_name("panda_stand") and is_robot_name("panda0_link4") and is_robot_name("robot0:grip")
+    for other in ("obstacle0", "robot", "robot0", "pandas", "panda_shelf", "panda0"):
+        assert not is_robot_name(other), other
 
 
 def test_obstacle_boxes_are_the_stages_boxes_in_the_observation_frame():

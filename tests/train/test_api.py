@@ -182,7 +182,9 @@ def test_critic_ratings_rates_every_actor_with_every_critic(pick_run, tmp_path, 
     """scripts/critic_ratings.py on checkpoints made to be known: 'still' has an actor whose last
     layer is zero (every action 0: the cube never moves, so every step's reward is -1) and a
     critic that says -7 everywhere; 'low' a critic that says -700, clipped to the return range's
-    floor, -1 / (1 - gamma) = -50."""
+    floor, -1 / (1 - gamma) = -50; 'shifted' is checkpoint 2 with its normaliser's mean moved, so
+    its networks see other inputs. The trained critic's ratings are recomputed here on the still
+    actor's own states, each network with its own checkpoint's normaliser."""
     import shutil
 
     import torch
@@ -191,31 +193,62 @@ def test_critic_ratings_rates_every_actor_with_every_critic(pick_run, tmp_path, 
     run = tmp_path / "run"
     shutil.copytree(pick_run, run)
     src = torch.load(run / "checkpoints" / "ckpt_000000002" / "state.pt", weights_only=False)
-    for name, critic_bias, still in (("still", -7.0, True), ("low", -700.0, False)):
+    for name, critic_bias, still in (("still", -7.0, True), ("low", -700.0, False), ("shifted", None, False)):
         state = {**src, "agent": {k: dict(v) if isinstance(v, dict) else v for k, v in src["agent"].items()}}
-        w, b = _last_layer(state["agent"]["critic"])
-        state["agent"]["critic"][w] = torch.zeros_like(state["agent"]["critic"][w])
-        state["agent"]["critic"][b] = torch.full_like(state["agent"]["critic"][b], critic_bias)
+        if critic_bias is not None:
+            w, b = _last_layer(state["agent"]["critic"])
+            state["agent"]["critic"][w] = torch.zeros_like(state["agent"]["critic"][w])
+            state["agent"]["critic"][b] = torch.full_like(state["agent"]["critic"][b], critic_bias)
         if still:
             w, b = _last_layer(state["agent"]["actor"])
             state["agent"]["actor"][w] = torch.zeros_like(state["agent"]["actor"][w])
             state["agent"]["actor"][b] = torch.zeros_like(state["agent"]["actor"][b])
+        if name == "shifted":  # the mean moved by 0.5 in every input, the variance kept
+            norm = dict(state["agent"]["normalizer"])
+            n, mean = norm["count"], norm["sum"] / norm["count"]
+            norm["sum"], norm["sumsq"] = norm["sum"] + 0.5 * n, norm["sumsq"] + n * ((mean + 0.5) ** 2 - mean**2)
+            state["agent"]["normalizer"] = norm
         (run / "checkpoints" / name).mkdir()
         torch.save(state, run / "checkpoints" / name / "state.pt")
-    assert script.main([str(run), "--checkpoints", "2,still,low", "--stage", "0", "--episodes", "2", "--steps", "10"]) == 0
+    args = [str(run), "--checkpoints", "2,still,low,shifted", "--stage", "0", "--episodes", "2", "--steps", "10"]
+    assert script.main(args) == 0
     out = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
-    assert list(out["actors"]) == ["2", "still", "low"] and out["steps"] == 10
+    assert list(out["actors"]) == ["2", "still", "low", "shifted"] and out["steps"] == 10
     for row in out["actors"].values():
-        assert row["critics"]["still"] == {"2": -7.0, "still": -7.0, "low": -7.0}
-        assert row["critics"]["low"] == {"2": -50.0, "still": -50.0, "low": -50.0}
-        assert -50.0 < row["critics"]["2"]["2"] <= 0.0
+        assert row["critics"]["still"] == {"2": -7.0, "still": -7.0, "low": -7.0, "shifted": -7.0}
+        assert row["critics"]["low"] == {"2": -50.0, "still": -50.0, "low": -50.0, "shifted": -50.0}
     still = out["actors"]["still"]
     expect = script.discounted_from_each_step(-np.ones(100), 0.98)[:10].mean()  # 100 steps, gamma 0.98
     assert still["success"] == 0.0 and still["observed_return"] == pytest.approx(expect, rel=1e-12)
+    # the still actor's states, played again: the same seeded tasks, action 0 throughout
+    agents = {n: script.load_agent(run / "checkpoints" / f)[0]
+              for n, f in (("2", "ckpt_000000002"), ("shifted", "shifted"))}
+    env = script.run_stage_env(run, 0)
+    states = []
+    for k in range(2):
+        obs, _ = env.reset(seed=777 if k == 0 else None)
+        o, g = [], []
+        for _ in range(100):
+            o.append(obs["observation"])
+            g.append(obs["desired_goal"])
+            obs, *_ = env.step(np.zeros(4, np.float32))
+        states.append((np.array(o[:10]), np.array(g[:10])))
+    env.close()
+    with torch.no_grad():
+        for c in ("2", "shifted"):
+            critic = agents[c]
+            for a, actions in (("still", lambda o, g: np.zeros((len(o), 4), np.float32)),
+                               ("2", agents["2"].act), ("shifted", agents["shifted"].act)):
+                want = np.mean([critic.critic(critic._input(o, g), torch.as_tensor(actions(o, g))).clamp(-50, 0).mean().item()
+                                for o, g in states])
+                assert still["critics"][c][a] == pytest.approx(want, rel=1e-6), (c, a)
+    assert still["critics"]["2"]["2"] != still["critics"]["shifted"]["2"]  # the normalisers matter
     np.testing.assert_allclose(script.discounted_from_each_step(np.array([-1.0, -1.0, 0.0]), 0.5), [-1.5, -1.0, 0.0])
     assert script.main([str(run), "--checkpoints", "5"]) == 2
     err = capsys.readouterr().err.strip()
     assert err.startswith(f"error: --checkpoints: no checkpoint '5' in {run / 'checkpoints'} (there: ckpt_000000000, ")
+    assert script.main([str(run), "--checkpoints", "2,still,2"]) == 2
+    assert capsys.readouterr().err.strip() == "error: --checkpoints: '2' is named twice"
     assert script.main([str(run), "--checkpoints", "2", "--stage", "9"]) == 2
     assert capsys.readouterr().err.startswith("error: --stage: no stage '9'")
 

@@ -89,6 +89,13 @@ def test_train_and_config_show_take_the_robots_values_from_the_curriculum(tmp_pa
      r"recipe odd \(task push, robot panda\): sets runtime fields \(torch_threads\)"),
     ({"push": {"config": {"demo_episodes": 5}, "robots": {"panda": {"config": {"demo_batch_size": 0}}}}},
      r"recipe odd \(task push, robot panda\).*demo_batch_size"),
+    ({"push": {"robot": {"panda": {"config": {"n_step": 2}}}}},
+     r"recipe odd \(task push\): unknown key 'robot' \(known: config, result, robots\)"),
+    ({"push": {"robots": {"panda": {"confg": {"n_step": 2}}}}},
+     r"recipe odd \(task push, robot panda\): unknown key 'confg' \(known: config, result\)"),
+    ({"push": {"robots": {"panda": None}}}, r"recipe odd \(task push, robot panda\): must be a mapping with config, result$"),
+    ({"push": {"robots": ["panda"]}}, r"recipe odd \(task push\): robots must be a mapping of robot names$"),
+    ({"push": [1]}, r"recipe odd \(task push\): must be a mapping with config, result, robots$"),
 ])
 def test_a_recipe_with_bad_task_values_is_refused(tmp_path, monkeypatch, tasks, message):
     import coher_kit.train.recipes as recipes

@@ -59,14 +59,23 @@ def load_recipe(name: str) -> Recipe:
     source = f"recipe {name}"
     data = yaml.safe_load(resources.files(__name__).joinpath(f"{name}.yaml").read_text())
     values = dict(data.get("config") or {})
-    def entry(v: dict) -> dict:
+    def entry(v, where: str, keys: tuple[str, ...]) -> dict:
+        if not isinstance(v, dict) or not isinstance(v.get("config") or {}, dict):
+            raise ConfigError(f"{source}{where}: must be a mapping with {', '.join(keys)}")
+        unknown_keys = sorted(set(v) - set(keys))
+        if unknown_keys:
+            raise ConfigError(f"{source}{where}: unknown key '{unknown_keys[0]}' (known: {', '.join(keys)})")
         return {"config": dict(v.get("config") or {}), "result": str(v.get("result", ""))}
 
     tasks = {}
     for t, v in (data.get("tasks") or {}).items():
-        tasks[str(t)] = entry(v)
-        if v.get("robots"):
-            tasks[str(t)]["robots"] = {str(r): entry(rv) for r, rv in v["robots"].items()}
+        tasks[str(t)] = entry(v, f" (task {t})", ("config", "result", "robots"))
+        robots = v.get("robots") or {}
+        if not isinstance(robots, dict):
+            raise ConfigError(f"{source} (task {t}): robots must be a mapping of robot names")
+        if robots:
+            tasks[str(t)]["robots"] = {str(r): entry(rv, f" (task {t}, robot {r})", ("config", "result"))
+                                       for r, rv in robots.items()}
     unknown = sorted(set(tasks) - set(TASKS))
     if unknown:
         raise ConfigError(f"{source}: tasks: unknown task '{unknown[0]}' (known: {', '.join(TASKS)})")

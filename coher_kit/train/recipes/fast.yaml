@@ -32,7 +32,7 @@ tasks:
       demo_stages: each
       coher_hgg_stages: []
     robots:
-      # On the Panda the Q-filter kept the cloning to 0.21-0.26 of the demonstrated actions while its
+      # On the Panda the Q-filter kept the cloning to 0.21-0.25 of the demonstrated actions while its
       # critic rated later, worse actors above better ones: seed 10 sat on the tall wall for 6,400
       # episodes and got worse; forked at the shift with every demonstrated action cloned, it passed
       # the tall wall 200 episodes later (docs/experiments/panda_pick_and_place.md).
