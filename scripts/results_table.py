@@ -38,7 +38,6 @@ RECORDS = {"table1_runs.json": "d", "panda_pick_and_place_runs.json": "d", "fork
 SHOWN = {("push", "fast", "coher")}
 # earlier versions of a recipe, relabelled when it changed: in the records and the reports, not here
 SUPERSEDED = {"fast-nodemos": "f", "fast-straightdemos": "f", "fast-qfilter": "f"}
-RECIPE_NOTES = {("panda_pick_and_place", "fast-fork-noqfilter"): "d, g"}  # (task, recipe) cells whose notes are not their file's
 PAPER_MEDIANS = {("push", "coher"): (20450, 40), ("push", "her"): (27050, 40),
                  ("pick_and_place", "coher"): (18800, 20), ("pick_and_place", "her"): (31850, 20),
                  ("panda_pick_and_place", "coher"): (18800, 20), ("panda_pick_and_place", "her"): (31850, 20)}
@@ -49,14 +48,14 @@ NOTES = {
     "c": "stopped unfinished; the paper's HER needs about 27,000 episodes, hours per seed on this machine",
     "d": "from the per-seed records in docs/results/; an unfinished run is one stopped before its cap, "
          "to be resumed, and counts as censored at its last evaluation (docs/experiments/table1.md)",
-    "e": "a fork: the `fast-straightdemos` run of the same seed continued from its shift to the low wall (Fetch "
-         "2,600 episodes, Panda 1,800) with `demo_stages: each` and the corrected gripper start; its first two stages "
-         "are that run's (docs/experiments/pick_and_place_demos.md)",
+    "e": "a fork: an earlier run of the same seed continued from one of its shifts with settings changed, its "
+         "stages before the shift that run's: `fast-fork` from `fast-straightdemos` at the low wall with "
+         "`demo_stages: each` and the corrected gripper start (docs/experiments/pick_and_place_demos.md), "
+         "`fast-fork-noqfilter` from `fast-qfilter` at the tall wall with `q_filter: false` "
+         "(docs/experiments/panda_pick_and_place.md)",
     "f": "not shown: the runs of the `fast` recipe's earlier versions on pick-and-place (`fast-nodemos`, "
          "`fast-straightdemos`; on the Panda `fast-qfilter`), kept in docs/results/ and told in "
          "docs/experiments/pick_and_place_demos.md and panda_pick_and_place.md",
-    "g": "a fork: the `fast-qfilter` run of the same seed continued from its shift to the tall wall (1,800 "
-         "episodes) with `q_filter: false`; its first three stages are that run's (docs/experiments/panda_pick_and_place.md)",
 }
 
 
@@ -126,7 +125,7 @@ def _record_cells() -> list[tuple[tuple[str, str, str], str, list[dict]]]:
             key = (r["task"], r["recipe"], r["method"])
             if key not in SHOWN and r["recipe"] not in SUPERSEDED:
                 cells.setdefault(key, []).append(r)
-                notes[key] = RECIPE_NOTES.get((r["task"], r["recipe"]), note)
+                notes[key] = note
     return [(k, notes[k], sorted(v, key=lambda r: r["seed"])) for k, v in sorted(cells.items())]
 
 
