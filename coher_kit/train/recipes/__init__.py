@@ -18,11 +18,12 @@ from importlib import resources
 
 import yaml
 
+from coher_kit.robots import WORKSPACES
 from coher_kit.train.config import ConfigError, build_config
 
 DEFAULT_RECIPE = "fast"
 TASKS = ("push", "pick_and_place", "reach")  # a curriculum's `task`
-ROBOTS = ("fetch", "panda")  # a curriculum's `robot`
+ROBOTS = tuple(WORKSPACES)  # a curriculum's `robot`
 UNKNOWN_RECIPE = "--recipe: unknown recipe '{name}' (choose {known})"
 
 
@@ -59,6 +60,7 @@ def load_recipe(name: str) -> Recipe:
     source = f"recipe {name}"
     data = yaml.safe_load(resources.files(__name__).joinpath(f"{name}.yaml").read_text())
     values = dict(data.get("config") or {})
+
     def entry(v, where: str, keys: tuple[str, ...]) -> dict:
         if not isinstance(v, dict) or not isinstance(v.get("config") or {}, dict):
             raise ConfigError(f"{source}{where}: must be a mapping with {', '.join(keys)}")
