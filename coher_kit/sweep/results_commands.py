@@ -52,3 +52,42 @@ def register(app: typer.Typer) -> None:
             fail(str(e))
         typer.echo((out / "table1.md").read_text(), nl=False)
         typer.echo(f"results: wrote {len(paths)} files into {out}")
+
+    @results.command(cls=Command, epilog=examples(
+        "coher-kit results compare docs/results/table1_runs.json docs/results/generated_curricula_runs.json \\",
+        "    --baseline H=pick_and_place/fast/coher --arm G-add=pick_and_place_final_add/fast/coher \\",
+        "    --arm C=pick_and_place_final/fast/coher --seeds 10-14 --out docs/results --name generated_pick_and_place"))
+    def compare(
+        records: Annotated[list[Path], typer.Argument(help="records files (JSON)", show_default=False, metavar="RECORDS")],
+        baseline: Annotated[str, typer.Option("--baseline", metavar="[LABEL=]TASK/RECIPE/METHOD",
+                                              help="the cell the arms are tested against")],
+        arm: Annotated[list[str], typer.Option("--arm", metavar="[LABEL=]TASK/RECIPE/METHOD",
+                                               help="a cell to test against the baseline (repeatable)")],
+        seeds: Annotated[str | None, typer.Option("--seeds", metavar="LIST",
+                                                  help="only these seeds of every cell, e.g. 10-14")] = None,
+        out: Annotated[Path, typer.Option("--out", metavar="DIR", help="output directory")] = Path("report"),
+        name: Annotated[str, typer.Option("--name", metavar="NAME", help="output files NAME.md, NAME.json")] = "compare",
+    ) -> None:
+        """Arms against a baseline: medians, Kaplan-Meier medians, one-sided rank-sum and log-rank
+        p-values, each family Holm-adjusted over the arms."""
+        from coher_kit.cliutil import EXIT_USAGE, bad_value
+        from coher_kit.sweep.compare import ArmError, parse_arm, write_compare
+        from coher_kit.sweep.sweep import SweepError, parse_seeds
+        from coher_kit.sweep.table1 import RecordsError
+
+        if not name or "/" in name or name.startswith("."):
+            bad_value("--name", f"'{name}' is not a file name (no '/', not starting with '.')")
+        try:
+            chosen = parse_seeds(seeds) if seeds is not None else None
+        except SweepError as e:
+            bad_value("--seeds", str(e).removeprefix("--seeds: "))
+        try:
+            spec = parse_arm(baseline, "--baseline")
+            arms = [parse_arm(a, "--arm") for a in arm]
+            paths, text = write_compare(records, spec, arms, chosen, out, name)
+        except ArmError as e:
+            fail(str(e), EXIT_USAGE)
+        except RecordsError as e:
+            fail(str(e))
+        typer.echo(text, nl=False)
+        typer.echo(f"results: wrote {len(paths)} files into {out}")

@@ -204,7 +204,9 @@ def kaplan_meier(runs: list[RunRecord], confidence: float = 0.95) -> KaplanMeier
     with np.errstate(divide="ignore", invalid="ignore"), warnings.catch_warnings():
         warnings.simplefilter("ignore", RuntimeWarning)  # undefined where S is 0 or 1: no bound there
         band = sf.confidence_interval(confidence, method="log-log")
-    low = np.nan_to_num(band.low.probabilities, nan=0.0)
+    # undefined where S is 0 or 1: the band is S itself there (a censoring before the first solve,
+    # S = 1, bounds nothing; the last solve, S = 0, bounds from below)
+    low = np.where(np.isnan(band.low.probabilities), np.round(sf.probabilities), band.low.probabilities)
     high = np.nan_to_num(band.high.probabilities, nan=1.0)
     return KaplanMeier(len(runs), solved, median, _first_at_or_below_half(times, low),
                        _first_at_or_below_half(times, high))

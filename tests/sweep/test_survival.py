@@ -90,6 +90,13 @@ def test_a_single_solved_run_bounds_the_median_from_below_only():
     assert (km.median, km.ci_low, km.ci_high) == (100.0, 100.0, None)
 
 
+def test_a_run_censored_before_the_first_solve_bounds_nothing():
+    # censored at 300 (S = 1 there, the band undefined): the lower bound is the first solve, at 500,
+    # where S = 3/4 and the band's lower curve is 0.75 ** exp(1.96 sqrt(1/12) / -log 0.75) = 0.13
+    km = kaplan_meier(runs(solved=(500, 800), stopped=(300, 9000, 9000)))
+    assert (km.median, km.ci_low, km.ci_high) == (800.0, 500.0, None)
+
+
 def test_log_rank_names_its_groups_and_needs_both():
     fast = runs(solved=(100, 120, 140), method="coher")
     slow = runs(solved=(300,), stopped=(1000, 1000), method="her")
