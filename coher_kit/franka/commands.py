@@ -113,6 +113,10 @@ def register(app: typer.Typer) -> None:
                                            "at (the gripper at its present velocity)")] = True,
         cells: Annotated[int, typer.Option("--cells", min=1, metavar="K",
                                            help="cells drawn with obstacle errors (the episodes go round them)")] = 5,
+        held_cube: Annotated[Literal["gripper", "refit"], typer.Option(
+            "--held-cube", metavar=choices(("gripper", "refit")),
+            help="a grasped cube: from the gripper with the offset seen at the grasp (the paper's), or with the "
+                 "offset re-measured from every camera frame (a camera that sees the cube in the hand)")] = "gripper",
         out: Annotated[Optional[Path], typer.Option("--out", metavar="FILE.json", help="also write the result here")] = None,
         progress: Annotated[bool, typer.Option("--progress/--no-progress", help="show a progress bar on stderr")] = True,
     ) -> None:
@@ -138,7 +142,8 @@ def register(app: typer.Typer) -> None:
             bad_value("--out", f"{out} is a directory; give a file name ending in .json")
         try:
             p = Perturbations(obstacle_error_m=obstacle_error_mm / 1000.0, camera_noise_m=camera_noise_mm / 1000.0,
-                              camera_hz=camera_hz, drop_rate=drop_rate, latency_steps=latency_steps, cells=cells)
+                              camera_hz=camera_hz, drop_rate=drop_rate, latency_steps=latency_steps, cells=cells,
+                              held_cube=held_cube)
             with _EpisodeBar(progress, "rehearse") as bar:
                 result = rehearse_run(run, layout, episodes, policy, seed, p, progress=bar, predict_latency=predict)
             if out is not None:

@@ -15,7 +15,10 @@ scene that `import-franka` would write for the layout. The perturbations (all op
   plus N(0, camera_noise_m) per axis, and a frame is lost with probability `drop_rate` (the last
   one received is used). Once the fingers have closed on the cube (the latch clamped while the
   estimate was within `GRASPED_M` of the gripper), the cube's position comes from the gripper with
-  the offset seen at that moment, as the paper did, until the latch releases. The cube's relative
+  the offset seen at that moment, as the paper did, until the latch releases (`held_cube:
+  gripper`). A cell whose camera still sees the cube in the hand can re-measure that offset from
+  every frame it gets (`held_cube: refit`): the estimate then follows the cube if it slips or was
+  never caught, and moves with the gripper between frames instead of stopping at a lost one. The cube's relative
   position and velocity in the observation follow the estimate; its orientation stays the
   simulator's.
 * **latency**: the policy's action for the observation of step t is executed at step t + k
@@ -48,6 +51,7 @@ from coher_kit.franka.layout import LayoutDoc
 GRASPED_M = 0.03  # the cube estimate this close to the gripper when the latch clamps: held
 CONDITIONS = ("nominal", "obstacles", "camera", "latency", "all")
 TARGET_RATIO = 0.9  # with every perturbation, at least this share of the nominal success
+HELD_CUBE = ("gripper", "refit")  # how the cell estimates a grasped cube (Perturbations.held_cube)
 
 
 class RehearsalError(ValueError):
@@ -64,6 +68,7 @@ class Perturbations:
     drop_rate: float = 0.1
     latency_steps: int = 1
     cells: int = 5
+    held_cube: str = "gripper"  # a grasped cube: 'gripper' (the offset seen at the grasp) or 'refit'
 
     def __post_init__(self):
         for name in ("obstacle_error_m", "camera_noise_m"):
@@ -73,6 +78,8 @@ class Perturbations:
             raise RehearsalError(f"camera_hz must be above 0, got {self.camera_hz}")
         if not 0 <= self.drop_rate < 1:
             raise RehearsalError(f"drop_rate must be in [0, 1), got {self.drop_rate}")
+        if self.held_cube not in HELD_CUBE:
+            raise RehearsalError(f"held_cube must be one of {', '.join(HELD_CUBE)}, got '{self.held_cube}'")
         if self.latency_steps < 0 or self.cells < 1:
             raise RehearsalError(f"latency_steps must be at least 0 and cells at least 1, got {self.latency_steps}, "
                                  f"{self.cells}")
@@ -113,10 +120,11 @@ class CubeCamera:
             self.t += 1
             return true_cube.copy()
         frame = self._frame(true_cube)
-        if clamped and self.offset is None and frame is not None and np.linalg.norm(frame - grip) < GRASPED_M:
-            self.offset = frame - grip
         if not clamped:
             self.offset = None
+        elif frame is not None and (np.linalg.norm(frame - grip) < GRASPED_M if self.offset is None
+                                    else self.p.held_cube == "refit"):
+            self.offset = frame - grip
         if self.offset is not None:
             return grip + self.offset
         return self.last_frame.copy()

@@ -3,6 +3,7 @@ the perturbations of a real cell."""
 
 from __future__ import annotations
 
+import dataclasses
 import json
 from pathlib import Path
 
@@ -63,6 +64,34 @@ def test_the_camera_is_noisy_and_drops_frames_and_the_gripper_reports_a_held_cub
         np.testing.assert_allclose(cam.estimate(cube, near + [0, 0, dz], clamped=True), near + [0, 0, dz] + offset)
     # released: the camera again (noisy, not the gripper's)
     assert not np.allclose(cam.estimate(cube, near + [0, 0, 0.2], clamped=False), near + [0, 0, 0.2] + offset)
+
+
+def test_refit_re_measures_a_held_cubes_offset_from_every_frame_and_moves_it_with_the_gripper_between():
+    p = Perturbations(camera_noise_m=0.0, camera_hz=1e6, drop_rate=0.5, held_cube="refit")
+    cam = CubeCamera(p, 0.04, np.random.default_rng(0))
+    cube, grip = np.array([1.3, 1.0, 0.425]), np.array([1.3, 1.0, 0.44])
+    assert np.allclose(cam.estimate(cube, grip, clamped=False), cube)  # the first frame is never lost
+    got, moved = [], []
+    for k in range(1, 200):  # carried up 1 mm a step, slipping 0.1 mm a step in the hand
+        g, c = grip + [0, 0, 0.001 * k], cube + [0, 0, 0.0009 * k]
+        got.append(cam.estimate(c, g, clamped=True))
+        moved.append((g, c))
+    fresh = [np.allclose(e, c) for e, (g, c) in zip(got, moved)]  # a frame came: the cube where it is
+    assert 0.35 < np.mean(fresh) < 0.65
+    assert fresh[0]  # seed 0: the frame at the grasp came (else the last free frame would stand)
+    for k in range(1, len(got)):  # a lost frame: the gripper's position with the last offset seen
+        if not fresh[k]:
+            last = max(j for j in range(k) if fresh[j])
+            np.testing.assert_allclose(got[k], moved[k][0] + (moved[last][1] - moved[last][0]))
+    # the paper's rule keeps the offset seen at the grasp, whatever the cube does in the hand
+    paper = CubeCamera(dataclasses.replace(p, held_cube="gripper"), 0.04, np.random.default_rng(0))
+    paper.estimate(cube, grip, clamped=False)
+    first = paper.estimate(cube + [0, 0, 0.0009], grip + [0, 0, 0.001], clamped=True)
+    offset = first - (grip + [0, 0, 0.001])
+    np.testing.assert_allclose(paper.estimate(cube + [0, 0, 0.09], grip + [0, 0, 0.1], clamped=True),
+                               grip + [0, 0, 0.1] + offset)
+    with pytest.raises(RehearsalError, match="held_cube must be one of gripper, refit, got 'camera'"):
+        Perturbations(held_cube="camera")
 
 
 def test_a_perfect_camera_shows_a_held_cube_still_against_the_gripper(open_table):
@@ -251,7 +280,7 @@ def test_the_command_prints_json_and_a_summary_and_writes_the_result(pick_run):
     assert json.loads(out.read_text()) == doc
     assert list(doc["conditions"]) == list(CONDITIONS) and doc["episodes"] == 2
     assert doc["perturbations"] == {"obstacle_error_m": 0.01, "camera_noise_m": 0.003, "camera_hz": 30.0,
-                                    "drop_rate": 0.1, "latency_steps": 1, "cells": 5}
+                                    "drop_rate": 0.1, "latency_steps": 1, "cells": 5, "held_cube": "gripper"}
     lines = r.stderr.strip().splitlines()
     assert lines[0].endswith("('open_table'), 2 tasks each:") and lines[1].startswith("  nominal ")
 
@@ -271,3 +300,13 @@ def test_a_bad_value_is_exit_code_2(pick_run):
     r = CliRunner().invoke(app, ["rehearse", str(pick_run / "run"), str(pick_run / "cell" / "layout.json"),
                                  "--drop-rate", "1.5"])
     assert r.exit_code == 2 and "'--drop-rate'" in r.stderr
+    r = CliRunner().invoke(app, ["rehearse", str(pick_run / "run"), str(pick_run / "cell" / "layout.json"),
+                                 "--held-cube", "camera"])
+    assert r.exit_code == 2 and "'--held-cube'" in r.stderr
+
+
+def test_the_command_rehearses_with_the_offset_re_measured(pick_run):
+    r = CliRunner().invoke(app, ["rehearse", str(pick_run / "run"), str(pick_run / "cell" / "layout.json"),
+                                 "--episodes", "1", "--no-progress", "--held-cube", "refit"])
+    assert r.exit_code == 0, r.output
+    assert json.loads(r.stdout)["perturbations"]["held_cube"] == "refit"
