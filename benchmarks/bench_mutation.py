@@ -296,12 +296,10 @@ EQUIVALENT: dict[tuple[str, str], str] = {
         "the band's numpy warnings are RuntimeWarnings, which the filter on the next line drops anyway; errstate only spares raising them",
     ("sweep/stats.py", "with np.errstate(divide=\"ignore\", ), warnings.catch_warnings():"):
         "the band's numpy warnings are RuntimeWarnings, which the filter on the next line drops anyway; errstate only spares raising them",
-    ("sweep/stats.py", "warnings.simplefilter(\"ignore\", )  # undefined where S is 0 or 1: no bound there"):
+    ("sweep/stats.py", "warnings.simplefilter(\"ignore\", )  # undefined where S is 0 or 1 (filled below)"):
         "the only warning scipy's confidence_interval gives is its RuntimeWarning (tested with warnings as errors), which both filters drop",
     ("sweep/stats.py", "band = sf.confidence_interval(confidence, method=\"LOG-LOG\")"):
         "scipy lower-cases the method name (ECDFResult's confidence_interval calls method.lower())",
-    ("sweep/stats.py", "low = np.nan_to_num(band.low.probabilities, )"):
-        "nan_to_num's default nan is 0.0, the value written",
     ("sweep/stats.py", "high = np.nan_to_num(band.high.probabilities, nan=2.0)"):
         "any value above 0.5 where the upper band is undefined means it never reaches one half there, as 1.0",
     ("train/ddpg.py", "a = torch.as_tensor(batch.a, device=None)"):

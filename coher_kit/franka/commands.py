@@ -122,7 +122,7 @@ def register(app: typer.Typer) -> None:
     ) -> None:
         """Rehearse sim-to-real: drive a trained policy through the Franka adapter in a MuJoCo cell built
         from LAYOUT, nominal and with what a real cell adds (obstacles off by their measurement error, the
-        cube seen by a noisy camera that drops frames, then from the gripper once grasped, one step of
+        cube seen by a noisy camera that drops frames, then from the gripper once grasped (--held-cube), one step of
         latency, against which the loop predicts the gripper ahead unless --no-predict), each alone and all
         together.
 

@@ -16,9 +16,10 @@ scene that `import-franka` would write for the layout. The perturbations (all op
   one received is used). Once the fingers have closed on the cube (the latch clamped while the
   estimate was within `GRASPED_M` of the gripper), the cube's position comes from the gripper with
   the offset seen at that moment, as the paper did, until the latch releases (`held_cube:
-  gripper`). A cell whose camera still sees the cube in the hand can re-measure that offset from
-  every frame it gets (`held_cube: refit`): the estimate then follows the cube if it slips or was
-  never caught, and moves with the gripper between frames instead of stopping at a lost one. The cube's relative
+  gripper`; the offset is taken between the cube and the gripper both at the frame's time). A cell
+  whose camera still sees the cube in the hand can re-measure that offset from every frame it gets
+  (`held_cube: refit`): the estimate then follows a cube that slips in the fingers or was never
+  caught, instead of keeping the offset seen at the grasp. The cube's relative
   position and velocity in the observation follow the estimate; its orientation stays the
   simulator's.
 * **latency**: the policy's action for the observation of step t is executed at step t + k
@@ -111,6 +112,8 @@ class CubeCamera:
     def reset(self):
         self.last_frame: np.ndarray | None = None
         self.prev_true: np.ndarray | None = None
+        self.prev_grip: np.ndarray | None = None
+        self.frame_grip: np.ndarray | None = None  # the gripper at the newest frame's time
         self.offset: np.ndarray | None = None  # cube - gripper while held
         self.t = 0
 
@@ -119,22 +122,24 @@ class CubeCamera:
         if not self.p.camera:
             self.t += 1
             return true_cube.copy()
-        frame = self._frame(true_cube)
+        frame = self._frame(true_cube, grip)
         if not clamped:
             self.offset = None
-        elif frame is not None and (np.linalg.norm(frame - grip) < GRASPED_M if self.offset is None
+        elif frame is not None and (np.linalg.norm(frame - self.frame_grip) < GRASPED_M if self.offset is None
                                     else self.p.held_cube == "refit"):
-            self.offset = frame - grip
+            self.offset = frame - self.frame_grip  # both at the frame's time: a carried cube has no lag
         if self.offset is not None:
             return grip + self.offset
         return self.last_frame.copy()
 
-    def _frame(self, true_cube: np.ndarray) -> np.ndarray | None:
-        """The newest frame taken since the last control step (None when none came)."""
+    def _frame(self, true_cube: np.ndarray, grip: np.ndarray) -> np.ndarray | None:
+        """The newest frame taken since the last control step (None when none came); the gripper's
+        position at the frame's time goes to `frame_grip`."""
         now = self.t * self.dt
         self.t += 1
         prev = self.prev_true if self.prev_true is not None else true_cube
-        self.prev_true = true_cube.copy()
+        prev_grip = self.prev_grip if self.prev_grip is not None else grip
+        self.prev_true, self.prev_grip = true_cube.copy(), grip.copy()
         frame_t = np.floor(now * self.p.camera_hz + 1e-9) / self.p.camera_hz  # the latest frame's time
         if self.last_frame is not None and now - frame_t >= self.dt - 1e-12:
             return None  # no frame since the last step (camera slower than control)
@@ -143,7 +148,7 @@ class CubeCamera:
         measured = seen + self.rng.normal(0.0, self.p.camera_noise_m, 3)
         if self.last_frame is not None and self.rng.random() < self.p.drop_rate:
             return None  # lost: the last frame received stands
-        self.last_frame = measured
+        self.last_frame, self.frame_grip = measured, prev_grip + w * (grip - prev_grip)
         return measured
 
 

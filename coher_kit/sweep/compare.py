@@ -20,7 +20,7 @@ import numpy as np
 
 from coher_kit._fs import write_atomic
 from coher_kit.sweep.stats import kaplan_meier, log_rank, rank_sum
-from coher_kit.sweep.table1 import RecordsError, _as_run, _num, _p, _seed_text, load_records
+from coher_kit.sweep.table1 import KEY, RecordsError, _as_run, _num, _p, _seed_text, load_records
 
 
 class ArmError(RecordsError):
@@ -43,7 +43,7 @@ def parse_arm(text: str, where: str) -> ArmSpec:
     """'[LABEL=]task/recipe/method' -> ArmSpec (label: the cell itself when none is given)."""
     label, _, cell = text.rpartition("=")
     parts = cell.split("/")
-    if len(parts) != 3 or not all(p.strip() for p in parts) or (_ and not label.strip()):
+    if len(parts) != 3 or not all(p.strip() for p in parts) or (_ and not label.strip()) or "|" in text:
         raise ArmError(f"{where}: '{text}' is not an arm: write [LABEL=]TASK/RECIPE/METHOD, "
                            "for example H=pick_and_place/fast/coher")
     task, recipe, method = (p.strip() for p in parts)
@@ -51,7 +51,9 @@ def parse_arm(text: str, where: str) -> ArmSpec:
 
 
 def holm(ps: list[float | None]) -> list[float | None]:
-    """Holm's step-down adjustment of the p-values given (None: no test, left out of the count)."""
+    """Holm's step-down adjustment of the p-values given; None (or NaN) is no test, left out of the
+    count m and returned as None."""
+    ps = [None if p is None or not np.isfinite(p) else float(p) for p in ps]
     idx = sorted((i for i, p in enumerate(ps) if p is not None), key=lambda i: ps[i])
     m, out, running = len(idx), list(ps), 0.0
     for rank, i in enumerate(idx):
@@ -83,7 +85,7 @@ def compare(records: list[dict], baseline: ArmSpec, arms: list[ArmSpec], seeds: 
     labels = [baseline.label, *(a.label for a in arms)]
     if len(set(labels)) != len(labels):
         dup = next(x for x in labels if labels.count(x) > 1)
-        raise ArmError(f"--arm: '{dup}' is named twice (--baseline and --arm labels must differ)")
+        raise ArmError(f"--arm: the label '{dup}' is given twice (every --baseline and --arm label must differ)")
 
     def runs_of(spec: ArmSpec, option: str):
         mine = [r for r in records if (r["task"], r["recipe"], r["method"]) == (spec.task, spec.recipe, spec.method)
@@ -118,6 +120,13 @@ def compare(records: list[dict], baseline: ArmSpec, arms: list[ArmSpec], seeds: 
                        for r, a, b, c, d in zip(rows[1:], rs_p, rs_h, lr_p, lr_h))]
 
 
+def cap_of(records: list[dict], row: ArmRow, seeds: list[int] | None) -> list[int | None]:
+    """The declared caps of the records behind a row."""
+    task, recipe, method = row.cell.split("/")
+    return [r.get("cap") for r in records if (r["task"], r["recipe"], r["method"]) == (task, recipe, method)
+            and (seeds is None or int(r["seed"]) in seeds)]
+
+
 def markdown(rows: list[ArmRow]) -> str:
     lines = ["| arm | cell | finished | solved | unfinished | median (solved) | Kaplan-Meier median [95% CI] | "
              f"rank-sum p (fewer than {rows[0].label}) [Holm] | log-rank p (faster) [Holm] | seeds |",
@@ -136,14 +145,31 @@ def write_compare(files: list[Path], baseline: ArmSpec, arms: list[ArmSpec], see
                   out: Path, name: str) -> tuple[list[Path], str]:
     """NAME.md and NAME.json in `out` (atomically); returns the paths and the Markdown."""
     records: list[dict] = []
+    where: dict[tuple, Path] = {}
     for f in files:
         if not f.exists():
             raise RecordsError(f"{f}: no such records file")
-        records += load_records(f)
+        for r in load_records(f):
+            key = tuple(r[k] for k in KEY)
+            if key in where:
+                raise RecordsError(f"{f}: the run {'/'.join(map(str, key))} is also in {where[key]}: each run counts once")
+            where[key] = f
+            records.append(r)
     rows = compare(records, baseline, arms, seeds)
     text = markdown(rows)
-    out.mkdir(parents=True, exist_ok=True)
+    caps = {r.label: sorted({c for c in cap_of(records, r, seeds) if c is not None}) for r in rows}
+    if len({tuple(c) for c in caps.values() if c}) > 1:
+        text += ("\nThe arms' caps differ (" + "; ".join(f"{k}: {', '.join(f'{c:,}' for c in v)}" for k, v in caps.items() if v)
+                 + "): an unsolved run is ranked after every solved one of the other arms, fair only if each cap is "
+                   "above the other arms' solves.\n")
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as e:
+        raise RecordsError(f"--out {out}: cannot make the directory ({e.strerror or e})") from None
     doc = {"sources": [f.name for f in files], "baseline": baseline.label, "seeds": seeds,
            "arms": [dataclasses.asdict(r) for r in rows]}
-    return [write_atomic(out / f"{name}.json", json.dumps(doc, indent=1) + "\n"),
-            write_atomic(out / f"{name}.md", text)], text
+    try:
+        return [write_atomic(out / f"{name}.json", json.dumps(doc, indent=1, allow_nan=False) + "\n"),
+                write_atomic(out / f"{name}.md", text)], text
+    except OSError as e:
+        raise RecordsError(f"--out {out}: cannot write {name}.json / {name}.md ({e.strerror or e})") from None

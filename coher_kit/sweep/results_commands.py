@@ -75,8 +75,9 @@ def register(app: typer.Typer) -> None:
         from coher_kit.sweep.sweep import SweepError, parse_seeds
         from coher_kit.sweep.table1 import RecordsError
 
-        if not name or "/" in name or name.startswith("."):
-            bad_value("--name", f"'{name}' is not a file name (no '/', not starting with '.')")
+        if not name or "/" in name or name.startswith(".") or name.endswith((".md", ".json")):
+            bad_value("--name", f"'{name}' is not a file name without its suffix (no '/', not starting with '.', "
+                                "no .md or .json: both files are written)")
         try:
             chosen = parse_seeds(seeds) if seeds is not None else None
         except SweepError as e:

@@ -202,11 +202,11 @@ def kaplan_meier(runs: list[RunRecord], confidence: float = 0.95) -> KaplanMeier
     times = sf.quantiles
     median = _first_at_or_below_half(times, sf.probabilities)
     with np.errstate(divide="ignore", invalid="ignore"), warnings.catch_warnings():
-        warnings.simplefilter("ignore", RuntimeWarning)  # undefined where S is 0 or 1: no bound there
+        warnings.simplefilter("ignore", RuntimeWarning)  # undefined where S is 0 or 1 (filled below)
         band = sf.confidence_interval(confidence, method="log-log")
     # undefined where S is 0 or 1: the band is S itself there (a censoring before the first solve,
     # S = 1, bounds nothing; the last solve, S = 0, bounds from below)
-    low = np.where(np.isnan(band.low.probabilities), np.round(sf.probabilities), band.low.probabilities)
+    low = np.where(np.isnan(band.low.probabilities), sf.probabilities, band.low.probabilities)
     high = np.nan_to_num(band.high.probabilities, nan=1.0)
     return KaplanMeier(len(runs), solved, median, _first_at_or_below_half(times, low),
                        _first_at_or_below_half(times, high))
@@ -223,10 +223,14 @@ class LogRank:
 
 def log_rank(a_runs: list[RunRecord], b_runs: list[RunRecord], a: str, b: str) -> LogRank | None:
     """The log-rank test of episodes to solve between two groups of runs, censored runs included.
-    None when a group is empty or no run of either solved."""
+    None when a group is empty, no run of either solved, or the test is undefined (scipy gives NaN
+    when one group has no run at risk at any solve: every run of it stopped before the first)."""
     if not a_runs or not b_runs or not any(r.solved for r in [*a_runs, *b_runs]):
         return None
     x, y = _censored(a_runs), _censored(b_runs)
-    two = stats.logrank(x, y)
-    faster = stats.logrank(x, y, alternative="greater")  # scipy: x's failure (solve) rate is greater
+    with np.errstate(invalid="ignore", divide="ignore"):  # NaN where undefined: None below
+        two = stats.logrank(x, y)
+        faster = stats.logrank(x, y, alternative="greater")  # scipy: x's failure (solve) rate is greater
+    if not (np.isfinite(two.pvalue) and np.isfinite(faster.pvalue)):
+        return None
     return LogRank(a, b, float(two.statistic), float(two.pvalue), float(faster.pvalue))

@@ -95,6 +95,8 @@ def load_records(path: Path) -> list[dict]:
         raise RecordsError(f"{path}: not a coher-kit records file (format {FORMAT} with a 'runs' list)")
     for i, r in enumerate(doc["runs"]):
         missing = [k for k in (*KEY, "status", "episodes") if k not in r]
+        if r.get("status") == "passed" and r.get("episodes_to_solve") is None:
+            missing.append("episodes_to_solve (it passed)")
         if missing:
             raise RecordsError(f"{path}: runs[{i}] lacks {', '.join(missing)}")
     return doc["runs"]

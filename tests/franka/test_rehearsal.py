@@ -94,6 +94,19 @@ def test_refit_re_measures_a_held_cubes_offset_from_every_frame_and_moves_it_wit
         Perturbations(held_cube="camera")
 
 
+@pytest.mark.parametrize("mode", ["gripper", "refit"])
+def test_a_30_hz_camera_shows_a_rigidly_carried_cube_where_it_is(mode):
+    """A frame is the cube at the frame's time, up to a step before the control step: the offset is
+    taken against the gripper at that time too, or a cube carried fast seems to lag in the hand."""
+    cam = CubeCamera(Perturbations(camera_noise_m=0.0, drop_rate=0.0, held_cube=mode), 0.04, np.random.default_rng(0))
+    held = np.array([0.0, 0.0, -0.02])  # the cube 2 cm under the grip, carried with it
+    grip0 = np.array([1.3, 1.0, 0.45])
+    cam.estimate(grip0 + held, grip0, clamped=False)
+    for k in range(1, 40):  # 2.2 cm a step along x
+        g = grip0 + [0.022 * k, 0.0, 0.0]
+        np.testing.assert_allclose(cam.estimate(g + held, g, clamped=True), g + held, atol=1e-9)
+
+
 def test_a_perfect_camera_shows_a_held_cube_still_against_the_gripper(open_table):
     """The camera's cube velocity is a displacement per step; the grip's it is taken against must be
     one too (the observation's own grip velocity is instantaneous, below the step's mean while the

@@ -17,13 +17,14 @@ def test_holm_steps_down_and_leaves_missing_tests_out_of_the_count():
     assert holm([0.01, 0.04, 0.03, None]) == pytest.approx([0.03, 0.06, 0.06, None])
     assert holm([0.5, 0.9]) == [1.0, 1.0]  # capped at 1
     assert holm([]) == []
+    assert holm([float("nan"), 0.01, 0.03]) == pytest.approx([None, 0.02, 0.03])  # NaN: no test
 
 
 def test_an_arm_is_a_cell_with_an_optional_label():
     assert parse_arm("H=push/fast/coher", "--baseline").label == "H"
     spec = parse_arm("push_final_add/fast/coher", "--arm")
     assert (spec.label, spec.task, spec.recipe, spec.method) == ("push_final_add/fast/coher", "push_final_add", "fast", "coher")
-    for bad in ("push/fast", "=push/fast/coher", "push//coher", "push/fast/coher/x"):
+    for bad in ("push/fast", "=push/fast/coher", "push//coher", "push/fast/coher/x", "a|b=push/fast/coher"):
         with pytest.raises(ArmError, match=r"^--arm: '.*' is not an arm: write \[LABEL=\]TASK/RECIPE/METHOD"):
             parse_arm(bad, "--arm")
 
@@ -64,6 +65,17 @@ def test_arms_are_tested_one_sided_against_the_baseline_and_holm_adjusted():
     assert compare(records(), base, arms[:1])[0].seeds == (10, 11, 12, 13, 14, 15)
 
 
+def test_an_arm_whose_runs_all_stopped_before_any_solve_has_no_log_rank_and_leaves_the_others_alone():
+    # scipy's log-rank is NaN when no run of a group is at risk at any solve time
+    stopped = [rec("coher", s, "stopped", 500, recipe="fast", task="pnp_cut") for s in range(10, 15)]
+    base = parse_arm("H=pnp/fast/coher", "--baseline")
+    arms = [parse_arm(a, "--arm") for a in ("E=pnp_cut/fast/coher", "add=pnp_add/fast/coher")]
+    h, cut, add = compare(records() + stopped, base, arms, seeds=list(range(10, 15)))
+    assert cut.log_rank_p is None and cut.log_rank_p_holm is None and cut.runs == 0
+    alone = compare(records(), base, arms[1:], seeds=list(range(10, 15)))[1]
+    assert add.log_rank_p == alone.log_rank_p and add.log_rank_p_holm == pytest.approx(alone.log_rank_p)
+
+
 def test_cells_the_records_lack_and_repeated_labels_are_refused():
     base = parse_arm("H=pnp/fast/coher", "--baseline")
     with pytest.raises(ArmError, match=r"^--arm pnp_ramp/fast/coher: no records of pnp_ramp/fast/coher \(the records "
@@ -71,7 +83,7 @@ def test_cells_the_records_lack_and_repeated_labels_are_refused():
         compare(records(), base, [parse_arm("pnp_ramp/fast/coher", "--arm")])
     with pytest.raises(ArmError, match=r"^--baseline H: no records of pnp/fast/coher for the seeds asked"):
         compare(records(), base, [parse_arm("pnp_add/fast/coher", "--arm")], seeds=[99])
-    with pytest.raises(ArmError, match="'H' is named twice"):
+    with pytest.raises(ArmError, match="the label 'H' is given twice"):
         compare(records(), base, [parse_arm("H=pnp_add/fast/coher", "--arm")])
 
 
@@ -92,9 +104,22 @@ def test_the_compare_command(tmp_path):
     # bad values exit 2, an unreadable records file 1; nothing is written then
     for bad, code, msg in ((["--arm", "pnp_add/fast"], 2, "is not an arm"), (["--seeds", "14-10"], 2, "runs backwards"),
                            (["--arm", "pnp_ramp/fast/coher"], 2, "no records of pnp_ramp/fast/coher"),
-                           (["--name", "../x"], 2, "not a file name")):
+                           (["--name", "../x"], 2, "not a file name"), (["--name", "x.md"], 2, "no .md or .json")):
         r = runner.invoke(app, [*args, *bad, "--out", str(tmp_path / "bad")])
         assert r.exit_code == code and msg in r.output and not (tmp_path / "bad").exists(), (bad, r.output)
+    # a run in two files counts once: refused, naming both
+    r = runner.invoke(app, [*args[:3], str(a), *args[3:], "--out", str(tmp_path / "bad")])
+    assert r.exit_code == 1 and "the run pnp/fast/coher/10 is also in" in r.output and not (tmp_path / "bad").exists()
+    (tmp_path / "file").write_text("")
+    r = runner.invoke(app, [*args, "--out", str(tmp_path / "file")])
+    assert r.exit_code == 1 and f"--out {tmp_path / 'file'}: cannot make the directory" in r.output
+    assert "Traceback" not in r.output
+    # caps that differ are said under the table
+    rs2 = [dict(r, cap=100000 if r["task"] == "pnp" else 9000) for r in rs]
+    b.write_text(json.dumps({"format": 1, "runs": [r for r in rs2 if r["task"] != "pnp"]}))
+    a.write_text(json.dumps({"format": 1, "runs": [r for r in rs2 if r["task"] == "pnp"]}))
+    r = runner.invoke(app, args)
+    assert r.exit_code == 0 and "The arms' caps differ (H: 100,000; add: 9,000; C: 9,000)" in r.output, r.output
     b.write_text("[]")
     r = runner.invoke(app, [*args, "--out", str(tmp_path / "bad")])
     assert r.exit_code == 1 and "not a coher-kit records file" in r.output

@@ -44,6 +44,9 @@ def test_collect_writes_records_of_run_directories(tmp_path):
     into.write_text("{}")
     with pytest.raises(RecordsError, match="not a coher-kit records file"):
         load_records(into)
+    into.write_text(json.dumps({"format": 1, "runs": [dict(rec("coher", 0, "passed", 400), episodes_to_solve=None)]}))
+    with pytest.raises(RecordsError, match=r"runs\[0\] lacks episodes_to_solve \(it passed\)"):
+        load_records(into)
 
 
 def test_a_forks_record_names_the_code_and_host_that_trained_it(tmp_path):
