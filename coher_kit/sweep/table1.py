@@ -65,6 +65,7 @@ def _run_facts(path: Path) -> dict:
         versions = next((ev["versions"] for ev in reversed(events) if isinstance(ev.get("versions"), dict)), versions)
         machine = machine or next((ev["machine"] for ev in reversed(events) if isinstance(ev.get("machine"), dict)), {})
     return {"wall_s": summary.get("wall_s", metrics_wall), "cpu": machine.get("cpu_model"),
+            "cpu_capability": machine.get("torch_cpu_capability"),
             "git_revision": versions.get("git_revision"), "git_dirty": versions.get("git_dirty"),
             "recipe": run.get("recipe")}
 
@@ -77,6 +78,8 @@ def record_of(run: RunRecord, recipe: str | None, cap: int | None, date: str) ->
     if recipe is None:
         raise RecordsError(f"{run.path}: the run does not say its recipe; name it with --recipe")
     status = run.status if run.status in ("passed", "budget") else "stopped"
+    # the kernels of a CPU learner: the same maths with other last bits, so a replay needs them
+    facts["cpu_linear"] = (run.config or {}).get("cpu_linear")
     return {"task": run.task, "recipe": recipe, "method": run.method, "seed": run.seed, "status": status,
             "episodes": run.episodes, "episodes_to_solve": run.episodes_to_solve, "cap": cap,
             "shift_episodes": list(run.shift_episodes), **facts, "recorded": date,

@@ -30,7 +30,9 @@ def test_a_record_only_moves_forward():
 
 
 def test_collect_writes_records_of_run_directories(tmp_path):
-    make_run(tmp_path / "sw", "coher", 0, [100, 200, 300, 400])
+    d = make_run(tmp_path / "sw", "coher", 0, [100, 200, 300, 400])
+    (d / "config.yaml").write_text("cpu_linear: onednn\n")  # the kernels the probe chose
+    (d / "machine.json").write_text(json.dumps({"cpu_model": "Some CPU", "torch_cpu_capability": "AVX512"}))
     make_run(tmp_path / "sw", "her", 0, None, episodes=900)
     into = tmp_path / "records.json"
     collect([tmp_path / "sw"], into, "paper", 900, "2026-12-24")
@@ -39,6 +41,9 @@ def test_collect_writes_records_of_run_directories(tmp_path):
     assert got["coher", 0]["shift_episodes"] == [100, 200, 300, 400]
     assert got["her", 0]["status"] == "budget" and got["her", 0]["cap"] == 900
     assert got["coher", 0]["curve"][-1] == [400, 0.95, 3]
+    assert (got["coher", 0]["cpu_linear"], got["coher", 0]["cpu_capability"], got["coher", 0]["cpu"]) == (
+        "onednn", "AVX512", "Some CPU")
+    assert got["her", 0]["cpu_linear"] is None and got["her", 0]["cpu_capability"] is None  # not recorded
     with pytest.raises(RecordsError, match="recipe"):
         collect([tmp_path / "sw"], tmp_path / "other.json", None, None, "2026-12-24")
     into.write_text("{}")
