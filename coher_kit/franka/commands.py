@@ -117,6 +117,9 @@ def register(app: typer.Typer) -> None:
             "--held-cube", metavar=choices(("gripper", "refit")),
             help="a grasped cube: from the gripper with the offset seen at the grasp (the paper's), or with the "
                  "offset re-measured from every camera frame (a camera that sees the cube in the hand)")] = "gripper",
+        held_smoothing_ms: Annotated[float, typer.Option(
+            "--held-smoothing-ms", min=0.0, metavar="MS",
+            help="with --held-cube refit: time constant of the offset's average over frames (0: each frame's own)")] = 0.0,
         out: Annotated[Optional[Path], typer.Option("--out", metavar="FILE.json", help="also write the result here")] = None,
         progress: Annotated[bool, typer.Option("--progress/--no-progress", help="show a progress bar on stderr")] = True,
     ) -> None:
@@ -143,7 +146,7 @@ def register(app: typer.Typer) -> None:
         try:
             p = Perturbations(obstacle_error_m=obstacle_error_mm / 1000.0, camera_noise_m=camera_noise_mm / 1000.0,
                               camera_hz=camera_hz, drop_rate=drop_rate, latency_steps=latency_steps, cells=cells,
-                              held_cube=held_cube)
+                              held_cube=held_cube, held_smoothing_s=held_smoothing_ms / 1000.0)
             with _EpisodeBar(progress, "rehearse") as bar:
                 result = rehearse_run(run, layout, episodes, policy, seed, p, progress=bar, predict_latency=predict)
             if out is not None:

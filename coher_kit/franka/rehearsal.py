@@ -19,7 +19,9 @@ scene that `import-franka` would write for the layout. The perturbations (all op
   gripper`; the offset is taken between the cube and the gripper both at the frame's time). A cell
   whose camera still sees the cube in the hand can re-measure that offset from every frame it gets
   (`held_cube: refit`): the estimate then follows a cube that slips in the fingers or was never
-  caught, instead of keeping the offset seen at the grasp. The cube's relative
+  caught, instead of keeping the offset seen at the grasp; `held_smoothing_s` averages the offset
+  over frames (an exponential average with that time constant) so that the camera's noise does not
+  reach it whole. The cube's relative
   position and velocity in the observation follow the estimate; its orientation stays the
   simulator's.
 * **latency**: the policy's action for the observation of step t is executed at step t + k
@@ -70,9 +72,10 @@ class Perturbations:
     latency_steps: int = 1
     cells: int = 5
     held_cube: str = "gripper"  # a grasped cube: 'gripper' (the offset seen at the grasp) or 'refit'
+    held_smoothing_s: float = 0.0  # refit: time constant of the offset's exponential average (0: each frame's)
 
     def __post_init__(self):
-        for name in ("obstacle_error_m", "camera_noise_m"):
+        for name in ("obstacle_error_m", "camera_noise_m", "held_smoothing_s"):
             if not getattr(self, name) >= 0:
                 raise RehearsalError(f"{name} must be at least 0, got {getattr(self, name)}")
         if not self.camera_hz > 0:
@@ -127,7 +130,12 @@ class CubeCamera:
             self.offset = None
         elif frame is not None and (np.linalg.norm(frame - self.frame_grip) < GRASPED_M if self.offset is None
                                     else self.p.held_cube == "refit"):
-            self.offset = frame - self.frame_grip  # both at the frame's time: a carried cube has no lag
+            seen = frame - self.frame_grip  # both at the frame's time: a carried cube has no lag
+            if self.offset is None or self.p.held_smoothing_s <= 0:
+                self.offset = seen
+            else:  # averaged over frames: a rigid grasp's offset is constant, the camera's noise is not
+                frame_s = max(self.dt, 1.0 / self.p.camera_hz)
+                self.offset = self.offset + (1.0 - np.exp(-frame_s / self.p.held_smoothing_s)) * (seen - self.offset)
         if self.offset is not None:
             return grip + self.offset
         return self.last_frame.copy()

@@ -94,6 +94,24 @@ def test_refit_re_measures_a_held_cubes_offset_from_every_frame_and_moves_it_wit
         Perturbations(held_cube="camera")
 
 
+def test_refit_with_smoothing_averages_the_cameras_noise_out_of_a_held_cubes_offset():
+    held = np.array([0.0, 0.0, -0.02])
+    errors = {}
+    for smoothing in (0.0, 0.2):
+        p = Perturbations(camera_noise_m=0.003, camera_hz=1e6, drop_rate=0.0, held_cube="refit", held_smoothing_s=smoothing)
+        cam = CubeCamera(p, 0.04, np.random.default_rng(5))
+        g = np.array([1.3, 1.0, 0.45])
+        cam.estimate(g + held, g, clamped=False)
+        errors[smoothing] = np.array([cam.estimate(g + held, g, clamped=True) - (g + held) for _ in range(400)])[20:]
+    # raw: each frame's noise whole; averaged with a time constant of 5 frames: alpha = 1 - exp(-1/5),
+    # the noise times sqrt(alpha / (2 - alpha)) = 0.32
+    assert np.allclose(errors[0.0].std(axis=0), 0.003, rtol=0.15)
+    assert np.allclose(errors[0.2].std(axis=0), 0.003 * 0.32, rtol=0.3)
+    assert np.abs(errors[0.2].mean(axis=0)).max() < 0.001  # unbiased
+    with pytest.raises(RehearsalError, match="held_smoothing_s must be at least 0, got -1"):
+        Perturbations(held_smoothing_s=-1)
+
+
 @pytest.mark.parametrize("mode", ["gripper", "refit"])
 def test_a_30_hz_camera_shows_a_rigidly_carried_cube_where_it_is(mode):
     """A frame is the cube at the frame's time, up to a step before the control step: the offset is
@@ -293,7 +311,8 @@ def test_the_command_prints_json_and_a_summary_and_writes_the_result(pick_run):
     assert json.loads(out.read_text()) == doc
     assert list(doc["conditions"]) == list(CONDITIONS) and doc["episodes"] == 2
     assert doc["perturbations"] == {"obstacle_error_m": 0.01, "camera_noise_m": 0.003, "camera_hz": 30.0,
-                                    "drop_rate": 0.1, "latency_steps": 1, "cells": 5, "held_cube": "gripper"}
+                                    "drop_rate": 0.1, "latency_steps": 1, "cells": 5, "held_cube": "gripper",
+                                    "held_smoothing_s": 0.0}
     lines = r.stderr.strip().splitlines()
     assert lines[0].endswith("('open_table'), 2 tasks each:") and lines[1].startswith("  nominal ")
 
@@ -320,6 +339,7 @@ def test_a_bad_value_is_exit_code_2(pick_run):
 
 def test_the_command_rehearses_with_the_offset_re_measured(pick_run):
     r = CliRunner().invoke(app, ["rehearse", str(pick_run / "run"), str(pick_run / "cell" / "layout.json"),
-                                 "--episodes", "1", "--no-progress", "--held-cube", "refit"])
+                                 "--episodes", "1", "--no-progress", "--held-cube", "refit", "--held-smoothing-ms", "200"])
     assert r.exit_code == 0, r.output
-    assert json.loads(r.stdout)["perturbations"]["held_cube"] == "refit"
+    got = json.loads(r.stdout)["perturbations"]
+    assert (got["held_cube"], got["held_smoothing_s"]) == ("refit", 0.2)
