@@ -7,7 +7,7 @@ Each row is one recipe's measurement: the results files of `benchmarks/bench_sam
 it comes from, read for the method's runs (seeds, how many passed, the median of the training
 episodes to pass every stage, an unfinished run counted as above every finished one) beside the
 paper's median for that task and method. Below them, one row per (task, recipe, method) cell of the
-per-seed records in docs/results/ (`coher-kit results collect`; Table 1 and the Panda runs) that
+per-seed records in docs/results/ (`coher-kit results collect`; Table 1, the Panda runs and the generated curricula) that
 the benchmark rows do not already show, but for the runs of a recipe's superseded versions. The README holds the table between the two marker lines
 below; a test checks that it equals this script's output.
 """
@@ -34,7 +34,8 @@ ROWS = (
     ("push", "paper", "her", "her", ("bench_sample_efficiency_her.json",), "c"),
 )
 # per-seed records files (docs/results/), and the cells already shown by the rows above
-RECORDS = {"table1_runs.json": "d", "panda_pick_and_place_runs.json": "d", "forks_runs.json": "d, e"}  # file: notes
+RECORDS = {"table1_runs.json": "d", "panda_pick_and_place_runs.json": "d", "forks_runs.json": "d, e",
+           "generated_curricula_runs.json": "d, g"}  # file: notes
 SHOWN = {("push", "fast", "coher")}
 # earlier versions of a recipe, relabelled when it changed: in the records and the reports, not here
 SUPERSEDED = {"fast-nodemos": "f", "fast-straightdemos": "f", "fast-qfilter": "f"}
@@ -56,6 +57,9 @@ NOTES = {
     "f": "not shown: the runs of the `fast` recipe's earlier versions on pick-and-place (`fast-nodemos`, "
          "`fast-straightdemos`; on the Panda `fast-qfilter`), kept in docs/results/ and told in "
          "docs/experiments/pick_and_place_demos.md and panda_pick_and_place.md",
+    "g": "the task's final environment alone with stages made by `coher-kit curriculum generate` "
+         "(`TASK_final_add`, `_grow`, `_ramp`) or `--difficulty auto` (`TASK_final`), against the hand-written "
+         "curriculum's `fast` x coher row (docs/experiments/generated_curricula.md)",
 }
 
 
